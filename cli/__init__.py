@@ -1,0 +1,1 @@
+"""The ``calwatch`` command line: thin click commands over ``monitor`` and ``registry``."""

@@ -1,0 +1,1 @@
+"""What a calibration is, how it is solved and verified, and how it is stored."""
