@@ -1,0 +1,153 @@
+"""Robot pose files: one pose row per line, in a stated :class:`~registry.core.poses.PoseFormat`.
+
+Layout read and written here (CSV or whitespace separated, ``#`` starts a comment)::
+
+    # calwatch poses: format=kuka units=mm
+    X,Y,Z,A,B,C
+    512.3,-120.0,801.5,12.0,-3.5,178.2
+    ...
+
+The header comment is optional; when present it must agree with the format and units the caller
+states (formats are stated, never guessed). A first line of column names is skipped. JSON files
+``{"format": ..., "units": ..., "poses": [[...], ...]}`` or a bare list of rows are read too.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from registry.core.poses import (
+    PoseFormat,
+    RotationRep,
+    T_from_pose,
+    Units,
+    pose_from_T,
+    poses_from_rows,
+)
+from registry.errors import InvalidPoseFormat
+
+__all__ = ["column_names", "format_pose_text", "parse_pose_text", "read_pose_file"]
+
+_HEADER = re.compile(r"#\s*calwatch poses:\s*format=(\S+)\s+units=(\S+)")
+_SPLIT = re.compile(r"[,\s;]+")
+
+
+def column_names(fmt: PoseFormat) -> list[str]:
+    """Column names of a pose row in ``fmt`` (vendor names for the presets)."""
+    vendor = {
+        "kuka": ["X", "Y", "Z", "A", "B", "C"],
+        "fanuc": ["X", "Y", "Z", "W", "P", "R"],
+        "abb": ["x", "y", "z", "q1", "q2", "q3", "q4"],
+        "ur": ["x", "y", "z", "rx", "ry", "rz"],
+    }
+    if fmt.name in vendor:
+        return vendor[fmt.name]
+    if fmt.rotation in (RotationRep.MATRIX, RotationRep.MATRIX_COLUMN_MAJOR):
+        major = "c" if fmt.rotation is RotationRep.MATRIX_COLUMN_MAJOR else "r"
+        return [f"m{major}{i}" for i in range(16)]
+    rot = {
+        RotationRep.QUAT_WXYZ: ["qw", "qx", "qy", "qz"],
+        RotationRep.QUAT_XYZW: ["qx", "qy", "qz", "qw"],
+        RotationRep.ROTVEC: ["rx", "ry", "rz"],
+    }.get(fmt.rotation)
+    if rot is None:
+        assert fmt.euler_order is not None
+        rot = [f"a{axis.lower()}{i + 1}" for i, axis in enumerate(fmt.euler_order)]
+    return ["x", "y", "z", *rot]
+
+
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def parse_pose_text(
+    text: str, fmt: PoseFormat, units: Units | str | None = None, *, source: str = "<text>"
+) -> list[NDArray[np.float64]]:
+    """``T_base_flange`` (4x4, metres) per pose row of ``text``; errors name ``source`` and line."""
+    stated = fmt.units_or(units)
+    stripped = text.lstrip()
+    if stripped.startswith(("{", "[")):
+        return _parse_json(stripped, fmt, stated, source)
+    poses: list[NDArray[np.float64]] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        header = _HEADER.match(raw.strip())
+        if header:
+            _check_header(header.group(1), header.group(2), fmt, stated, source)
+            continue
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        tokens = [t for t in _SPLIT.split(line) if t]
+        if not poses and not any(_is_number(t) for t in tokens):
+            continue  # a line of column names
+        if not all(_is_number(t) for t in tokens):
+            raise InvalidPoseFormat(f"{source}:{lineno}: not a row of numbers: {line!r}")
+        try:
+            poses.append(T_from_pose([float(t) for t in tokens], fmt, stated))
+        except InvalidPoseFormat as exc:
+            raise InvalidPoseFormat(f"{source}:{lineno}: {exc}") from exc
+    if not poses:
+        raise InvalidPoseFormat(f"{source}: no pose rows found")
+    return poses
+
+
+def _check_header(name: str, units: str, fmt: PoseFormat, stated: Units, source: str) -> None:
+    if PoseFormat.from_name(name) != fmt or units != stated.value:
+        raise InvalidPoseFormat(
+            f"{source}: file says format={name} units={units}, but it is being read as "
+            f"format={fmt.name} units={stated.value}; state the format the file was written in"
+        )
+
+
+def _parse_json(
+    text: str, fmt: PoseFormat, stated: Units, source: str
+) -> list[NDArray[np.float64]]:
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InvalidPoseFormat(f"{source}: malformed JSON ({exc})") from exc
+    if isinstance(data, dict):
+        if "format" in data and "units" in data:
+            _check_header(str(data["format"]), str(data["units"]), fmt, stated, source)
+        data = data.get("poses")
+    if not isinstance(data, list) or not data:
+        raise InvalidPoseFormat(f"{source}: expected a non-empty list of pose rows under 'poses'")
+    try:
+        return poses_from_rows(data, fmt, stated)
+    except InvalidPoseFormat as exc:
+        raise InvalidPoseFormat(f"{source}: {exc}") from exc
+
+
+def read_pose_file(
+    path: str | Path, fmt: PoseFormat, units: Units | str | None = None
+) -> list[NDArray[np.float64]]:
+    """Read a pose file (see the module docstring)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InvalidPoseFormat(f"{p}: not a text file ({exc.reason})") from exc
+    return parse_pose_text(text, fmt, units, source=str(p))
+
+
+def format_pose_text(
+    poses: Sequence[NDArray[np.float64]], fmt: PoseFormat, units: Units | str | None = None
+) -> str:
+    """A pose file (header comment, column names, one CSV row per pose) for ``poses`` (4x4, m)."""
+    stated = fmt.units_or(units)
+    lines = [
+        f"# calwatch poses: format={fmt.name} units={stated.value}",
+        ",".join(column_names(fmt)),
+    ]
+    lines += [",".join(repr(v) for v in pose_from_T(T, fmt, stated)) for T in poses]
+    return "\n".join(lines) + "\n"
