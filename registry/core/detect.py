@@ -1,0 +1,265 @@
+"""Target detection on a grey uint8 image: chessboard, ChArUco, ArUco grid board, single marker.
+
+Every detector returns a :class:`Detection`: corner ids, image points (N, 2) px (OpenCV pixel
+convention: the centre of pixel (0, 0) is (0, 0)) and the matching object points (N, 3) m in the
+target frame of :mod:`registry.core.targets`. Nothing found is a detection with N = 0, never an
+exception; a detection with fewer than ``min_corners`` corners is ``weak``.
+
+Chessboard corner order: a chessboard detector cannot tell corner 0 from the last corner, so the
+order can flip 180° between views. Here the order is made consistent: the grid is made
+right-handed in the image (a board seen from its printed side) and corner 0 is put next to a
+*black* corner square (the target frame's convention). With an even number of squares in total
+(e.g. 8x6 squares) a 180° turn maps the board onto itself and no image can settle it; use an odd x
+even square count (9x6 inner corners = 10x7 squares) or ChArUco.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from registry.core.targets import (
+    ArucoGridSpec,
+    ArucoSpec,
+    CharucoSpec,
+    ChessboardSpec,
+    TargetSpec,
+    aruco_dictionary,
+    make_board,
+)
+from registry.errors import InvalidInput
+
+__all__ = [
+    "Detection",
+    "check_grey",
+    "default_min_corners",
+    "detect_markers",
+    "detect_target",
+]
+
+log = logging.getLogger(__name__)
+
+_SUBPIX = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
+
+
+@dataclass(frozen=True, eq=False)
+class Detection:
+    """Corners of one target found in one image.
+
+    ``ids`` (N,) int, ``image_points`` (N, 2) px, ``object_points`` (N, 3) m in ``target``;
+    rows correspond. ``min_corners`` is the threshold below which the view is ``weak``.
+    """
+
+    target: str
+    ids: NDArray[np.int64]
+    image_points: NDArray[np.float64]
+    object_points: NDArray[np.float64]
+    min_corners: int
+
+    def __post_init__(self) -> None:
+        n = len(self.ids)
+        if self.image_points.shape != (n, 2) or self.object_points.shape != (n, 3):
+            raise InvalidInput(
+                f"detection arrays disagree: ids {self.ids.shape}, image_points "
+                f"{self.image_points.shape}, object_points {self.object_points.shape}"
+            )
+        for a in (self.ids, self.image_points, self.object_points):
+            a.setflags(write=False)
+
+    @property
+    def n(self) -> int:
+        """Number of corners found."""
+        return len(self.ids)
+
+    @property
+    def found(self) -> bool:
+        """At least one corner was found."""
+        return self.n > 0
+
+    @property
+    def weak(self) -> bool:
+        """Too few corners to trust this view (fewer than ``min_corners``)."""
+        return self.n < self.min_corners
+
+
+def default_min_corners(spec: TargetSpec) -> int:
+    """Corners below which a view is weak: all (chessboard), 10 (ChArUco), 2 markers, 4."""
+    if isinstance(spec, ChessboardSpec):
+        return spec.n_corners
+    if isinstance(spec, CharucoSpec):
+        return min(10, spec.n_corners)
+    if isinstance(spec, ArucoGridSpec):
+        return min(8, spec.n_corners)
+    return 4
+
+
+def check_grey(image: Any, name: str = "image") -> NDArray[np.uint8]:
+    """Return ``image`` if it is a 2-D uint8 array (a grey frame), else raise InvalidInput."""
+    if not isinstance(image, np.ndarray) or image.ndim != 2 or image.dtype != np.uint8:
+        shape = getattr(image, "shape", None)
+        dtype = getattr(image, "dtype", type(image).__name__)
+        raise InvalidInput(f"{name} is {dtype} with shape {shape}, expected a 2-D uint8 grey image")
+    if image.shape[0] < 8 or image.shape[1] < 8:
+        raise InvalidInput(f"{name} is {image.shape[1]}x{image.shape[0]} px, too small")
+    return image
+
+
+def _empty(spec: TargetSpec, min_corners: int) -> Detection:
+    return Detection(
+        spec.to_string(),
+        np.zeros(0, np.int64),
+        np.zeros((0, 2)),
+        np.zeros((0, 3)),
+        min_corners,
+    )
+
+
+def detect_target(
+    image: NDArray[np.uint8], spec: TargetSpec, *, min_corners: int | None = None
+) -> Detection:
+    """Detect ``spec`` in a grey uint8 image (H, W); see the module docstring."""
+    img = check_grey(image)
+    mc = default_min_corners(spec) if min_corners is None else int(min_corners)
+    if isinstance(spec, ChessboardSpec):
+        return _detect_chessboard(img, spec, mc)
+    if isinstance(spec, CharucoSpec):
+        return _detect_charuco(img, spec, mc)
+    if isinstance(spec, ArucoGridSpec):
+        return _detect_grid(img, spec, mc)
+    return _detect_single(img, spec, mc)
+
+
+# -- chessboard ------------------------------------------------------------------------------
+def _square_mean(img: NDArray[np.uint8], quad: NDArray[np.float64]) -> float:
+    """Mean intensity of a small disc at the centre of a square given by its 4 corners."""
+    c = quad.mean(axis=0)
+    r = max(1.0, 0.2 * float(np.min(np.linalg.norm(quad - c, axis=1))))
+    x0, x1 = int(np.floor(c[0] - r)), int(np.ceil(c[0] + r)) + 1
+    y0, y1 = int(np.floor(c[1] - r)), int(np.ceil(c[1] + r)) + 1
+    h, w = img.shape
+    patch = img[max(y0, 0) : min(y1, h), max(x0, 0) : min(x1, w)]
+    return float(patch.mean()) if patch.size else float("nan")
+
+
+def _fix_chessboard_order(
+    img: NDArray[np.uint8], corners: NDArray[np.float64], cols: int, rows: int
+) -> NDArray[np.float64]:
+    """Reorder (rows*cols, 2) corners: right-handed grid, corner 0 beside a black square."""
+    g = corners.reshape(rows, cols, 2)
+    a = g[0, 1] - g[0, 0]
+    b = g[1, 0] - g[0, 0]
+    if a[0] * b[1] - a[1] * b[0] < 0:  # mirrored labelling: take the rows the other way
+        g = g[::-1]
+    first = _square_mean(img, np.array([g[0, 0], g[0, 1], g[1, 1], g[1, 0]]))
+    second = _square_mean(img, np.array([g[0, 1], g[0, 2], g[1, 2], g[1, 1]]))
+    if first > second:  # corner 0 must sit at a black square: turn the labelling 180°
+        g = g[::-1, ::-1]
+    return np.ascontiguousarray(g.reshape(-1, 2))
+
+
+def _chessboard_window(corners: NDArray[np.float64], cols: int, rows: int) -> int:
+    g = corners.reshape(rows, cols, 2)
+    d = min(
+        float(np.min(np.linalg.norm(np.diff(g, axis=0), axis=2))),
+        float(np.min(np.linalg.norm(np.diff(g, axis=1), axis=2))),
+    )
+    return int(np.clip(0.35 * d, 2, 11))
+
+
+def _detect_chessboard(img: NDArray[np.uint8], spec: ChessboardSpec, mc: int) -> Detection:
+    size = (spec.cols, spec.rows)
+    flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+    ok, corners = cv2.findChessboardCornersSB(img, size, flags=flags)
+    if not ok:
+        classic = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        ok, corners = cv2.findChessboardCorners(img, size, flags=classic)
+        if not ok:
+            return _empty(spec, mc)
+        log.debug("chessboard found by the classic detector (SB failed)")
+    uv = np.asarray(corners, dtype=np.float64).reshape(-1, 2)
+    win = _chessboard_window(uv, spec.cols, spec.rows)
+    refined = cv2.cornerSubPix(
+        img, uv.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), _SUBPIX
+    )
+    uv = np.asarray(refined, dtype=np.float64).reshape(-1, 2)
+    uv = _fix_chessboard_order(img, uv, spec.cols, spec.rows)
+    ids = np.arange(spec.n_corners, dtype=np.int64)
+    return Detection(spec.to_string(), ids, uv, spec.object_points(), mc)
+
+
+# -- markers ---------------------------------------------------------------------------------
+def _detector_params() -> Any:
+    p = cv2.aruco.DetectorParameters()
+    p.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    p.cornerRefinementWinSize = 4
+    p.cornerRefinementMaxIterations = 100
+    p.cornerRefinementMinAccuracy = 1e-3
+    return p
+
+
+def detect_markers(
+    image: NDArray[np.uint8], dictionary: str | Any, *, refine_subpix: bool = True
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """All markers of ``dictionary`` (a DICT_ name or a cv2.aruco.Dictionary) in a grey image.
+
+    Returns ids (M,) and corners (M, 4, 2) px (TL, TR, BR, BL of each marker), sorted by id.
+    """
+    img = check_grey(image)
+    d = aruco_dictionary(dictionary) if isinstance(dictionary, str) else dictionary
+    params = _detector_params() if refine_subpix else cv2.aruco.DetectorParameters()
+    corners, ids, _ = cv2.aruco.ArucoDetector(d, params).detectMarkers(img)
+    if ids is None or len(ids) == 0:
+        return np.zeros(0, np.int64), np.zeros((0, 4, 2))
+    ids_a = np.asarray(ids, dtype=np.int64).ravel()
+    C = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+    order = np.argsort(ids_a, kind="stable")
+    return ids_a[order], C[order]
+
+
+def _detect_charuco(img: NDArray[np.uint8], spec: CharucoSpec, mc: int) -> Detection:
+    board = make_board(spec)
+    detector = cv2.aruco.CharucoDetector(board, cv2.aruco.CharucoParameters(), _detector_params())
+    ch_corners, ch_ids, _, _ = detector.detectBoard(img)
+    if ch_ids is None or len(ch_ids) == 0:
+        return _empty(spec, mc)
+    _, img_pts = board.matchImagePoints(ch_corners, ch_ids)
+    ids = np.asarray(ch_ids, dtype=np.int64).ravel()
+    uv = np.asarray(img_pts, dtype=np.float64).reshape(-1, 2)
+    order = np.argsort(ids)
+    ids, uv = ids[order], uv[order]
+    return Detection(spec.to_string(), ids, uv, spec.object_points()[ids], mc)
+
+
+def _detect_grid(img: NDArray[np.uint8], spec: ArucoGridSpec, mc: int) -> Detection:
+    ids_m, C = detect_markers(img, spec.dictionary)
+    keep = (ids_m >= spec.first_id) & (ids_m < spec.first_id + spec.cols * spec.rows)
+    ids_m, C = ids_m[keep], C[keep]
+    # A marker id seen twice is a false detection of one of them: drop both.
+    uniq, counts = np.unique(ids_m, return_counts=True)
+    single = np.isin(ids_m, uniq[counts == 1])
+    ids_m, C = ids_m[single], C[single]
+    if len(ids_m) == 0:
+        return _empty(spec, mc)
+    board = make_board(spec)
+    _, img_pts = board.matchImagePoints(
+        [c.reshape(1, 4, 2).astype(np.float32) for c in C], ids_m.astype(np.int32)
+    )
+    uv = np.asarray(img_pts, dtype=np.float64).reshape(-1, 2)
+    ids = (4 * ids_m[:, None] + np.arange(4)[None, :]).ravel()
+    rows = 4 * (ids_m[:, None] - spec.first_id) + np.arange(4)[None, :]
+    P = spec.object_points()[rows.ravel()]
+    return Detection(spec.to_string(), ids, uv, P, mc)
+
+
+def _detect_single(img: NDArray[np.uint8], spec: ArucoSpec, mc: int) -> Detection:
+    ids_m, C = detect_markers(img, spec.dictionary)
+    hit = np.flatnonzero(ids_m == spec.marker_id)
+    if len(hit) != 1:  # absent, or ambiguous (two markers with this id): not found
+        return _empty(spec, mc)
+    uv = C[hit[0]]
+    return Detection(spec.to_string(), np.arange(4, dtype=np.int64), uv, spec.object_points(), mc)
