@@ -93,6 +93,7 @@ class IntrinsicsSolution:
     ``K`` (3, 3) px; ``distortion`` (n,) in OpenCV's order for ``model``; ``image_size`` (w, h)
     px; ``per_view_rms_px`` by view name (views used); ``K_std`` = standard deviations of
     (fx, fy, cx, cy) px (radtan models; NaN for fisheye); ``T_cam_target`` per view used;
+    ``image_points`` (N, 2) px and ``residuals_px`` (N, 2) px (projected - observed) per view;
     ``without_rejection`` is the solve on all usable views when any view was rejected.
     """
 
@@ -107,6 +108,8 @@ class IntrinsicsSolution:
     coverage: float
     K_std: NDArray[np.float64]
     T_cam_target: dict[str, FramedTransform]
+    image_points: dict[str, NDArray[np.float64]] = field(default_factory=dict, repr=False)
+    residuals_px: dict[str, NDArray[np.float64]] = field(default_factory=dict, repr=False)
     warnings: tuple[str, ...] = ()
     without_rejection: IntrinsicsSolution | None = field(default=None, repr=False)
 
@@ -201,9 +204,11 @@ def _solve_once(
 ) -> IntrinsicsSolution:
     K, D, poses, std = _calibrate(views, size, model, fix_aspect)
     per_view: dict[str, float] = {}
+    residuals: dict[str, NDArray[np.float64]] = {}
     sq_sum, n_sum = 0.0, 0
     for v, T in zip(views, poses, strict=True):
         r = _project(v.object_points, T, K, D, model) - v.image_points
+        residuals[v.name] = r
         sq = float(np.sum(r**2))
         per_view[v.name] = float(np.sqrt(sq / len(r)))
         sq_sum, n_sum = sq_sum + sq, n_sum + len(r)
@@ -221,6 +226,8 @@ def _solve_once(
         T_cam_target={
             v.name: FramedTransform("cam", "target", T) for v, T in zip(views, poses, strict=True)
         },
+        image_points={v.name: v.image_points for v in views},
+        residuals_px=residuals,
     )
 
 

@@ -1,0 +1,83 @@
+"""Target detection over many image files, in parallel across cores.
+
+Each image is read and detected in a worker process (OpenCV's detectors release little of the
+GIL and do not parallelise across threads on small machines), with OpenCV's own threading
+switched off in the workers so that N workers use N cores. A file that cannot be read is
+reported, not fatal: the calibration decides what too few views means.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+
+from registry.core.detect import Detection, detect_target
+from registry.core.targets import TargetSpec, parse_target_spec
+from registry.errors import InvalidInput
+from registry.io.images import read_grey
+
+__all__ = ["ImageDetection", "detect_images"]
+
+
+@dataclass(frozen=True)
+class ImageDetection:
+    """The detection in one file, or why there is none; ``image_size`` is (w, h) px."""
+
+    path: Path
+    detection: Detection | None
+    image_size: tuple[int, int] | None
+    error: str | None = None
+
+
+def _init_worker() -> None:
+    cv2.setNumThreads(1)
+
+
+def _detect_one(path: Path, spec_text: str, min_corners: int | None) -> ImageDetection:
+    try:
+        img = read_grey(path)
+    except InvalidInput as exc:
+        return ImageDetection(path, None, None, str(exc))
+    det = detect_target(img, parse_target_spec(spec_text), min_corners=min_corners)
+    return ImageDetection(path, det, (img.shape[1], img.shape[0]))
+
+
+def detect_images(
+    paths: Sequence[Path],
+    spec: TargetSpec,
+    *,
+    workers: int | None = None,
+    min_corners: int | None = None,
+    on_progress: Callable[[int], None] | None = None,
+) -> list[ImageDetection]:
+    """Detect ``spec`` in every file of ``paths``; results in the order of ``paths``.
+
+    ``workers`` defaults to the number of cores; 1 runs in this process (no pool).
+    ``on_progress(n)`` is called with the number of files finished since the last call.
+    """
+    n_workers = workers or os.cpu_count() or 1
+    text = spec.to_string()
+    if n_workers == 1 or len(paths) == 1:
+        out = []
+        for p in paths:
+            out.append(_detect_one(p, text, min_corners))
+            if on_progress:
+                on_progress(1)
+        return out
+    # forkserver, not fork: forking a process that already runs OpenCV's (or anyone's) threads
+    # can deadlock the child on a lock held by a thread that was not copied.
+    ctx = multiprocessing.get_context("forkserver")
+    with ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_init_worker) as pool:
+        futures = [pool.submit(_detect_one, p, text, min_corners) for p in paths]
+        results = []
+        for f in futures:
+            results.append(f.result())
+            if on_progress:
+                on_progress(1)
+    return results

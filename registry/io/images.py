@@ -1,0 +1,48 @@
+"""Calibration images on disk: list them from a folder or a glob, read them as grey frames."""
+
+from __future__ import annotations
+
+import glob as globlib
+import re
+from pathlib import Path
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from registry.errors import InvalidInput
+
+__all__ = ["IMAGE_SUFFIXES", "list_images", "read_grey"]
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
+
+
+def _natural_key(p: Path) -> tuple[object, ...]:
+    # img2 before img10: calibration sets are numbered without zero padding as often as with.
+    return tuple(int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name))
+
+
+def list_images(source: str | Path) -> list[Path]:
+    """Image files in folder ``source`` or matching glob ``source``, in natural order."""
+    p = Path(source)
+    if p.is_dir():
+        files = [f for f in p.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES and f.is_file()]
+    elif any(ch in str(source) for ch in "*?["):
+        files = [Path(f) for f in globlib.glob(str(source)) if Path(f).is_file()]
+    elif p.is_file():
+        files = [p]
+    else:
+        raise InvalidInput(f"no such image folder, file or glob: {source}")
+    if not files:
+        raise InvalidInput(f"no images found in {source} (looked for {', '.join(IMAGE_SUFFIXES)})")
+    return sorted(files, key=_natural_key)
+
+
+def read_grey(path: str | Path) -> NDArray[np.uint8]:
+    """The image at ``path`` as a 2-D uint8 grey frame (8-bit; 16-bit images are scaled)."""
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH)
+    if img is None:
+        raise InvalidInput(f"{path}: not a readable image (missing, truncated or not an image)")
+    if img.dtype == np.uint16:
+        img = np.right_shift(np.asarray(img, dtype=np.uint16), 8).astype(np.uint8)
+    return np.asarray(img, dtype=np.uint8)

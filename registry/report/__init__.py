@@ -1,0 +1,1 @@
+"""Self-contained HTML calibration reports with plots, for acceptance documents."""
