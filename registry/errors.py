@@ -14,20 +14,44 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── FrameMismatch                        composing T_a_b @ T_c_d with b != c
     │   ├── InvalidPoseFormat                    unknown or malformed robot pose format/values
     │   └── InvalidTargetSpec                    target spec string that does not parse
+    │   ├── InvalidArtefact                      payload/residuals/lineage that do not fit the kind
+    │   │   ├── MissingResiduals                 an artefact without the residuals of its kind
+    │   │   └── HandEyeFrameMismatch             transform frames that do not fit the setup
+    │   └── InvalidArtefactFile                  malformed/truncated YAML/JSON (names file+problem)
+    ├── ArtefactNotFound (LookupError)           nothing stored under that name
+    │   ├── StreamNotFound                       no stream (kind, camera, lens, part, gripper)
+    │   └── VersionNotFound                      no such version in an existing stream
+    ├── RegistryRefused (RuntimeError)           a registry operation refused by its rules
+    │   ├── NothingToRollBack                    rollback with no earlier active version
+    │   ├── AlreadyActive                        activating the version that is already active
+    │   └── AcceptanceGateFailed                 residuals over a gate; carries the gate(s)
+    ├── SchemaMismatch (RuntimeError)            DB unmigrated or newer than the code
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
-    └── ... (registry, monitor and pick-log errors are added beside these in their modules)
+    └── ... (monitor and pick-log errors are added beside these in their modules)
 """
 
 from __future__ import annotations
 
 __all__ = [
+    "AcceptanceGateFailed",
+    "AlreadyActive",
+    "ArtefactNotFound",
     "CalibrationError",
     "CalwatchError",
     "FrameMismatch",
+    "HandEyeFrameMismatch",
+    "InvalidArtefact",
+    "InvalidArtefactFile",
     "InvalidInput",
     "InvalidPoseFormat",
     "InvalidTargetSpec",
     "InvalidTransform",
+    "MissingResiduals",
+    "NothingToRollBack",
+    "RegistryRefused",
+    "SchemaMismatch",
+    "StreamNotFound",
+    "VersionNotFound",
 ]
 
 
@@ -77,3 +101,115 @@ class InvalidTargetSpec(InvalidInput):
 
 class CalibrationError(CalwatchError, RuntimeError):
     """A calibration solve failed or cannot give a trustworthy answer."""
+
+
+class InvalidArtefact(InvalidInput):
+    """An artefact whose payload, residuals or lineage do not fit its kind."""
+
+
+class MissingResiduals(InvalidArtefact):
+    """An artefact registered without (some of) the residuals of its kind: refused."""
+
+    def __init__(self, kind: str, missing: list[str]) -> None:
+        self.kind = kind
+        self.missing = list(missing)
+        super().__init__(
+            f"{kind} artefact has no residuals ({', '.join(self.missing)} missing): residuals "
+            "are mandatory; give them in the file or with the --rms-px/... options"
+        )
+
+
+class HandEyeFrameMismatch(InvalidArtefact):
+    """A hand-eye transform whose frames do not fit its setup."""
+
+    def __init__(self, setup: str, got: str, expected: str) -> None:
+        self.setup = setup
+        self.got = got
+        self.expected = expected
+        super().__init__(f"hand-eye setup {setup} needs {expected}, got {got}")
+
+
+class InvalidArtefactFile(InvalidInput):
+    """A calibration file that cannot be read: malformed, truncated or missing fields."""
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"cannot read {path}: {problem}")
+
+
+class ArtefactNotFound(CalwatchError, LookupError):
+    """Nothing stored under the name asked for."""
+
+
+class StreamNotFound(ArtefactNotFound):
+    """No stream with that kind and key (camera, lens, part, gripper)."""
+
+    def __init__(self, stream: str) -> None:
+        self.stream = stream
+        super().__init__(f"no {stream} in the registry")
+
+
+class VersionNotFound(ArtefactNotFound):
+    """The stream exists but has no such version."""
+
+    def __init__(self, stream: str, version: int, latest: int) -> None:
+        self.stream = stream
+        self.version = version
+        self.latest = latest
+        super().__init__(f"{stream} has no version {version} (versions are 1..{latest})")
+
+
+class RegistryRefused(CalwatchError, RuntimeError):
+    """A registry operation refused by the registry's rules (nothing was written)."""
+
+
+class NothingToRollBack(RegistryRefused):
+    """Rollback asked for, but there is no earlier active version to go back to."""
+
+    def __init__(self, stream: str, active: int | None) -> None:
+        self.stream = stream
+        self.active = active
+        now = "nothing is active" if active is None else f"version {active} is the only one"
+        super().__init__(
+            f"nothing to roll back in {stream}: {now} ever activated (use --to N to name one)"
+        )
+
+
+class AlreadyActive(RegistryRefused):
+    """Activating the version that is already the active one."""
+
+    def __init__(self, stream: str, version: int) -> None:
+        self.stream = stream
+        self.version = version
+        super().__init__(f"{stream} version {version} is already active")
+
+
+class AcceptanceGateFailed(RegistryRefused):
+    """Residuals over an acceptance gate; ``gates`` names each failing gate."""
+
+    def __init__(self, stream: str, version: int | None, gates: list[str], hint: str) -> None:
+        self.stream = stream
+        self.version = version
+        self.gates = list(gates)
+        what = stream if version is None else f"{stream} version {version}"
+        super().__init__(f"{what} fails acceptance gate(s) {'; '.join(self.gates)}: {hint}")
+
+
+class SchemaMismatch(CalwatchError, RuntimeError):
+    """The database schema is not the one this code expects."""
+
+    def __init__(self, url: str, current: str | None, expected: str, *, known: bool) -> None:
+        self.url = url
+        self.current = current
+        self.expected = expected
+        self.known = known
+        if current is None:
+            state, fix = "is not migrated (no schema revision)", "run `calwatch db upgrade`"
+        elif known:
+            state = f"is at schema revision {current}, older than this calwatch's {expected}"
+            fix = "run `calwatch db upgrade`"
+        else:
+            state = f"is at schema revision {current}, newer than this calwatch ({expected})"
+            fix = "upgrade calwatch; do not run `calwatch db upgrade` with this version"
+        super().__init__(f"database {url} {state}: {fix}")

@@ -1,0 +1,94 @@
+"""Engines for the registry: SQLite (embedded default) and PostgreSQL (psycopg 3).
+
+SQLite is opened in WAL mode with foreign keys on and a busy timeout, and with SQLAlchemy's
+transactional-DDL recipe (the driver's own implicit BEGIN is switched off and SQLAlchemy emits
+``BEGIN``): this makes failed migrations roll back and lets write transactions start with
+``BEGIN IMMEDIATE`` (connection option ``calwatch_write=True``), which serialises two processes
+writing at once instead of failing one with "database is locked" on lock upgrade.
+"""
+
+from __future__ import annotations
+
+import logging
+import sqlite3
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import Engine, create_engine, event
+from sqlalchemy.engine import Connection, make_url
+from sqlalchemy.exc import ArgumentError
+
+from registry.errors import InvalidInput
+
+__all__ = ["BUSY_TIMEOUT_S", "WRITE_OPTION", "is_sqlite", "make_engine", "redact_url"]
+
+log = logging.getLogger(__name__)
+
+BUSY_TIMEOUT_S = 30.0
+"""How long a SQLite writer waits for another process's write transaction to finish."""
+
+WRITE_OPTION = "calwatch_write"
+"""Connection execution option: the next transaction writes (SQLite: ``BEGIN IMMEDIATE``)."""
+
+
+def is_sqlite(engine: Engine) -> bool:
+    return engine.dialect.name == "sqlite"
+
+
+def redact_url(url: str) -> str:
+    """The URL with any password hidden, for messages."""
+    try:
+        return make_url(url).render_as_string(hide_password=True)
+    except ArgumentError:
+        return url
+
+
+def make_engine(url: str, *, create_dirs: bool = False) -> Engine:
+    """An engine for ``url`` (``sqlite:///PATH`` or ``postgresql+psycopg://...``).
+
+    ``create_dirs`` creates the parent folder of a SQLite file (only for the embedded default).
+    """
+    try:
+        parsed = make_url(url)
+    except ArgumentError as exc:
+        raise InvalidInput(
+            f"invalid database URL {url!r}: expected sqlite:///PATH or "
+            "postgresql+psycopg://USER@HOST:PORT/DB"
+        ) from exc
+    backend = parsed.get_backend_name()
+    if backend == "sqlite":
+        return _sqlite_engine(url, parsed.database, create_dirs=create_dirs)
+    if backend == "postgresql":
+        if parsed.get_driver_name() != "psycopg":
+            parsed = parsed.set(drivername="postgresql+psycopg")
+        return create_engine(parsed, pool_pre_ping=True)
+    raise InvalidInput(
+        f"unsupported database {backend!r} in {redact_url(url)}: use sqlite or postgresql"
+    )
+
+
+def _sqlite_engine(url: str, database: str | None, *, create_dirs: bool) -> Engine:
+    if database and database != ":memory:":
+        path = Path(database)
+        if create_dirs:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        elif not path.parent.is_dir():
+            raise InvalidInput(f"SQLite database folder {path.parent} does not exist")
+    engine = create_engine(url, connect_args={"timeout": BUSY_TIMEOUT_S})
+
+    @event.listens_for(engine, "connect")
+    def _on_connect(dbapi_conn: sqlite3.Connection, _record: Any) -> None:
+        dbapi_conn.isolation_level = None  # SQLAlchemy emits BEGIN itself (see _on_begin)
+        cur = dbapi_conn.cursor()
+        cur.execute("PRAGMA journal_mode=WAL")
+        cur.execute("PRAGMA foreign_keys=ON")
+        cur.execute(f"PRAGMA busy_timeout={int(BUSY_TIMEOUT_S * 1000)}")
+        cur.execute("PRAGMA synchronous=NORMAL")
+        cur.close()
+
+    @event.listens_for(engine, "begin")
+    def _on_begin(conn: Connection) -> None:
+        write = conn.get_execution_options().get(WRITE_OPTION, False)
+        conn.exec_driver_sql("BEGIN IMMEDIATE" if write else "BEGIN")
+
+    return engine

@@ -1,0 +1,119 @@
+"""Registry configuration: TOML section ``[registry]``, environment overrides, URL resolution.
+
+Precedence, highest first: explicit arguments (``--db``), environment (``CALWATCH_DB``,
+``CALWATCH_DATA_DIR``, ``CALWATCH_REGISTRY_<KEY>``), the config file's ``[registry]`` section,
+defaults. Unknown keys are refused. A config file that is named but missing is an error, never
+silent defaults.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pydantic import Field, ValidationError
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    TomlConfigSettingsSource,
+)
+
+from registry.artefacts import describe_validation_error
+from registry.errors import InvalidInput
+from registry.gates import GateThresholds
+
+__all__ = ["DbTarget", "RegistrySettings", "load_registry_settings", "resolve_db"]
+
+
+class RegistrySettings(BaseSettings):
+    """``[registry]`` keys. Gate thresholds are documented in :mod:`registry.gates`."""
+
+    model_config = SettingsConfigDict(
+        env_prefix="CALWATCH_REGISTRY_", extra="forbid", toml_table_header=("registry",)
+    )
+    db_url: str | None = Field(None, description="SQLAlchemy URL; default SQLite in data_dir")
+    data_dir: Path | None = Field(None, description="default $XDG_DATA_HOME/calwatch")
+    auto_migrate_default: bool = Field(
+        True, description="register creates+migrates a brand-new embedded default SQLite file"
+    )
+    intrinsics_rms_good_px: float = 0.3
+    intrinsics_rms_max_px: float = 0.5
+    hand_eye_consistency_good_mm: float = 1.0
+    hand_eye_consistency_max_mm: float = 3.0
+    hand_eye_consistency_max_deg: float = 1.5
+    grasp_error_max_mm: float | None = None
+    fiducial_noise_max_mm: float | None = None
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        return (init_settings, env_settings, TomlConfigSettingsSource(settings_cls))
+
+    def gates(self) -> GateThresholds:
+        return GateThresholds(**{k: getattr(self, k) for k in GateThresholds.model_fields})
+
+
+def load_registry_settings(config_path: str | Path | None) -> RegistrySettings:
+    """Read ``[registry]`` from ``config_path`` (must exist when given) plus the environment."""
+    if config_path is None:
+        try:
+            return RegistrySettings()
+        except ValidationError as exc:
+            raise InvalidInput(f"registry settings: {describe_validation_error(exc)}") from exc
+    path = Path(config_path)
+    if not path.is_file():
+        raise InvalidInput(f"config file {path} does not exist (given by --config/CALWATCH_CONFIG)")
+    try:
+        tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInput(f"config file {path} is not valid TOML: {exc}") from exc
+
+    class _FromFile(RegistrySettings):
+        model_config = SettingsConfigDict(toml_file=path)
+
+    try:
+        return _FromFile()
+    except ValidationError as exc:
+        raise InvalidInput(
+            f"config file {path} [registry]: {describe_validation_error(exc)}"
+        ) from exc
+
+
+@dataclass(frozen=True)
+class DbTarget:
+    """The resolved database URL, and whether it is the embedded default SQLite file."""
+
+    url: str
+    embedded_default: bool
+
+
+def resolve_db(
+    db_url: str | None, settings: RegistrySettings, env: Mapping[str, str] | None = None
+) -> DbTarget:
+    """``--db``/``CALWATCH_DB`` (``db_url``), else ``[registry] db_url``, else SQLite in data_dir.
+
+    data_dir is ``CALWATCH_DATA_DIR``, else ``[registry] data_dir``, else
+    ``$XDG_DATA_HOME/calwatch`` (``~/.local/share/calwatch``).
+    """
+    env = os.environ if env is None else env
+    if db_url:
+        return DbTarget(db_url, embedded_default=False)
+    if settings.db_url:
+        return DbTarget(settings.db_url, embedded_default=False)
+    data_dir: Any = env.get("CALWATCH_DATA_DIR") or settings.data_dir
+    if not data_dir:
+        xdg = env.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+        data_dir = Path(xdg) / "calwatch"
+    path = Path(data_dir).expanduser().resolve() / "calwatch.db"
+    return DbTarget(f"sqlite:///{path}", embedded_default=True)

@@ -1,0 +1,532 @@
+"""The Registry API: register, activate, roll back, and ask what was active when.
+
+Versions are immutable and numbered per stream; every change of the active pointer is an
+append-only event (register, activate, rollback) and the active version at any time is read from
+the events, never from a mutable pointer, so ``active_at(key, t_ns)`` answers forensic questions
+with the same code as ``active(key)``. Nothing is updated or deleted.
+
+Writes run in one transaction each (SQLite ``BEGIN IMMEDIATE``; PostgreSQL locks the stream row),
+so two processes registering into one stream get versions N and N+1, never a duplicate.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from sqlalchemy import Engine, Row, func, select
+from sqlalchemy.dialects.postgresql import insert as pg_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy.engine import Connection
+
+from registry.artefacts import (
+    Artefact,
+    ArtefactKind,
+    ArtefactVersion,
+    Provenance,
+    Status,
+    StreamKey,
+    canonical_json,
+)
+from registry.db.engine import WRITE_OPTION, make_engine
+from registry.db.migrate import check_schema
+from registry.db.tables import events, streams, versions
+from registry.errors import (
+    AcceptanceGateFailed,
+    AlreadyActive,
+    InvalidInput,
+    NothingToRollBack,
+    StreamNotFound,
+    VersionNotFound,
+)
+from registry.gates import GateThresholds, evaluate_gates
+from registry.history import Action, Event, RegisterResult, StreamStatus, rollback_target
+from registry.provenance import default_author, opencv_version, software_version
+
+__all__ = ["Registry"]
+
+log = logging.getLogger(__name__)
+
+
+def _key_values(key: StreamKey) -> dict[str, str]:
+    return {
+        "kind": key.kind.value,
+        "camera": key.camera,
+        "lens": key.lens,
+        "part": key.part or "",
+        "gripper": key.gripper or "",
+    }
+
+
+def _key_from_row(row: Row[Any]) -> StreamKey:
+    return StreamKey(
+        kind=ArtefactKind(row.kind),
+        camera=row.camera,
+        lens=row.lens,
+        part=row.part or None,
+        gripper=row.gripper or None,
+    )
+
+
+class Registry:
+    """The versioned calibration registry over one SQLAlchemy engine (SQLite or PostgreSQL).
+
+    ``clock`` returns int nanoseconds since the Unix epoch UTC; ``author`` defaults to the OS
+    user. Use :meth:`open` to build one from a URL with the schema checked.
+    """
+
+    def __init__(
+        self,
+        engine: Engine,
+        *,
+        gates: GateThresholds | None = None,
+        clock: Callable[[], int] = time.time_ns,
+        author: str | None = None,
+    ) -> None:
+        self.engine = engine
+        self.gates = gates or GateThresholds()
+        self._clock = clock
+        self._author = author
+        self._owns_engine = False
+
+    @classmethod
+    def open(cls, url: str, **kwargs: Any) -> Registry:
+        """Open ``url``; raise :class:`~registry.errors.SchemaMismatch` unless migrated to head."""
+        engine = make_engine(url)
+        try:
+            check_schema(engine)
+        except BaseException:
+            engine.dispose()
+            raise
+        reg = cls(engine, **kwargs)
+        reg._owns_engine = True
+        return reg
+
+    def close(self) -> None:
+        if self._owns_engine:
+            self.engine.dispose()
+
+    def __enter__(self) -> Registry:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------ transactions
+
+    @contextmanager
+    def _write(self) -> Iterator[Connection]:
+        with self.engine.connect() as conn:
+            conn.execution_options(**{WRITE_OPTION: True})
+            with conn.begin():
+                yield conn
+
+    @contextmanager
+    def _read(self) -> Iterator[Connection]:
+        with self.engine.connect() as conn, conn.begin():
+            yield conn
+
+    # ------------------------------------------------------------ writes
+
+    def register(
+        self,
+        artefact: Artefact,
+        *,
+        reason: str | None = None,
+        author: str | None = None,
+        activate: bool = True,
+        force: bool = False,
+        dataset_hash: str | None = None,
+        software: str | None = None,
+        opencv: str | None = None,
+    ) -> RegisterResult:
+        """Store ``artefact`` as the stream's next version and (by default) activate it.
+
+        Residuals are mandatory (:class:`~registry.errors.MissingResiduals`). A version that
+        fails a gate is stored with status rejected and not activated, unless ``force`` (which
+        needs a ``reason``). Lineage versions must exist.
+        """
+        report = evaluate_gates(artefact, self.gates)
+        if force and not (reason and reason.strip()):
+            raise InvalidInput("--force needs a --reason saying why the gate is overridden")
+        key = artefact.key
+        body = canonical_json(artefact.model_dump(mode="json"))
+        with self._write() as conn:
+            self._check_lineage(conn, artefact)
+            sid = self._ensure_stream(conn, key)
+            latest = self._latest(conn, sid)
+            active = self._active_version(conn, sid, None)
+            number = latest + 1
+            at = self._event_time(conn, sid)
+            activated = activate and (report.passed or force)
+            conn.execute(
+                versions.insert().values(
+                    stream_id=sid,
+                    version=number,
+                    content_hash=artefact.content_hash(),
+                    gate_failures="; ".join(report.failures),
+                    author=author or self._default_author(),
+                    reason=reason or "registered",
+                    created_ns=at,
+                    software_version=software or software_version(),
+                    opencv_version=opencv or opencv_version(),
+                    dataset_hash=dataset_hash,
+                    lineage_intrinsics_version=artefact.lineage.intrinsics_version,
+                    lineage_hand_eye_version=artefact.lineage.hand_eye_version,
+                    body=body,
+                )
+            )
+            event = self._append_event(
+                conn,
+                sid,
+                key,
+                Action.REGISTER,
+                number,
+                active,
+                number if activated else active,
+                forced=activated and not report.passed,
+                author=author,
+                reason=reason or "registered",
+                at=at,
+            )
+            stored = self._version(conn, sid, key, number, number if activated else active)
+        log.info("registered %s version %d (%s)", key, number, report.grade)
+        return RegisterResult(version=stored, event=event, report=report, activated=activated)
+
+    def activate(
+        self,
+        key: StreamKey,
+        version: int,
+        *,
+        reason: str,
+        author: str | None = None,
+        force: bool = False,
+    ) -> Event:
+        """Make ``version`` the active one; a rejected version needs ``force``."""
+        self._need_reason(reason)
+        with self._write() as conn:
+            sid = self._stream_id(conn, key, lock=True)
+            row = self._version_row(conn, sid, key, version)
+            active = self._active_version(conn, sid, None)
+            if active == version:
+                raise AlreadyActive(str(key), version)
+            if row.gate_failures and not force:
+                raise AcceptanceGateFailed(
+                    str(key), version, row.gate_failures.split("; "), "pass --force with a --reason"
+                )
+            return self._append_event(
+                conn,
+                sid,
+                key,
+                Action.ACTIVATE,
+                version,
+                active,
+                version,
+                forced=bool(row.gate_failures),
+                author=author,
+                reason=reason,
+                at=self._event_time(conn, sid),
+            )
+
+    def rollback(
+        self, key: StreamKey, *, reason: str, to: int | None = None, author: str | None = None
+    ) -> Event:
+        """Go back to the previously active version (or ``to``); itself an event."""
+        self._need_reason(reason)
+        with self._write() as conn:
+            sid = self._stream_id(conn, key, lock=True)
+            past = self._events(conn, sid, key)
+            active = past[-1].to_version if past else None
+            if to is not None:
+                row = self._version_row(conn, sid, key, to)
+                if to == active:
+                    raise AlreadyActive(str(key), to)
+                ever_active = any(e.to_version == to for e in past)
+                if row.gate_failures and not ever_active:
+                    raise AcceptanceGateFailed(
+                        str(key), to, row.gate_failures.split("; "), "use activate --force"
+                    )
+                target = to
+            else:
+                found = rollback_target(past)
+                if found is None:
+                    raise NothingToRollBack(str(key), active)
+                target = found
+            return self._append_event(
+                conn,
+                sid,
+                key,
+                Action.ROLLBACK,
+                target,
+                active,
+                target,
+                forced=False,
+                author=author,
+                reason=reason,
+                at=self._event_time(conn, sid),
+            )
+
+    # ------------------------------------------------------------ reads
+
+    def get(self, key: StreamKey, version: int | None = None) -> ArtefactVersion:
+        """``version`` of the stream; by default the active one, else the latest."""
+        with self._read() as conn:
+            sid = self._stream_id(conn, key)
+            active = self._active_version(conn, sid, None)
+            number = version or active or self._latest(conn, sid)
+            return self._version(conn, sid, key, number, active)
+
+    def versions(self, key: StreamKey) -> list[ArtefactVersion]:
+        """Every version of the stream, oldest first, with its current status."""
+        with self._read() as conn:
+            sid = self._stream_id(conn, key)
+            active = self._active_version(conn, sid, None)
+            rows = conn.execute(
+                select(versions).where(versions.c.stream_id == sid).order_by(versions.c.version)
+            ).all()
+            return [self._from_row(r, key, active) for r in rows]
+
+    def history(self, key: StreamKey) -> list[Event]:
+        """Every event of the stream, oldest first."""
+        with self._read() as conn:
+            return self._events(conn, self._stream_id(conn, key), key)
+
+    def active(self, key: StreamKey) -> ArtefactVersion | None:
+        return self.active_at(key, None)
+
+    def active_at(self, key: StreamKey, t_ns: int | None) -> ArtefactVersion | None:
+        """The version active at ``t_ns`` (int ns UTC; ``None`` = now), from the events."""
+        with self._read() as conn:
+            sid = self._stream_id(conn, key)
+            number = self._active_version(conn, sid, t_ns)
+            if number is None:
+                return None
+            current = number if t_ns is None else self._active_version(conn, sid, None)
+            return self._version(conn, sid, key, number, current)
+
+    def active_set_at(self, camera: str, t_ns: int | None = None) -> list[ArtefactVersion]:
+        """Every stream of ``camera`` with the version active at ``t_ns`` (streams without one
+        are left out). Raises :class:`StreamNotFound` for an unknown camera."""
+        found = [k for k in self.streams(camera=camera)]
+        if not found:
+            raise StreamNotFound(f"camera {camera}")
+        out = [self.active_at(k, t_ns) for k in found]
+        return [v for v in out if v is not None]
+
+    def streams(
+        self, *, camera: str | None = None, kind: ArtefactKind | None = None
+    ) -> list[StreamKey]:
+        query = select(streams).order_by(
+            streams.c.camera, streams.c.lens, streams.c.kind, streams.c.part, streams.c.gripper
+        )
+        if camera is not None:
+            query = query.where(streams.c.camera == camera)
+        if kind is not None:
+            query = query.where(streams.c.kind == kind.value)
+        with self._read() as conn:
+            return [_key_from_row(r) for r in conn.execute(query)]
+
+    def stale_reason(self, version: ArtefactVersion, t_ns: int | None = None) -> str | None:
+        """Why an active hand-eye or fiducial reference no longer fits the active calibration
+        of its camera+lens at ``t_ns`` (``None`` when it fits)."""
+        key, lineage = version.key, version.artefact.lineage
+        if key.kind not in (ArtefactKind.HAND_EYE, ArtefactKind.FIDUCIAL_REFERENCE):
+            return None
+        reasons = []
+        for kind, wanted in (
+            (ArtefactKind.INTRINSICS, lineage.intrinsics_version),
+            (ArtefactKind.HAND_EYE, lineage.hand_eye_version),
+        ):
+            if wanted is None:
+                continue
+            other = StreamKey(kind=kind, camera=key.camera, lens=key.lens)
+            with self._read() as conn:
+                sid = self._stream_id(conn, other, missing_ok=True)
+                now = None if sid is None else self._active_version(conn, sid, t_ns)
+            if now != wanted:
+                reasons.append(f"solved with {kind} v{wanted}, active is {_v(now)}")
+        return "; ".join(reasons) or None
+
+    def stale(self, t_ns: int | None = None) -> list[tuple[ArtefactVersion, str]]:
+        """Every active hand-eye / fiducial reference that is stale, with the reason."""
+        out = []
+        for kind in (ArtefactKind.HAND_EYE, ArtefactKind.FIDUCIAL_REFERENCE):
+            for key in self.streams(kind=kind):
+                v = self.active_at(key, t_ns)
+                reason = None if v is None else self.stale_reason(v, t_ns)
+                if v is not None and reason:
+                    out.append((v, reason))
+        return out
+
+    def status(self) -> list[StreamStatus]:
+        """One line per stream: versions, active, latest, rejected count, stale reason."""
+        out = []
+        for key in self.streams():
+            all_versions = self.versions(key)
+            active = next((v for v in all_versions if v.status is Status.ACTIVE), None)
+            out.append(
+                StreamStatus(
+                    key=key,
+                    versions=len(all_versions),
+                    latest=all_versions[-1].version,
+                    active=None if active is None else active.version,
+                    rejected=[v.version for v in all_versions if v.gate_failures],
+                    stale=None if active is None else self.stale_reason(active),
+                )
+            )
+        return out
+
+    # ------------------------------------------------------------ internals
+
+    def _default_author(self) -> str:
+        return self._author or default_author()
+
+    @staticmethod
+    def _need_reason(reason: str) -> None:
+        if not reason or not reason.strip():
+            raise InvalidInput("a --reason is required: say why the active version changes")
+
+    def _ensure_stream(self, conn: Connection, key: StreamKey) -> int:
+        values = {**_key_values(key), "created_ns": self._clock()}
+        ins = pg_insert if conn.dialect.name == "postgresql" else sqlite_insert
+        conn.execute(ins(streams).values(**values).on_conflict_do_nothing())
+        return int(self._stream_id(conn, key, lock=True))
+
+    def _stream_id(
+        self, conn: Connection, key: StreamKey, *, lock: bool = False, missing_ok: bool = False
+    ) -> Any:
+        query = select(streams.c.id).where(
+            *(getattr(streams.c, col) == val for col, val in _key_values(key).items())
+        )
+        sid = conn.execute(query.with_for_update() if lock else query).scalar_one_or_none()
+        if sid is None and not missing_ok:
+            raise StreamNotFound(str(key))
+        return sid
+
+    def _check_lineage(self, conn: Connection, artefact: Artefact) -> None:
+        key = artefact.key
+        for kind, number in (
+            (ArtefactKind.INTRINSICS, artefact.lineage.intrinsics_version),
+            (ArtefactKind.HAND_EYE, artefact.lineage.hand_eye_version),
+        ):
+            if number is not None:
+                other = StreamKey(kind=kind, camera=key.camera, lens=key.lens)
+                self._version_row(conn, self._stream_id(conn, other), other, number)
+
+    @staticmethod
+    def _latest(conn: Connection, sid: int) -> int:
+        latest = conn.execute(
+            select(func.max(versions.c.version)).where(versions.c.stream_id == sid)
+        ).scalar_one()
+        return int(latest or 0)
+
+    @staticmethod
+    def _active_version(conn: Connection, sid: int, t_ns: int | None) -> int | None:
+        query = select(events.c.to_version).where(events.c.stream_id == sid)
+        if t_ns is not None:
+            query = query.where(events.c.at_ns <= t_ns)
+        query = query.order_by(events.c.at_ns.desc(), events.c.id.desc()).limit(1)
+        value = conn.execute(query).scalar_one_or_none()
+        return None if value is None else int(value)
+
+    def _event_time(self, conn: Connection, sid: int) -> int:
+        # Strictly after the stream's last event even if the wall clock stepped back (NTP).
+        last = conn.execute(
+            select(func.max(events.c.at_ns)).where(events.c.stream_id == sid)
+        ).scalar_one()
+        now = self._clock()
+        return now if last is None or now > last else int(last) + 1
+
+    def _version_row(self, conn: Connection, sid: int, key: StreamKey, number: int) -> Row[Any]:
+        row = conn.execute(
+            select(versions).where(versions.c.stream_id == sid, versions.c.version == number)
+        ).one_or_none()
+        if row is None:
+            raise VersionNotFound(str(key), number, self._latest(conn, sid))
+        return row
+
+    def _version(
+        self, conn: Connection, sid: int, key: StreamKey, number: int, active: int | None
+    ) -> ArtefactVersion:
+        return self._from_row(self._version_row(conn, sid, key, number), key, active)
+
+    @staticmethod
+    def _from_row(row: Row[Any], key: StreamKey, active: int | None) -> ArtefactVersion:
+        failures = tuple(row.gate_failures.split("; ")) if row.gate_failures else ()
+        if row.version == active:
+            status = Status.ACTIVE
+        else:
+            status = Status.REJECTED if failures else Status.INACTIVE
+        return ArtefactVersion(
+            artefact=Artefact.model_validate_json(row.body),
+            version=row.version,
+            content_hash=row.content_hash,
+            provenance=Provenance(
+                author=row.author,
+                reason=row.reason,
+                created_ns=row.created_ns,
+                software_version=row.software_version,
+                opencv_version=row.opencv_version,
+                dataset_hash=row.dataset_hash,
+            ),
+            status=status,
+            gate_failures=failures,
+        )
+
+    @staticmethod
+    def _events(conn: Connection, sid: int, key: StreamKey) -> list[Event]:
+        rows = conn.execute(
+            select(events).where(events.c.stream_id == sid).order_by(events.c.at_ns, events.c.id)
+        ).all()
+        return [
+            Event(
+                key=key,
+                action=Action(r.action),
+                version=r.version,
+                from_version=r.from_version,
+                to_version=r.to_version,
+                forced=r.forced,
+                author=r.author,
+                reason=r.reason,
+                at_ns=r.at_ns,
+            )
+            for r in rows
+        ]
+
+    def _append_event(
+        self,
+        conn: Connection,
+        sid: int,
+        key: StreamKey,
+        action: Action,
+        version: int,
+        from_version: int | None,
+        to_version: int | None,
+        *,
+        forced: bool,
+        author: str | None,
+        reason: str,
+        at: int,
+    ) -> Event:
+        event = Event(
+            key=key,
+            action=action,
+            version=version,
+            from_version=from_version,
+            to_version=to_version,
+            forced=forced,
+            author=author or self._default_author(),
+            reason=reason,
+            at_ns=at,
+        )
+        conn.execute(
+            events.insert().values(stream_id=sid, **event.model_dump(mode="json", exclude={"key"}))
+        )
+        return event
+
+
+def _v(number: int | None) -> str:
+    return "none" if number is None else f"v{number}"
