@@ -19,7 +19,19 @@ __all__ = ["cli", "main"]
 
 # "module:attribute" of each top-level command, in the order `calwatch --help` lists them.
 # Imported lazily only to keep the list in one place; every entry must exist.
-COMMANDS: list[str] = []
+COMMANDS: list[str] = [
+    "cli.db_cmd:db",
+    "cli.register_cmd:register",
+    "cli.registry_cmds:list_cmd",
+    "cli.registry_cmds:show",
+    "cli.registry_cmds:history",
+    "cli.registry_cmds:activate",
+    "cli.registry_cmds:rollback",
+    "cli.registry_cmds:diff",
+    "cli.registry_cmds:export",
+    "cli.registry_cmds:active",
+    "cli.registry_cmds:status",
+]
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

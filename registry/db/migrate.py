@@ -25,6 +25,7 @@ __all__ = [
     "current_revision",
     "downgrade",
     "head_revision",
+    "is_known_revision",
     "upgrade",
 ]
 
@@ -86,5 +87,12 @@ def check_schema(engine: Engine) -> None:
     current = current_revision(engine)
     if current == head:
         return
-    known = {rev.revision for rev in ScriptDirectory(_script_location()).walk_revisions()}
-    raise SchemaMismatch(redact_url(str(engine.url)), current, head, known=current in known)
+    raise SchemaMismatch(
+        redact_url(str(engine.url)), current, head, known=is_known_revision(current)
+    )
+
+
+def is_known_revision(revision: str | None) -> bool:
+    """Whether this code has a migration ``revision`` (a newer database's is unknown)."""
+    revisions = {rev.revision for rev in ScriptDirectory(_script_location()).walk_revisions()}
+    return revision in revisions

@@ -1,0 +1,196 @@
+"""``calwatch register KIND --camera S --lens L FILE``: store the next version of a stream.
+
+Residual options are generated from the residual models (``--rms-px``, ``--coverage``,
+``--consistency-mean-mm``, ``--error-mm`` ...), so every residual field has exactly one option
+and the help never drifts from the models.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, get_args
+
+import click
+
+from cli.context import CliContext
+from cli.registry_opts import key_options, make_key, open_registry
+from cli.render import emit, json_option, short_hash
+from registry.artefacts import ArtefactKind, HandEyeSetup, Lineage, StreamKey
+from registry.errors import AcceptanceGateFailed, InvalidArtefactFile, InvalidInput
+from registry.io.formats import FileFormat
+from registry.io.importer import ImportOptions, import_artefact, residual_fields
+from registry.store import Registry
+
+__all__ = ["register"]
+
+_RESIDUAL_OPTIONS: dict[str, ArtefactKind] = {
+    name: kind for kind in ArtefactKind for name in residual_fields(kind)
+}
+
+
+def _is_sequence(kind: ArtefactKind, name: str) -> bool:
+    annotation = residual_fields(kind)[name].annotation
+    return getattr(annotation, "__origin__", None) is tuple or tuple in get_args(annotation)
+
+
+def _residual_options(fn: Any) -> Any:
+    for name, kind in reversed(list(_RESIDUAL_OPTIONS.items())):
+        field = residual_fields(kind)[name]
+        extra = " (comma-separated)" if _is_sequence(kind, name) else ""
+        doc = f"{kind} residual {name}{extra}."
+        if field.description:
+            doc = f"{kind} residual: {field.description}{extra}."
+        fn = click.option(f"--{name.replace('_', '-')}", name, default=None, help=doc)(fn)
+    return fn
+
+
+def _given_residuals(kind: ArtefactKind, values: dict[str, str | None]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name, text in values.items():
+        if text is None:
+            continue
+        owner = _RESIDUAL_OPTIONS[name]
+        if owner is not kind:
+            raise InvalidInput(f"--{name.replace('_', '-')} is a {owner} residual, not {kind}")
+        out[name] = (
+            [v.strip() for v in text.split(",") if v.strip()] if _is_sequence(kind, name) else text
+        )
+    return out
+
+
+def _default_lineage(
+    reg: Registry, key: StreamKey, intrinsics: int | None, hand_eye: int | None
+) -> Lineage:
+    """Lineage from the options, else the versions active now for the same camera+lens."""
+    if key.kind not in (ArtefactKind.HAND_EYE, ArtefactKind.FIDUCIAL_REFERENCE):
+        if intrinsics or hand_eye:
+            raise InvalidInput(f"{key.kind} artefacts have no lineage options")
+        return Lineage()
+    needed = [("intrinsics", ArtefactKind.INTRINSICS, intrinsics)]
+    if key.kind is ArtefactKind.FIDUCIAL_REFERENCE:
+        needed.append(("hand-eye", ArtefactKind.HAND_EYE, hand_eye))
+    elif hand_eye:
+        raise InvalidInput("a hand-eye's lineage is its intrinsics version only")
+    found: dict[str, int] = {}
+    for label, kind, option in needed:
+        given = option
+        if given is None:
+            other = StreamKey(kind=kind, camera=key.camera, lens=key.lens)
+            active = reg.active(other) if other in reg.streams(camera=key.camera) else None
+            if active is None:
+                raise InvalidInput(
+                    f"no active {label} for camera {key.camera} lens {key.lens}: register it "
+                    f"first or pass --{label}-version"
+                )
+            given = active.version
+        found[label] = given
+    return Lineage(intrinsics_version=found["intrinsics"], hand_eye_version=found.get("hand-eye"))
+
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InvalidArtefactFile(str(path), f"not UTF-8 text ({exc.reason})") from exc
+
+
+@click.command()
+@key_options
+@click.argument("file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice([f.value for f in FileFormat if f is not FileFormat.OPENCV_JSON]),
+    default=FileFormat.CALWATCH_JSON.value,
+    show_default=True,
+    help="File format (opencv reads FileStorage YAML and JSON).",
+)
+@click.option("--setup", type=click.Choice([s.value for s in HandEyeSetup]), default=None)
+@click.option("--robot", default=None, help="Robot name (hand-eye from a tf line).")
+@click.option("--cell", default=None, help="Cell name (hand-eye from a tf line).")
+@click.option(
+    "--target-spec", default=None, help="Board used (intrinsics), e.g. chessboard:9x6:0.025."
+)
+@click.option("--intrinsics-version", type=int, default=None, help="Lineage; default: active.")
+@click.option("--hand-eye-version", type=int, default=None, help="Lineage; default: active.")
+@click.option("--dataset-hash", default=None, help="Hash of the dataset it was solved from.")
+@click.option("--reason", default=None, help="Why this version (required with --force).")
+@click.option("--no-activate", is_flag=True, help="Store without activating.")
+@click.option("--force", is_flag=True, help="Activate even if an acceptance gate fails.")
+@_residual_options
+@json_option
+@click.pass_obj
+def register(
+    obj: CliContext,
+    /,
+    kind: str,
+    camera: str,
+    lens: str,
+    part: str | None,
+    gripper: str | None,
+    file: Path,
+    fmt: str,
+    setup: str | None,
+    robot: str | None,
+    cell: str | None,
+    target_spec: str | None,
+    intrinsics_version: int | None,
+    hand_eye_version: int | None,
+    dataset_hash: str | None,
+    reason: str | None,
+    no_activate: bool,
+    force: bool,
+    as_json: bool,
+    **residuals: str | None,
+) -> None:
+    """Register FILE as the next version of a stream (and activate it unless gates fail)."""
+    key = make_key(kind, camera, lens, part, gripper)
+    file_format = FileFormat(fmt)
+    text = _read(file)
+    with open_registry(obj, create_default=True) as reg:
+        lineage = Lineage()
+        if file_format is not FileFormat.CALWATCH_JSON:
+            lineage = _default_lineage(reg, key, intrinsics_version, hand_eye_version)
+        elif intrinsics_version or hand_eye_version:
+            lineage = Lineage(
+                intrinsics_version=intrinsics_version, hand_eye_version=hand_eye_version
+            )
+        opts = ImportOptions(
+            setup=HandEyeSetup(setup) if setup else None,
+            robot=robot,
+            cell=cell,
+            target_spec=target_spec,
+            residuals=_given_residuals(key.kind, residuals),
+            lineage=lineage,
+        )
+        imported = import_artefact(text, str(file), file_format, key, opts)
+        result = reg.register(
+            imported.artefact,
+            reason=reason,
+            activate=not no_activate,
+            force=force,
+            dataset_hash=dataset_hash or imported.dataset_hash,
+            software=imported.software,
+            opencv=imported.opencv,
+        )
+    v = result.version
+    event = result.event
+
+    def human() -> str:
+        gate = result.report.grade.value
+        if result.report.failures:
+            gate += f" ({'; '.join(result.report.failures)})"
+        state = "active" if result.activated else f"not activated (active: {event.to_version})"
+        return (
+            f"registered {key} version {v.version} {short_hash(v.content_hash)}: "
+            f"gates {gate}; {state}"
+        )
+
+    emit(result, as_json, human)
+    if not result.report.passed and not no_activate and not force:
+        raise AcceptanceGateFailed(
+            str(key),
+            v.version,
+            list(result.report.failures),
+            "stored as rejected, not activated (activate --force --reason TEXT to use it)",
+        )

@@ -1,0 +1,439 @@
+"""Registry commands: list, show, history, activate, rollback, diff, export, active, status."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import click
+
+from cli.context import CliContext
+from cli.registry_opts import key_options, make_key, open_registry, parse_kind
+from cli.render import emit, format_ns, json_option, parse_iso_ns, short_hash, table
+from registry.artefacts import (
+    ArtefactVersion,
+    GraspPayload,
+    HandEyePayload,
+    IntrinsicsPayload,
+    IntrinsicsResiduals,
+)
+from registry.diff import WORKING_DISTANCE_M, IntrinsicsDiff, TransformDiff, diff_versions
+from registry.errors import InvalidInput
+from registry.history import Event
+from registry.io.calwatch_json import dump_artefact_version
+from registry.io.camera_info import write_camera_info
+from registry.io.formats import FileFormat
+from registry.io.opencv_storage import write_opencv_storage
+from registry.io.tf import format_static_transform
+
+__all__ = [
+    "activate",
+    "active",
+    "diff",
+    "export",
+    "history",
+    "list_cmd",
+    "rollback",
+    "show",
+    "status",
+]
+
+
+def _version_row(v: ArtefactVersion) -> list[object]:
+    k = v.key
+    return [
+        k.kind.value,
+        k.camera,
+        k.lens,
+        k.part,
+        v.version,
+        v.status.value,
+        format_ns(v.provenance.created_ns),
+        v.provenance.author,
+        short_hash(v.content_hash),
+        v.provenance.reason,
+    ]
+
+
+_VERSION_HEADERS = [
+    "kind",
+    "camera",
+    "lens",
+    "part",
+    "ver",
+    "status",
+    "created",
+    "author",
+    "hash",
+    "reason",
+]
+
+
+@click.command("list")
+@click.option("--camera", default=None, help="Only this camera serial.")
+@click.option("--kind", default=None, help="Only this kind.")
+@json_option
+@click.pass_obj
+def list_cmd(obj: CliContext, camera: str | None, kind: str | None, as_json: bool) -> None:
+    """List every version of every stream (filtered by camera and kind)."""
+    wanted = parse_kind(kind) if kind else None
+    with open_registry(obj) as reg:
+        found = [v for k in reg.streams(camera=camera, kind=wanted) for v in reg.versions(k)]
+    emit(found, as_json, lambda: table(_VERSION_HEADERS, [_version_row(v) for v in found]))
+
+
+def _describe(v: ArtefactVersion, stale: str | None) -> str:
+    p, prov = v.artefact.payload, v.provenance
+    lines = [
+        f"{v.key} version {v.version} [{v.status.value}]" + (f" STALE: {stale}" if stale else ""),
+        f"  hash      {v.content_hash}",
+        f"  created   {format_ns(prov.created_ns)} by {prov.author}: {prov.reason}",
+        f"  software  {prov.software_version}, {prov.opencv_version}",
+    ]
+    if prov.dataset_hash:
+        lines.append(f"  dataset   {prov.dataset_hash}")
+    if v.gate_failures:
+        lines.append(f"  gates     failed: {'; '.join(v.gate_failures)}")
+    lin = v.artefact.lineage
+    if lin.intrinsics_version or lin.hand_eye_version:
+        lines.append(
+            f"  lineage   intrinsics v{lin.intrinsics_version}"
+            + (f", hand-eye v{lin.hand_eye_version}" if lin.hand_eye_version else "")
+        )
+    if isinstance(p, IntrinsicsPayload):
+        K = p.K
+        lines += [
+            f"  image     {p.image_width_px}x{p.image_height_px} px",
+            f"  K         fx {K[0][0]!r} fy {K[1][1]!r} cx {K[0][2]!r} cy {K[1][2]!r}",
+            f"  dist      {p.distortion_model.value} {list(p.distortion)}",
+        ]
+    else:
+        T = p.transform
+        x, y, z = (T.t * 1000.0).tolist()
+        lines.append(
+            f"  {T.name:9} t [{x:.3f}, {y:.3f}, {z:.3f}] mm; "
+            f"tf {format_static_transform(T).strip()}"
+        )
+        if isinstance(p, HandEyePayload):
+            lines.append(f"  setup     {p.setup.value}, robot {p.robot}, cell {p.cell}")
+    if v.artefact.residuals is not None:
+        res = v.artefact.residuals.model_dump(exclude={"kind"})
+        lines.append("  residuals " + ", ".join(f"{k}={val}" for k, val in res.items()))
+    return "\n".join(lines)
+
+
+@click.command()
+@key_options
+@click.option("--version", "number", type=int, default=None, help="Default: active, else latest.")
+@json_option
+@click.pass_obj
+def show(
+    obj: CliContext,
+    kind: str,
+    camera: str,
+    lens: str,
+    part: str | None,
+    gripper: str | None,
+    number: int | None,
+    as_json: bool,
+) -> None:
+    """Show one version in full."""
+    key = make_key(kind, camera, lens, part, gripper)
+    with open_registry(obj) as reg:
+        v = reg.get(key, number)
+        stale = reg.stale_reason(v) if v.status.value == "active" else None
+    emit({"version": v, "stale": stale}, as_json, lambda: _describe(v, stale))
+
+
+def _event_row(e: Event) -> list[object]:
+    return [
+        format_ns(e.at_ns),
+        e.action.value,
+        e.version,
+        e.from_version,
+        e.to_version,
+        "yes" if e.forced else "",
+        e.author,
+        e.reason,
+    ]
+
+
+@click.command()
+@key_options
+@json_option
+@click.pass_obj
+def history(
+    obj: CliContext,
+    kind: str,
+    camera: str,
+    lens: str,
+    part: str | None,
+    gripper: str | None,
+    as_json: bool,
+) -> None:
+    """Every event of a stream: register, activate, rollback (who, when, from, to, why)."""
+    key = make_key(kind, camera, lens, part, gripper)
+    with open_registry(obj) as reg:
+        events = reg.history(key)
+    headers = ["at", "action", "ver", "from", "to", "forced", "author", "reason"]
+    emit(events, as_json, lambda: table(headers, [_event_row(e) for e in events]))
+
+
+@click.command()
+@key_options
+@click.option("--version", "number", type=int, required=True)
+@click.option("--reason", required=True, help="Why the active version changes.")
+@click.option("--force", is_flag=True, help="Activate a version that failed a gate.")
+@json_option
+@click.pass_obj
+def activate(
+    obj: CliContext,
+    kind: str,
+    camera: str,
+    lens: str,
+    part: str | None,
+    gripper: str | None,
+    number: int,
+    reason: str,
+    force: bool,
+    as_json: bool,
+) -> None:
+    """Make a version the active one (an event)."""
+    key = make_key(kind, camera, lens, part, gripper)
+    with open_registry(obj) as reg:
+        e = reg.activate(key, number, reason=reason, force=force)
+    emit(e, as_json, lambda: f"{key}: active {e.from_version} -> {e.to_version}")
+
+
+@click.command()
+@key_options
+@click.option(
+    "--to", "to", type=int, default=None, help="Version to go back to (default: previous)."
+)
+@click.option("--reason", required=True, help="Why.")
+@json_option
+@click.pass_obj
+def rollback(
+    obj: CliContext,
+    kind: str,
+    camera: str,
+    lens: str,
+    part: str | None,
+    gripper: str | None,
+    to: int | None,
+    reason: str,
+    as_json: bool,
+) -> None:
+    """Go back to the previously active version (or --to N); itself an event."""
+    key = make_key(kind, camera, lens, part, gripper)
+    with open_registry(obj) as reg:
+        e = reg.rollback(key, to=to, reason=reason)
+    emit(e, as_json, lambda: f"{key}: rolled back {e.from_version} -> {e.to_version}")
+
+
+def _diff_text(d: IntrinsicsDiff | TransformDiff) -> str:
+    if isinstance(d, IntrinsicsDiff):
+        dd = (
+            "models differ"
+            if d.d_distortion is None
+            else ", ".join(f"{x:+.6g}" for x in d.d_distortion)
+        )
+        return "\n".join(
+            [
+                f"v{d.a} -> v{d.b}",
+                f"  ΔK        fx {d.d_fx_px:+.4f}  fy {d.d_fy_px:+.4f}  "
+                f"cx {d.d_cx_px:+.4f}  cy {d.d_cy_px:+.4f} px",
+                f"  Δdist     {dd}",
+                f"  pixels    max {d.displacement_max_px:.4f} px, rms "
+                f"{d.displacement_rms_px:.4f} px (undistort with A, project with B)",
+            ]
+        )
+    dx, dy, dz = d.d_translation_mm
+    lines = [
+        f"v{d.a} -> v{d.b} ({d.frames})",
+        f"  Δt        {d.translation_mm:.3f} mm  [{dx:+.3f}, {dy:+.3f}, {dz:+.3f}]",
+        f"  Δrotation {d.rotation_deg:.4f} deg",
+    ]
+    if d.displacement_at_working_distance_mm is not None:
+        lines.append(
+            f"  at {d.working_distance_m} m on the optical axis: "
+            f"{d.displacement_at_working_distance_mm:.3f} mm"
+        )
+    return "\n".join(lines)
+
+
+@click.command()
+@key_options
+@click.argument("a", type=int)
+@click.argument("b", type=int)
+@click.option(
+    "--working-distance-m",
+    type=float,
+    default=WORKING_DISTANCE_M,
+    show_default=True,
+    help="Hand-eye: distance along the optical axis for the displacement.",
+)
+@json_option
+@click.pass_obj
+def diff(
+    obj: CliContext,
+    kind: str,
+    camera: str,
+    lens: str,
+    part: str | None,
+    gripper: str | None,
+    a: int,
+    b: int,
+    working_distance_m: float,
+    as_json: bool,
+) -> None:
+    """What changes from version A to version B (ΔK, Δdist, pixels; ΔX in mm and deg)."""
+    key = make_key(kind, camera, lens, part, gripper)
+    with open_registry(obj) as reg:
+        va, vb = reg.get(key, a), reg.get(key, b)
+    d = diff_versions(va, vb, working_distance_m)
+    emit(d, as_json, lambda: _diff_text(d))
+
+
+def _export_text(v: ArtefactVersion, fmt: FileFormat) -> str:
+    p = v.artefact.payload
+    if fmt is FileFormat.CALWATCH_JSON:
+        return dump_artefact_version(v)
+    if fmt is FileFormat.TF:
+        if not isinstance(p, (HandEyePayload, GraspPayload)):
+            raise InvalidInput(f"--format tf exports hand-eye and grasp, not {v.key.kind}")
+        return format_static_transform(p.transform)
+    if not isinstance(p, IntrinsicsPayload):
+        raise InvalidInput(f"--format {fmt} exports intrinsics, not {v.key.kind}")
+    if fmt is FileFormat.CAMERA_INFO:
+        return write_camera_info(p, v.key.camera)
+    res = v.artefact.residuals
+    rms = res.rms_px if isinstance(res, IntrinsicsResiduals) else None
+    per_view = res.per_view_px if isinstance(res, IntrinsicsResiduals) else ()
+    used = res.views_used if isinstance(res, IntrinsicsResiduals) else None
+    return write_opencv_storage(
+        p,
+        rms_px=rms,
+        per_view_px=per_view,
+        views_used=used,
+        json=fmt is FileFormat.OPENCV_JSON,
+        comment={
+            "calwatch_camera": v.key.camera,
+            "calwatch_lens": v.key.lens,
+            "calwatch_version": str(v.version),
+            "calwatch_content_hash": v.content_hash,
+        },
+    )
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file and rename: never half a file."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as out:
+            out.write(text)
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@click.command()
+@key_options
+@click.option("--version", "number", type=int, default=None, help="Default: active, else latest.")
+@click.option(
+    "--format",
+    "fmt",
+    required=True,
+    type=click.Choice([f.value for f in FileFormat]),
+    help="calwatch-json (any kind), camera-info / opencv / opencv-json (intrinsics), "
+    "tf (hand-eye, grasp).",
+)
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None)
+@click.pass_obj
+def export(
+    obj: CliContext,
+    kind: str,
+    camera: str,
+    lens: str,
+    part: str | None,
+    gripper: str | None,
+    number: int | None,
+    fmt: str,
+    output: Path | None,
+) -> None:
+    """Export a version as a file (stdout without -o)."""
+    key = make_key(kind, camera, lens, part, gripper)
+    with open_registry(obj) as reg:
+        v = reg.get(key, number)
+    text = _export_text(v, FileFormat(fmt))
+    if output is None:
+        click.echo(text, nl=False)
+    else:
+        _write_atomic(output, text)
+        click.echo(f"wrote {key} version {v.version} as {fmt} to {output}", err=True)
+
+
+@click.command()
+@click.option("--camera", required=True, help="Camera serial.")
+@click.option("--at", "at", default=None, help="ISO 8601 time with offset (default: now).")
+@json_option
+@click.pass_obj
+def active(obj: CliContext, camera: str, at: str | None, as_json: bool) -> None:
+    """Every stream of a camera with the version active at a time."""
+    t_ns = parse_iso_ns(at) if at else None
+    with open_registry(obj) as reg:
+        found = reg.active_set_at(camera, t_ns)
+        stale = {v.key: reg.stale_reason(v, t_ns) for v in found}
+    rows = [
+        [
+            v.key.kind.value,
+            v.key.lens,
+            v.key.part,
+            v.version,
+            short_hash(v.content_hash),
+            stale[v.key] and f"STALE: {stale[v.key]}",
+        ]
+        for v in found
+    ]
+    when = at or "now"
+    data = {
+        "camera": camera,
+        "at_ns": t_ns,
+        "active": [{"version": v, "stale": stale[v.key]} for v in found],
+    }
+
+    def human() -> str:
+        if not found:
+            return f"camera {camera}: nothing active at {when}"
+        head = f"camera {camera}, active at {when}:\n"
+        return head + table(["kind", "lens", "part", "ver", "hash", "flags"], rows)
+
+    emit(data, as_json, human)
+
+
+@click.command()
+@json_option
+@click.pass_obj
+def status(obj: CliContext, as_json: bool) -> None:
+    """Streams, active versions, stale and rejected flags."""
+    with open_registry(obj) as reg:
+        found = reg.status()
+    rows = [
+        [
+            s.key.kind.value,
+            s.key.camera,
+            s.key.lens,
+            s.key.part,
+            s.active,
+            s.latest,
+            ",".join(map(str, s.rejected)) or None,
+            s.stale and f"STALE: {s.stale}",
+        ]
+        for s in found
+    ]
+    headers = ["kind", "camera", "lens", "part", "active", "latest", "rejected", "flags"]
+    emit(found, as_json, lambda: table(headers, rows) if found else "registry is empty")
