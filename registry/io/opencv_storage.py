@@ -121,6 +121,8 @@ def read_opencv_storage(text: str, source: str) -> OpenCVCalibration:
         rms = _number(fs, "avg_reprojection_error", source, required=False)
         per_view = _mat(fs, "per_view_reprojection_errors", source, required=False)
         nframes = _number(fs, "nframes", source, required=False)
+        spec_node = fs.getNode("target_spec")
+        spec = spec_node.string() if spec_node.isString() else None
     finally:
         fs.release()
     try:
@@ -130,6 +132,7 @@ def read_opencv_storage(text: str, source: str) -> OpenCVCalibration:
             distortion=tuple(float(v) for v in coeffs),
             image_width_px=int(width or 0),
             image_height_px=int(height or 0),
+            target_spec=spec or None,
         )
     except ValidationError as exc:
         raise InvalidArtefactFile(source, describe_validation_error(exc)) from exc
@@ -161,6 +164,8 @@ def write_opencv_storage(
     fs.write(
         "distortion_coefficients", np.array(payload.distortion, dtype=np.float64).reshape(-1, 1)
     )
+    if payload.target_spec:
+        fs.write("target_spec", payload.target_spec)
     if rms_px is not None:
         fs.write("avg_reprojection_error", rms_px)
     if per_view_px:

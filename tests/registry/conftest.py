@@ -1,0 +1,1 @@
+from tests.registry.dbs import db_url, engine, migrated_url  # noqa: F401
