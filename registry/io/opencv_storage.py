@@ -48,8 +48,11 @@ def _parse_problem(exc: BaseException) -> str:
     found = re.search(r"\(-\d+:[^)]*\) \w+ in function '.*?\((\d+)\): (.*)'", text, re.S)
     if found:
         return f"line {found.group(1)}: {found.group(2).strip()}"
-    first = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
-    return first
+    assertion = re.search(r"\(-215:Assertion failed\) (.*?) in function '(.*?)'", text)
+    if assertion:
+        return f"OpenCV's check {assertion.group(1)} failed (truncated or not FileStorage?)"
+    lines = text.strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
 
 
 def _open(text: str, source: str) -> Any:
@@ -93,38 +96,48 @@ def read_opencv_storage(text: str, source: str) -> OpenCVCalibration:
     """Intrinsics from OpenCV FileStorage YAML/JSON ``text``."""
     fs = _open(text, source)
     try:
-        K = _mat(fs, "camera_matrix", source)
-        D = _mat(fs, "distortion_coefficients", source)
-        assert K is not None and D is not None  # required=True
-        if K.shape != (3, 3):
-            raise InvalidArtefactFile(source, f"camera_matrix is {K.shape}, expected (3, 3)")
-        width = _number(fs, "image_width", source)
-        height = _number(fs, "image_height", source)
-        named = fs.getNode("distortion_model")
-        coeffs = D.reshape(-1)
-        if not named.empty() and named.isString():
-            model_name = named.string()
-            try:
-                model = DistortionModel(model_name)
-            except ValueError as exc:
-                raise InvalidArtefactFile(
-                    source,
-                    f"distortion_model {model_name!r} is not one of "
-                    f"{', '.join(m.value for m in DistortionModel)}",
-                ) from exc
-        elif coeffs.size in _BY_COUNT:
-            model = _BY_COUNT[coeffs.size]
-        else:
-            raise InvalidArtefactFile(
-                source, f"distortion_coefficients has {coeffs.size} values, expected 4/5/8/12/14"
-            )
-        rms = _number(fs, "avg_reprojection_error", source, required=False)
-        per_view = _mat(fs, "per_view_reprojection_errors", source, required=False)
-        nframes = _number(fs, "nframes", source, required=False)
-        spec_node = fs.getNode("target_spec")
-        spec = spec_node.string() if spec_node.isString() else None
+        if not fs.root().isMap():
+            raise InvalidArtefactFile(source, "expected a FileStorage mapping at the top level")
+        return _read(fs, source)
+    except (cv2.error, SystemError) as exc:
+        raise InvalidArtefactFile(
+            source, f"malformed OpenCV FileStorage: {_parse_problem(exc)}"
+        ) from exc
     finally:
         fs.release()
+
+
+def _read(fs: Any, source: str) -> OpenCVCalibration:
+    K = _mat(fs, "camera_matrix", source)
+    D = _mat(fs, "distortion_coefficients", source)
+    assert K is not None and D is not None  # required=True
+    if K.shape != (3, 3):
+        raise InvalidArtefactFile(source, f"camera_matrix is {K.shape}, expected (3, 3)")
+    width = _number(fs, "image_width", source)
+    height = _number(fs, "image_height", source)
+    named = fs.getNode("distortion_model")
+    coeffs = D.reshape(-1)
+    if not named.empty() and named.isString():
+        model_name = named.string()
+        try:
+            model = DistortionModel(model_name)
+        except ValueError as exc:
+            raise InvalidArtefactFile(
+                source,
+                f"distortion_model {model_name!r} is not one of "
+                f"{', '.join(m.value for m in DistortionModel)}",
+            ) from exc
+    elif coeffs.size in _BY_COUNT:
+        model = _BY_COUNT[coeffs.size]
+    else:
+        raise InvalidArtefactFile(
+            source, f"distortion_coefficients has {coeffs.size} values, expected 4/5/8/12/14"
+        )
+    rms = _number(fs, "avg_reprojection_error", source, required=False)
+    per_view = _mat(fs, "per_view_reprojection_errors", source, required=False)
+    nframes = _number(fs, "nframes", source, required=False)
+    spec_node = fs.getNode("target_spec")
+    spec = spec_node.string() if spec_node.isString() else None
     try:
         payload = IntrinsicsPayload(
             K=tuple(tuple(float(v) for v in row) for row in K),
