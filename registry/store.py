@@ -17,20 +17,18 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from sqlalchemy import Engine, Row, func, select
-from sqlalchemy.dialects.postgresql import insert as pg_insert
-from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy import Engine, select
 from sqlalchemy.engine import Connection
 
 from registry.artefacts import (
     Artefact,
     ArtefactKind,
     ArtefactVersion,
-    Provenance,
     Status,
     StreamKey,
     canonical_json,
 )
+from registry.db import queries as q
 from registry.db.engine import WRITE_OPTION, make_engine
 from registry.db.migrate import check_schema
 from registry.db.tables import events, streams, versions
@@ -40,7 +38,6 @@ from registry.errors import (
     InvalidInput,
     NothingToRollBack,
     StreamNotFound,
-    VersionNotFound,
 )
 from registry.gates import GateThresholds, evaluate_gates
 from registry.history import Action, Event, RegisterResult, StreamStatus, rollback_target
@@ -49,26 +46,6 @@ from registry.provenance import default_author, opencv_version, software_version
 __all__ = ["Registry"]
 
 log = logging.getLogger(__name__)
-
-
-def _key_values(key: StreamKey) -> dict[str, str]:
-    return {
-        "kind": key.kind.value,
-        "camera": key.camera,
-        "lens": key.lens,
-        "part": key.part or "",
-        "gripper": key.gripper or "",
-    }
-
-
-def _key_from_row(row: Row[Any]) -> StreamKey:
-    return StreamKey(
-        kind=ArtefactKind(row.kind),
-        camera=row.camera,
-        lens=row.lens,
-        part=row.part or None,
-        gripper=row.gripper or None,
-    )
 
 
 class Registry:
@@ -156,9 +133,9 @@ class Registry:
         body = canonical_json(artefact.model_dump(mode="json"))
         with self._write() as conn:
             self._check_lineage(conn, artefact)
-            sid = self._ensure_stream(conn, key)
-            latest = self._latest(conn, sid)
-            active = self._active_version(conn, sid, None)
+            sid = q.ensure_stream(conn, key, self._clock())
+            latest = q.latest_version(conn, sid)
+            active = q.active_version(conn, sid, None)
             number = latest + 1
             at = self._event_time(conn, sid)
             activated = activate and (report.passed or force)
@@ -208,9 +185,9 @@ class Registry:
         """Make ``version`` the active one; a rejected version needs ``force``."""
         self._need_reason(reason)
         with self._write() as conn:
-            sid = self._stream_id(conn, key, lock=True)
-            row = self._version_row(conn, sid, key, version)
-            active = self._active_version(conn, sid, None)
+            sid = q.stream_id(conn, key, lock=True)
+            row = q.version_row(conn, sid, key, version)
+            active = q.active_version(conn, sid, None)
             if active == version:
                 raise AlreadyActive(str(key), version)
             if row.gate_failures and not force:
@@ -237,11 +214,11 @@ class Registry:
         """Go back to the previously active version (or ``to``); itself an event."""
         self._need_reason(reason)
         with self._write() as conn:
-            sid = self._stream_id(conn, key, lock=True)
-            past = self._events(conn, sid, key)
+            sid = q.stream_id(conn, key, lock=True)
+            past = q.event_rows(conn, sid, key)
             active = past[-1].to_version if past else None
             if to is not None:
-                row = self._version_row(conn, sid, key, to)
+                row = q.version_row(conn, sid, key, to)
                 if to == active:
                     raise AlreadyActive(str(key), to)
                 ever_active = any(e.to_version == to for e in past)
@@ -274,25 +251,25 @@ class Registry:
     def get(self, key: StreamKey, version: int | None = None) -> ArtefactVersion:
         """``version`` of the stream; by default the active one, else the latest."""
         with self._read() as conn:
-            sid = self._stream_id(conn, key)
-            active = self._active_version(conn, sid, None)
-            number = version or active or self._latest(conn, sid)
+            sid = q.stream_id(conn, key)
+            active = q.active_version(conn, sid, None)
+            number = version or active or q.latest_version(conn, sid)
             return self._version(conn, sid, key, number, active)
 
     def versions(self, key: StreamKey) -> list[ArtefactVersion]:
         """Every version of the stream, oldest first, with its current status."""
         with self._read() as conn:
-            sid = self._stream_id(conn, key)
-            active = self._active_version(conn, sid, None)
+            sid = q.stream_id(conn, key)
+            active = q.active_version(conn, sid, None)
             rows = conn.execute(
                 select(versions).where(versions.c.stream_id == sid).order_by(versions.c.version)
             ).all()
-            return [self._from_row(r, key, active) for r in rows]
+            return [q.version_from_row(r, active) for r in rows]
 
     def history(self, key: StreamKey) -> list[Event]:
         """Every event of the stream, oldest first."""
         with self._read() as conn:
-            return self._events(conn, self._stream_id(conn, key), key)
+            return q.event_rows(conn, q.stream_id(conn, key), key)
 
     def active(self, key: StreamKey) -> ArtefactVersion | None:
         return self.active_at(key, None)
@@ -300,11 +277,11 @@ class Registry:
     def active_at(self, key: StreamKey, t_ns: int | None) -> ArtefactVersion | None:
         """The version active at ``t_ns`` (int ns UTC; ``None`` = now), from the events."""
         with self._read() as conn:
-            sid = self._stream_id(conn, key)
-            number = self._active_version(conn, sid, t_ns)
+            sid = q.stream_id(conn, key)
+            number = q.active_version(conn, sid, t_ns)
             if number is None:
                 return None
-            current = number if t_ns is None else self._active_version(conn, sid, None)
+            current = number if t_ns is None else q.active_version(conn, sid, None)
             return self._version(conn, sid, key, number, current)
 
     def active_set_at(self, camera: str, t_ns: int | None = None) -> list[ArtefactVersion]:
@@ -327,7 +304,7 @@ class Registry:
         if kind is not None:
             query = query.where(streams.c.kind == kind.value)
         with self._read() as conn:
-            return [_key_from_row(r) for r in conn.execute(query)]
+            return [q.key_from_row(r) for r in conn.execute(query)]
 
     def stale_reason(self, version: ArtefactVersion, t_ns: int | None = None) -> str | None:
         """Why an active hand-eye or fiducial reference no longer fits the active calibration
@@ -344,8 +321,8 @@ class Registry:
                 continue
             other = StreamKey(kind=kind, camera=key.camera, lens=key.lens)
             with self._read() as conn:
-                sid = self._stream_id(conn, other, missing_ok=True)
-                now = None if sid is None else self._active_version(conn, sid, t_ns)
+                sid = q.find_stream_id(conn, other)
+                now = None if sid is None else q.active_version(conn, sid, t_ns)
             if now != wanted:
                 reasons.append(f"solved with {kind} v{wanted}, active is {_v(now)}")
         return "; ".join(reasons) or None
@@ -389,23 +366,6 @@ class Registry:
         if not reason or not reason.strip():
             raise InvalidInput("a --reason is required: say why the active version changes")
 
-    def _ensure_stream(self, conn: Connection, key: StreamKey) -> int:
-        values = {**_key_values(key), "created_ns": self._clock()}
-        ins = pg_insert if conn.dialect.name == "postgresql" else sqlite_insert
-        conn.execute(ins(streams).values(**values).on_conflict_do_nothing())
-        return int(self._stream_id(conn, key, lock=True))
-
-    def _stream_id(
-        self, conn: Connection, key: StreamKey, *, lock: bool = False, missing_ok: bool = False
-    ) -> Any:
-        query = select(streams.c.id).where(
-            *(getattr(streams.c, col) == val for col, val in _key_values(key).items())
-        )
-        sid = conn.execute(query.with_for_update() if lock else query).scalar_one_or_none()
-        if sid is None and not missing_ok:
-            raise StreamNotFound(str(key))
-        return sid
-
     def _check_lineage(self, conn: Connection, artefact: Artefact) -> None:
         key = artefact.key
         for kind, number in (
@@ -414,87 +374,18 @@ class Registry:
         ):
             if number is not None:
                 other = StreamKey(kind=kind, camera=key.camera, lens=key.lens)
-                self._version_row(conn, self._stream_id(conn, other), other, number)
-
-    @staticmethod
-    def _latest(conn: Connection, sid: int) -> int:
-        latest = conn.execute(
-            select(func.max(versions.c.version)).where(versions.c.stream_id == sid)
-        ).scalar_one()
-        return int(latest or 0)
-
-    @staticmethod
-    def _active_version(conn: Connection, sid: int, t_ns: int | None) -> int | None:
-        query = select(events.c.to_version).where(events.c.stream_id == sid)
-        if t_ns is not None:
-            query = query.where(events.c.at_ns <= t_ns)
-        query = query.order_by(events.c.at_ns.desc(), events.c.id.desc()).limit(1)
-        value = conn.execute(query).scalar_one_or_none()
-        return None if value is None else int(value)
+                q.version_row(conn, q.stream_id(conn, other), other, number)
 
     def _event_time(self, conn: Connection, sid: int) -> int:
         # Strictly after the stream's last event even if the wall clock stepped back (NTP).
-        last = conn.execute(
-            select(func.max(events.c.at_ns)).where(events.c.stream_id == sid)
-        ).scalar_one()
+        last = q.last_event_ns(conn, sid)
         now = self._clock()
-        return now if last is None or now > last else int(last) + 1
-
-    def _version_row(self, conn: Connection, sid: int, key: StreamKey, number: int) -> Row[Any]:
-        row = conn.execute(
-            select(versions).where(versions.c.stream_id == sid, versions.c.version == number)
-        ).one_or_none()
-        if row is None:
-            raise VersionNotFound(str(key), number, self._latest(conn, sid))
-        return row
+        return now if last is None or now > last else last + 1
 
     def _version(
         self, conn: Connection, sid: int, key: StreamKey, number: int, active: int | None
     ) -> ArtefactVersion:
-        return self._from_row(self._version_row(conn, sid, key, number), key, active)
-
-    @staticmethod
-    def _from_row(row: Row[Any], key: StreamKey, active: int | None) -> ArtefactVersion:
-        failures = tuple(row.gate_failures.split("; ")) if row.gate_failures else ()
-        if row.version == active:
-            status = Status.ACTIVE
-        else:
-            status = Status.REJECTED if failures else Status.INACTIVE
-        return ArtefactVersion(
-            artefact=Artefact.model_validate_json(row.body),
-            version=row.version,
-            content_hash=row.content_hash,
-            provenance=Provenance(
-                author=row.author,
-                reason=row.reason,
-                created_ns=row.created_ns,
-                software_version=row.software_version,
-                opencv_version=row.opencv_version,
-                dataset_hash=row.dataset_hash,
-            ),
-            status=status,
-            gate_failures=failures,
-        )
-
-    @staticmethod
-    def _events(conn: Connection, sid: int, key: StreamKey) -> list[Event]:
-        rows = conn.execute(
-            select(events).where(events.c.stream_id == sid).order_by(events.c.at_ns, events.c.id)
-        ).all()
-        return [
-            Event(
-                key=key,
-                action=Action(r.action),
-                version=r.version,
-                from_version=r.from_version,
-                to_version=r.to_version,
-                forced=r.forced,
-                author=r.author,
-                reason=r.reason,
-                at_ns=r.at_ns,
-            )
-            for r in rows
-        ]
+        return q.version_from_row(q.version_row(conn, sid, key, number), active)
 
     def _append_event(
         self,

@@ -9,7 +9,8 @@ import pytest
 MODULES = [
     "registry.artefacts", "registry.errors", "registry.gates", "registry.history",
     "registry.settings", "registry.store", "registry.diff", "registry.provenance",
-    "registry.db.tables", "registry.db.engine", "registry.db.migrate", "registry.io",
+    "registry.db.tables", "registry.db.engine", "registry.db.migrate", "registry.db.queries",
+    "registry.io",
     "registry.io.camera_info", "registry.io.opencv_storage", "registry.io.calwatch_json",
     "registry.io.tf", "registry.io.importer", "registry.io.formats", "cli.render",
     "cli.registry_opts", "cli.db_cmd", "cli.register_cmd", "cli.registry_cmds",

@@ -1,0 +1,175 @@
+"""The registry's queries, built once with bind parameters (no per-call statement building:
+that was most of an ``active_at`` lookup's time), and row -> model conversion."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import Row, bindparam, func, select
+from sqlalchemy.dialects.postgresql import insert as pg_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy.engine import Connection
+
+from registry.artefacts import (
+    Artefact,
+    ArtefactKind,
+    ArtefactVersion,
+    Provenance,
+    Status,
+    StreamKey,
+)
+from registry.db.tables import events, streams, versions
+from registry.errors import StreamNotFound, VersionNotFound
+from registry.history import Action, Event
+
+__all__ = [
+    "active_version",
+    "ensure_stream",
+    "event_rows",
+    "find_stream_id",
+    "key_from_row",
+    "key_values",
+    "last_event_ns",
+    "latest_version",
+    "stream_id",
+    "version_from_row",
+    "version_row",
+]
+
+_KEY_COLS = ("kind", "camera", "lens", "part", "gripper")
+_STREAM_ID = select(streams.c.id).where(
+    *(getattr(streams.c, c) == bindparam(f"k_{c}") for c in _KEY_COLS)
+)
+_STREAM_ID_LOCKED = _STREAM_ID.with_for_update()
+_LATEST = select(func.max(versions.c.version)).where(versions.c.stream_id == bindparam("sid"))
+_ACTIVE_NOW = (
+    select(events.c.to_version)
+    .where(events.c.stream_id == bindparam("sid"))
+    .order_by(events.c.at_ns.desc(), events.c.id.desc())
+    .limit(1)
+)
+_ACTIVE_AT = (
+    select(events.c.to_version)
+    .where(events.c.stream_id == bindparam("sid"), events.c.at_ns <= bindparam("t"))
+    .order_by(events.c.at_ns.desc(), events.c.id.desc())
+    .limit(1)
+)
+_LAST_EVENT = select(func.max(events.c.at_ns)).where(events.c.stream_id == bindparam("sid"))
+_VERSION = select(versions).where(
+    versions.c.stream_id == bindparam("sid"), versions.c.version == bindparam("n")
+)
+_EVENTS = (
+    select(events)
+    .where(events.c.stream_id == bindparam("sid"))
+    .order_by(events.c.at_ns, events.c.id)
+)
+
+
+def key_values(key: StreamKey) -> dict[str, str]:
+    """Column values of a stream key (absent part/gripper stored as ``''``)."""
+    return {
+        "kind": key.kind.value,
+        "camera": key.camera,
+        "lens": key.lens,
+        "part": key.part or "",
+        "gripper": key.gripper or "",
+    }
+
+
+def key_from_row(row: Row[Any]) -> StreamKey:
+    return StreamKey(
+        kind=ArtefactKind(row.kind),
+        camera=row.camera,
+        lens=row.lens,
+        part=row.part or None,
+        gripper=row.gripper or None,
+    )
+
+
+def find_stream_id(conn: Connection, key: StreamKey, *, lock: bool = False) -> int | None:
+    """The stream's id or ``None`` (``FOR UPDATE`` with ``lock`` on PostgreSQL)."""
+    params = {f"k_{c}": v for c, v in key_values(key).items()}
+    sid = conn.execute(_STREAM_ID_LOCKED if lock else _STREAM_ID, params).scalar_one_or_none()
+    return None if sid is None else int(sid)
+
+
+def stream_id(conn: Connection, key: StreamKey, *, lock: bool = False) -> int:
+    """The stream's id; raises :class:`StreamNotFound`."""
+    sid = find_stream_id(conn, key, lock=lock)
+    if sid is None:
+        raise StreamNotFound(str(key))
+    return sid
+
+
+def ensure_stream(conn: Connection, key: StreamKey, now_ns: int) -> int:
+    """Create the stream if absent (race-free on both engines) and lock it."""
+    ins = pg_insert if conn.dialect.name == "postgresql" else sqlite_insert
+    conn.execute(ins(streams).values(**key_values(key), created_ns=now_ns).on_conflict_do_nothing())
+    return stream_id(conn, key, lock=True)
+
+
+def latest_version(conn: Connection, sid: int) -> int:
+    return int(conn.execute(_LATEST, {"sid": sid}).scalar_one() or 0)
+
+
+def active_version(conn: Connection, sid: int, t_ns: int | None) -> int | None:
+    """The active version at ``t_ns`` (``None`` = now): the last event's ``to_version``."""
+    if t_ns is None:
+        value = conn.execute(_ACTIVE_NOW, {"sid": sid}).scalar_one_or_none()
+    else:
+        value = conn.execute(_ACTIVE_AT, {"sid": sid, "t": t_ns}).scalar_one_or_none()
+    return None if value is None else int(value)
+
+
+def last_event_ns(conn: Connection, sid: int) -> int | None:
+    value = conn.execute(_LAST_EVENT, {"sid": sid}).scalar_one()
+    return None if value is None else int(value)
+
+
+def version_row(conn: Connection, sid: int, key: StreamKey, number: int) -> Row[Any]:
+    row = conn.execute(_VERSION, {"sid": sid, "n": number}).one_or_none()
+    if row is None:
+        raise VersionNotFound(str(key), number, latest_version(conn, sid))
+    return row
+
+
+def version_from_row(row: Row[Any], active: int | None) -> ArtefactVersion:
+    """The stored version, with its status given the stream's ``active`` version now."""
+    failures = tuple(row.gate_failures.split("; ")) if row.gate_failures else ()
+    if row.version == active:
+        status = Status.ACTIVE
+    else:
+        status = Status.REJECTED if failures else Status.INACTIVE
+    return ArtefactVersion(
+        artefact=Artefact.model_validate_json(row.body),
+        version=row.version,
+        content_hash=row.content_hash,
+        provenance=Provenance(
+            author=row.author,
+            reason=row.reason,
+            created_ns=row.created_ns,
+            software_version=row.software_version,
+            opencv_version=row.opencv_version,
+            dataset_hash=row.dataset_hash,
+        ),
+        status=status,
+        gate_failures=failures,
+    )
+
+
+def event_rows(conn: Connection, sid: int, key: StreamKey) -> list[Event]:
+    """Every event of the stream, oldest first."""
+    return [
+        Event(
+            key=key,
+            action=Action(r.action),
+            version=r.version,
+            from_version=r.from_version,
+            to_version=r.to_version,
+            forced=r.forced,
+            author=r.author,
+            reason=r.reason,
+            at_ns=r.at_ns,
+        )
+        for r in conn.execute(_EVENTS, {"sid": sid})
+    ]
