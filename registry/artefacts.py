@@ -35,6 +35,7 @@ from pydantic import (
     model_validator,
 )
 
+from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
 from registry.errors import HandEyeFrameMismatch, InvalidArtefact, InvalidInput
 
@@ -72,23 +73,7 @@ class ArtefactKind(StrEnum):
     FIDUCIAL_REFERENCE = "fiducial-reference"
 
 
-class DistortionModel(StrEnum):
-    """OpenCV radial-tangential with 5/8/12/14 coefficients, or the 4-coefficient fisheye."""
-
-    RADTAN5 = "radtan5"
-    RADTAN8 = "radtan8"
-    RADTAN12 = "radtan12"
-    RADTAN14 = "radtan14"
-    FISHEYE = "fisheye"
-
-
-DISTORTION_COUNTS: dict[DistortionModel, int] = {
-    DistortionModel.RADTAN5: 5,
-    DistortionModel.RADTAN8: 8,
-    DistortionModel.RADTAN12: 12,
-    DistortionModel.RADTAN14: 14,
-    DistortionModel.FISHEYE: 4,
-}
+DISTORTION_COUNTS: dict[DistortionModel, int] = {m: m.n_coefficients for m in DistortionModel}
 
 
 class HandEyeSetup(StrEnum):

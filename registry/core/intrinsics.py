@@ -17,13 +17,13 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.errors import CalibrationError, InvalidInput
 
 __all__ = [
     "IntrinsicsQuality",
     "IntrinsicsSolution",
-    "LensModel",
     "RejectedView",
     "ViewPoints",
     "coverage_of",
@@ -40,20 +40,6 @@ OUTLIER_FLOOR_PX = 1.5
 """... and this absolute floor (px): a 1 px view in a 0.2 px set is kept, a 3 px one is not."""
 COVERAGE_GRID = (8, 6)
 POOR_COVERAGE = 0.5
-
-
-class LensModel(StrEnum):
-    """Distortion model: OpenCV radial-tangential with 5/8/12/14 coefficients, or fisheye 4."""
-
-    RADTAN5 = "radtan5"
-    RADTAN8 = "radtan8"
-    RADTAN12 = "radtan12"
-    RADTAN14 = "radtan14"
-    FISHEYE = "fisheye"
-
-    @property
-    def n_coefficients(self) -> int:
-        return {"radtan5": 5, "radtan8": 8, "radtan12": 12, "radtan14": 14, "fisheye": 4}[self]
 
 
 class IntrinsicsQuality(StrEnum):
@@ -99,7 +85,7 @@ class IntrinsicsSolution:
 
     K: NDArray[np.float64]
     distortion: NDArray[np.float64]
-    model: LensModel
+    model: DistortionModel
     image_size: tuple[int, int]
     rms_px: float
     per_view_rms_px: dict[str, float]
@@ -130,14 +116,14 @@ def coverage_of(views: Sequence[ViewPoints], image_size: tuple[int, int]) -> flo
     return float(hit.mean())
 
 
-def _flags(model: LensModel, fix_aspect_ratio: bool) -> int:
-    if model is LensModel.FISHEYE:
+def _flags(model: DistortionModel, fix_aspect_ratio: bool) -> int:
+    if model.is_fisheye:
         return int(cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW)
     flags = {
-        LensModel.RADTAN5: 0,
-        LensModel.RADTAN8: cv2.CALIB_RATIONAL_MODEL,
-        LensModel.RADTAN12: cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_THIN_PRISM_MODEL,
-        LensModel.RADTAN14: cv2.CALIB_RATIONAL_MODEL
+        DistortionModel.RADTAN5: 0,
+        DistortionModel.RADTAN8: cv2.CALIB_RATIONAL_MODEL,
+        DistortionModel.RADTAN12: cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_THIN_PRISM_MODEL,
+        DistortionModel.RADTAN14: cv2.CALIB_RATIONAL_MODEL
         | cv2.CALIB_THIN_PRISM_MODEL
         | cv2.CALIB_TILTED_MODEL,
     }[model]
@@ -145,7 +131,7 @@ def _flags(model: LensModel, fix_aspect_ratio: bool) -> int:
 
 
 def _calibrate(
-    views: Sequence[ViewPoints], size: tuple[int, int], model: LensModel, fix_aspect: bool
+    views: Sequence[ViewPoints], size: tuple[int, int], model: DistortionModel, fix_aspect: bool
 ) -> tuple[
     NDArray[np.float64], NDArray[np.float64], list[NDArray[np.float64]], NDArray[np.float64]
 ]:
@@ -154,7 +140,7 @@ def _calibrate(
     flags = _flags(model, fix_aspect)
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     try:
-        if model is LensModel.FISHEYE:
+        if model is DistortionModel.FISHEYE:
             _, K, D, rvecs, tvecs = cv2.fisheye.calibrate(
                 obj, img, size, np.eye(3), np.zeros(4), flags=flags, criteria=criteria
             )
@@ -188,11 +174,11 @@ def _project(
     T: NDArray[np.float64],
     K: NDArray[np.float64],
     D: NDArray[np.float64],
-    model: LensModel,
+    model: DistortionModel,
 ) -> NDArray[np.float64]:
     rvec = cv2.Rodrigues(T[:3, :3])[0]
     tvec = np.ascontiguousarray(T[:3, 3]).reshape(3, 1)
-    if model is LensModel.FISHEYE:
+    if model is DistortionModel.FISHEYE:
         uv, _ = cv2.fisheye.projectPoints(P.reshape(-1, 1, 3), rvec, tvec, K, D)
     else:
         uv, _ = cv2.projectPoints(P.reshape(-1, 1, 3), rvec, tvec, K, D)
@@ -200,7 +186,7 @@ def _project(
 
 
 def _solve_once(
-    views: Sequence[ViewPoints], size: tuple[int, int], model: LensModel, fix_aspect: bool
+    views: Sequence[ViewPoints], size: tuple[int, int], model: DistortionModel, fix_aspect: bool
 ) -> IntrinsicsSolution:
     K, D, poses, std = _calibrate(views, size, model, fix_aspect)
     per_view: dict[str, float] = {}
@@ -251,7 +237,7 @@ def solve_intrinsics(
     views: Sequence[ViewPoints],
     image_size: tuple[int, int],
     *,
-    model: LensModel = LensModel.RADTAN5,
+    model: DistortionModel = DistortionModel.RADTAN5,
     fix_aspect_ratio: bool = False,
     reject_outliers: bool = True,
 ) -> IntrinsicsSolution:

@@ -12,9 +12,9 @@ import cv2
 import numpy as np
 import pytest
 
+from registry.core.distortion import DistortionModel
 from registry.core.intrinsics import (
     IntrinsicsQuality,
-    LensModel,
     ViewPoints,
     coverage_of,
     solve_intrinsics,
@@ -112,7 +112,9 @@ def test_synthetic_ground_truth_is_recovered() -> None:
 
 def test_fisheye_model() -> None:
     rng = np.random.default_rng(8)
-    sol = solve_intrinsics(synthetic_views(rng, fisheye=True), (640, 480), model=LensModel.FISHEYE)
+    sol = solve_intrinsics(
+        synthetic_views(rng, fisheye=True), (640, 480), model=DistortionModel.FISHEYE
+    )
     assert sol.distortion.shape == (4,)
     np.testing.assert_allclose(np.diag(sol.K)[:2], [800.0, 805.0], rtol=5e-3)
 
