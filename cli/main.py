@@ -20,6 +20,7 @@ __all__ = ["cli", "main"]
 # "module:attribute" of each top-level command, in the order `calwatch --help` lists them.
 # Imported lazily only to keep the list in one place; every entry must exist.
 COMMANDS: list[str] = [
+    "cli.calibrate_cmd:calibrate",
     "cli.db_cmd:db",
     "cli.register_cmd:register",
     "cli.registry_cmds:list_cmd",

@@ -13,7 +13,7 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── InvalidTransform                     shape, NaN, non-orthonormal, reflection, last row
     │   ├── FrameMismatch                        composing T_a_b @ T_c_d with b != c
     │   ├── InvalidPoseFormat                    unknown or malformed robot pose format/values
-    │   └── InvalidTargetSpec                    target spec string that does not parse
+    │   ├── InvalidTargetSpec                    target spec string that does not parse
     │   ├── InvalidArtefact                      payload/residuals/lineage that do not fit the kind
     │   │   ├── MissingResiduals                 an artefact without the residuals of its kind
     │   │   └── HandEyeFrameMismatch             transform frames that do not fit the setup
@@ -27,6 +27,7 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   └── AcceptanceGateFailed                 residuals over a gate; carries the gate(s)
     ├── SchemaMismatch (RuntimeError)            DB unmigrated or newer than the code
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
+    │   └── CalibrationRefused                   error diagnostics: nothing registered w/o --force
     └── ... (monitor and pick-log errors are added beside these in their modules)
 """
 
@@ -37,6 +38,7 @@ __all__ = [
     "AlreadyActive",
     "ArtefactNotFound",
     "CalibrationError",
+    "CalibrationRefused",
     "CalwatchError",
     "FrameMismatch",
     "HandEyeFrameMismatch",
@@ -101,6 +103,17 @@ class InvalidTargetSpec(InvalidInput):
 
 class CalibrationError(CalwatchError, RuntimeError):
     """A calibration solve failed or cannot give a trustworthy answer."""
+
+
+class CalibrationRefused(CalibrationError):
+    """A solve finished with error diagnostics; it is shown but not trusted or registered."""
+
+    def __init__(self, codes: list[str], consequence: str) -> None:
+        self.codes = codes
+        super().__init__(
+            f"calibration has error diagnostics ({', '.join(codes)}): {consequence}; "
+            "fix the data, or pass --force with --reason to register it anyway"
+        )
 
 
 class InvalidArtefact(InvalidInput):

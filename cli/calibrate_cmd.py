@@ -1,0 +1,199 @@
+"""``calwatch calibrate intrinsics|hand-eye``: solve from files, report, optionally register."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from cli.context import CliContext
+from cli.registry_opts import open_registry
+from cli.render import emit, json_option, short_hash, table
+from registry.calibrate.intrinsics import IntrinsicsRun, intrinsics_artefact, run_intrinsics
+from registry.core.distortion import DistortionModel
+from registry.core.targets import parse_target_spec
+from registry.errors import CalibrationRefused
+from registry.io.images import list_images
+from registry.report.html import HtmlReport
+from registry.report.intrinsics import add_intrinsics_section
+
+__all__ = ["calibrate"]
+
+MODELS = {
+    "radtan5": "radtan5",
+    "radtan8": "radtan8",
+    "radtan12": "radtan12",
+    "radtan14": "radtan14",
+    "fisheye": "fisheye",
+}
+
+
+@click.group()
+def calibrate() -> None:
+    """Solve a calibration from images (and robot poses) with measured residuals."""
+
+
+def _progress(total: int, label: str, quiet: bool) -> Any:
+    return click.progressbar(
+        length=total,
+        label=label,
+        file=sys.stderr,
+        hidden=quiet,
+        show_pos=True,
+    )
+
+
+def _intrinsics_json(run: IntrinsicsRun) -> dict[str, Any]:
+    sol = run.solution
+    return {
+        "K": sol.K.tolist(),
+        "distortion_model": sol.model.value,
+        "distortion": sol.distortion.tolist(),
+        "image_size": list(sol.image_size),
+        "K_std_px": {k: float(v) for k, v in zip(("fx", "fy", "cx", "cy"), sol.K_std, strict=True)},
+        "residuals": {
+            "rms_px": sol.rms_px,
+            "per_view_px": sol.per_view_rms_px,
+            "views_used": list(sol.views_used),
+            "coverage": sol.coverage,
+            "quality": sol.quality.value,
+        },
+        "rejected_views": [{"name": r.name, "reason": r.reason} for r in sol.views_rejected],
+        "without_rejection": None
+        if sol.without_rejection is None
+        else {"rms_px": sol.without_rejection.rms_px, "K": sol.without_rejection.K.tolist()},
+        "diagnostics": list(run.diagnostics),
+        "dataset_hash": run.dataset_hash,
+    }
+
+
+def _intrinsics_text(run: IntrinsicsRun) -> str:
+    sol = run.solution
+    K, s = sol.K, sol.K_std
+    lines = [
+        f"intrinsics from {len(sol.views_used)} views ({len(sol.views_rejected)} rejected), "
+        f"{sol.image_size[0]}x{sol.image_size[1]} px, model {sol.model.value}",
+        f"  fx {K[0, 0]:.3f} ± {s[0]:.3f}  fy {K[1, 1]:.3f} ± {s[1]:.3f}  "
+        f"cx {K[0, 2]:.3f} ± {s[2]:.3f}  cy {K[1, 2]:.3f} ± {s[3]:.3f} px",
+        "  distortion " + " ".join(f"{d:.6g}" for d in sol.distortion),
+        f"  RMS reprojection {sol.rms_px:.4f} px ({sol.quality.value}), "
+        f"coverage {sol.coverage:.0%}",
+    ]
+    if sol.without_rejection is not None:
+        lines.append(f"  without rejection: RMS {sol.without_rejection.rms_px:.4f} px")
+    if run.diagnostics:
+        lines.append(
+            table(
+                ["severity", "code", "message"],
+                [[d["severity"], d["code"], d["message"]] for d in run.diagnostics],
+            )
+        )
+    return "\n".join(lines)
+
+
+@calibrate.command("intrinsics")
+@click.option("--camera", required=True, help="Camera serial.")
+@click.option("--lens", required=True, help="Lens and its fixed settings.")
+@click.option(
+    "--target",
+    "target_text",
+    required=True,
+    help="Target spec, e.g. chessboard:9x6:0.025 or charuco:5x7:0.04:0.02:DICT_6X6_250.",
+)
+@click.option("--images", required=True, help="Folder of images, or a glob in quotes.")
+@click.option("--model", type=click.Choice(list(MODELS)), default="radtan5", show_default=True)
+@click.option(
+    "--fix-aspect-ratio", is_flag=True, help="Solve with fx = fy (CALIB_FIX_ASPECT_RATIO)."
+)
+@click.option("--keep-outliers", is_flag=True, help="Do not reject outlier views.")
+@click.option("--workers", type=int, default=None, help="Detection processes (default: cores).")
+@click.option("--register", "do_register", is_flag=True, help="Store the result in the registry.")
+@click.option("--no-activate", is_flag=True, help="With --register: store without activating.")
+@click.option("--force", is_flag=True, help="Register despite error diagnostics (needs --reason).")
+@click.option("--reason", default=None, help="Why this calibration (recorded with --register).")
+@click.option(
+    "--report",
+    "report_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write a self-contained HTML report here.",
+)
+@json_option
+@click.pass_obj
+def intrinsics(
+    obj: CliContext,
+    /,
+    camera: str,
+    lens: str,
+    target_text: str,
+    images: str,
+    model: str,
+    fix_aspect_ratio: bool,
+    keep_outliers: bool,
+    workers: int | None,
+    do_register: bool,
+    no_activate: bool,
+    force: bool,
+    reason: str | None,
+    report_path: Path | None,
+    as_json: bool,
+) -> None:
+    """Calibrate camera intrinsics from images of a target."""
+    spec = parse_target_spec(target_text)
+    files = list_images(images)
+    with _progress(len(files), "detecting", as_json) as bar:
+        run = run_intrinsics(
+            files,
+            spec,
+            model=DistortionModel(model),
+            fix_aspect_ratio=fix_aspect_ratio,
+            reject_outliers=not keep_outliers,
+            workers=workers,
+            on_progress=bar.update,
+        )
+    out = _intrinsics_json(run)
+    errors = [d for d in run.diagnostics if d["severity"] == "error"]
+    if report_path is not None:
+        report = HtmlReport(f"calwatch intrinsics: camera {camera}, lens {lens}")
+        report.paragraph(f"Target {spec.to_string()}; dataset {run.dataset_hash}", css="meta")
+        add_intrinsics_section(report, run.solution)
+        out["report"] = str(report.write(report_path))
+    if do_register:
+        if errors and not force:
+            pass  # refused below, after the result is shown
+        else:
+            with open_registry(obj, create_default=True) as reg:
+                result = reg.register(
+                    intrinsics_artefact(run, camera, lens),
+                    reason=reason or f"calibrated from {len(files)} images",
+                    activate=not no_activate,
+                    force=force,
+                    dataset_hash=run.dataset_hash,
+                )
+            v = result.version
+            out["registered"] = {
+                "version": v.version,
+                "content_hash": v.content_hash,
+                "status": v.status.value,
+                "activated": result.activated,
+            }
+
+    def human() -> str:
+        text = _intrinsics_text(run)
+        if "registered" in out:
+            r = out["registered"]
+            text += (
+                f"\nregistered intrinsics version {r['version']} "
+                f"{short_hash(r['content_hash'])} ({r['status']})"
+            )
+        if "report" in out:
+            text += f"\nreport: {out['report']}"
+        return text
+
+    emit(out, as_json, human)
+    if errors and not force:
+        raise CalibrationRefused(
+            [d["code"] for d in errors], "nothing registered" if do_register else "not trustworthy"
+        )
