@@ -88,3 +88,7 @@ events = Table(
 )
 # active_at(stream, t): the last event of the stream at or before t, one index probe.
 Index("ix_events_stream_at", events.c.stream_id, events.c.at_ns, events.c.id)
+
+# The monitor's tables share this metadata (one schema, one migration chain); importing them
+# here makes every user of `metadata` (Alembic's check included) see the whole database.
+from registry.db import monitor_tables as _monitor_tables  # noqa: E402, F401
