@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from registry.core.subpix import WindowMask, refine_quads, refine_saddles
 from registry.core.targets import (
     ArucoGridSpec,
     ArucoSpec,
@@ -43,8 +44,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-
-_SUBPIX = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-4)
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,13 +161,70 @@ def _fix_chessboard_order(
     return np.ascontiguousarray(g.reshape(-1, 2))
 
 
-def _chessboard_window(corners: NDArray[np.float64], cols: int, rows: int) -> int:
+def _corner_spacing(corners: NDArray[np.float64], cols: int, rows: int) -> NDArray[np.float64]:
+    """Distance (rows*cols,) px from each grid corner to its nearest grid neighbour."""
     g = corners.reshape(rows, cols, 2)
-    d = min(
-        float(np.min(np.linalg.norm(np.diff(g, axis=0), axis=2))),
-        float(np.min(np.linalg.norm(np.diff(g, axis=1), axis=2))),
-    )
-    return int(np.clip(0.35 * d, 2, 11))
+    d = np.full((rows, cols), np.inf)
+    dx = np.linalg.norm(np.diff(g, axis=1), axis=2)
+    dy = np.linalg.norm(np.diff(g, axis=0), axis=2)
+    d[:, :-1] = np.minimum(d[:, :-1], dx)
+    d[:, 1:] = np.minimum(d[:, 1:], dx)
+    d[:-1, :] = np.minimum(d[:-1, :], dy)
+    d[1:, :] = np.minimum(d[1:, :], dy)
+    return d.ravel()
+
+
+def _refine_x_corners(
+    img: NDArray[np.uint8],
+    uv: NDArray[np.float64],
+    free_px: NDArray[np.float64],
+    keep: WindowMask | None = None,
+) -> NDArray[np.float64]:
+    """Saddle refinement with a window that stays ``free_px`` clear of other edges."""
+    radius = np.clip(free_px, 1.5, 8.0)
+    sigma = float(np.clip(np.median(radius) / 4.0, 0.7, 2.0))
+    return refine_saddles(img, uv, radius, sigma_px=sigma, keep=keep)
+
+
+def _charuco_mask(
+    spec: CharucoSpec, ids: NDArray[np.int64], uv: NDArray[np.float64], sigma_px: float
+) -> tuple[WindowMask, NDArray[np.float64]]:
+    """Window mask hiding the markers around each ChArUco corner, and the usable radius px.
+
+    A local homography (board -> image, from the 8 nearest detected corners) maps window pixels
+    to board coordinates; pixels where both |dx| and |dy| from the corner exceed the marker
+    margin (less a guard band for the smoothing) are dropped. The mask is point-symmetric about
+    the corner, like the X-corner itself, so it does not bias the estimate.
+    """
+    P = spec.object_points()[ids][:, :2]
+    n = len(ids)
+    Hinv = np.tile(np.eye(3), (n, 1, 1))
+    scale = np.zeros(n)  # board metres per pixel near the corner
+    okH = np.zeros(n, bool)
+    for i in range(n):
+        near = np.argsort(np.linalg.norm(P - P[i], axis=1))[: min(9, n)]
+        if len(near) < 5:
+            continue
+        H, _ = cv2.findHomography(P[near], uv[near], 0)
+        if H is None:
+            continue
+        Hinv[i] = np.linalg.inv(H)
+        okH[i] = True
+        d = np.linalg.norm(uv[near[1:]] - uv[i], axis=1)
+        D = np.linalg.norm(P[near[1:]] - P[i], axis=1)
+        scale[i] = float(np.median(D / np.maximum(d, 1e-9)))
+    margin = (spec.square_m - spec.marker_m) / 2
+
+    def keep(idx: NDArray[np.int64], U: NDArray[np.float64], V: NDArray[np.float64]) -> Any:
+        Hi = Hinv[idx]
+        den = Hi[:, 2, 0:1] * U + Hi[:, 2, 1:2] * V + Hi[:, 2, 2:3]
+        X = (Hi[:, 0, 0:1] * U + Hi[:, 0, 1:2] * V + Hi[:, 0, 2:3]) / den - P[idx, 0:1]
+        Y = (Hi[:, 1, 0:1] * U + Hi[:, 1, 1:2] * V + Hi[:, 1, 2:3]) / den - P[idx, 1:2]
+        guard = margin - (1.5 + 2.5 * sigma_px) * scale[idx, None]
+        return (np.minimum(np.abs(X), np.abs(Y)) < guard) | ~okH[idx, None]
+
+    radius_px = np.where(okH, 0.4 * spec.square_m / np.maximum(scale, 1e-12), 0.0)
+    return keep, radius_px
 
 
 def _detect_chessboard(img: NDArray[np.uint8], spec: ChessboardSpec, mc: int) -> Detection:
@@ -182,23 +238,21 @@ def _detect_chessboard(img: NDArray[np.uint8], spec: ChessboardSpec, mc: int) ->
             return _empty(spec, mc)
         log.debug("chessboard found by the classic detector (SB failed)")
     uv = np.asarray(corners, dtype=np.float64).reshape(-1, 2)
-    win = _chessboard_window(uv, spec.cols, spec.rows)
-    refined = cv2.cornerSubPix(
-        img, uv.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), _SUBPIX
-    )
-    uv = np.asarray(refined, dtype=np.float64).reshape(-1, 2)
+    spacing = _corner_spacing(uv, spec.cols, spec.rows)
+    uv = _refine_x_corners(img, uv, 0.3 * spacing)
     uv = _fix_chessboard_order(img, uv, spec.cols, spec.rows)
     ids = np.arange(spec.n_corners, dtype=np.int64)
     return Detection(spec.to_string(), ids, uv, spec.object_points(), mc)
 
 
 # -- markers ---------------------------------------------------------------------------------
-def _detector_params() -> Any:
+def _detector_params(subpix: bool) -> Any:
     p = cv2.aruco.DetectorParameters()
-    p.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
-    p.cornerRefinementWinSize = 4
-    p.cornerRefinementMaxIterations = 100
-    p.cornerRefinementMinAccuracy = 1e-3
+    if subpix:
+        p.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        p.cornerRefinementWinSize = 4
+        p.cornerRefinementMaxIterations = 100
+        p.cornerRefinementMinAccuracy = 1e-3
     return p
 
 
@@ -208,28 +262,42 @@ def detect_markers(
     """All markers of ``dictionary`` (a DICT_ name or a cv2.aruco.Dictionary) in a grey image.
 
     Returns ids (M,) and corners (M, 4, 2) px (TL, TR, BR, BL of each marker), sorted by id.
+    With ``refine_subpix`` the corners are OpenCV's SUBPIX corners refined again by fitting the
+    marker's outer edges (:func:`registry.core.subpix.refine_quads`); without it they are
+    OpenCV's unrefined contour corners.
     """
     img = check_grey(image)
     d = aruco_dictionary(dictionary) if isinstance(dictionary, str) else dictionary
-    params = _detector_params() if refine_subpix else cv2.aruco.DetectorParameters()
+    params = _detector_params(refine_subpix)
     corners, ids, _ = cv2.aruco.ArucoDetector(d, params).detectMarkers(img)
     if ids is None or len(ids) == 0:
         return np.zeros(0, np.int64), np.zeros((0, 4, 2))
     ids_a = np.asarray(ids, dtype=np.int64).ravel()
     C = np.asarray(corners, dtype=np.float64).reshape(-1, 4, 2)
+    if refine_subpix:
+        C = refine_quads(img, C, int(d.markerSize) + 2)
     order = np.argsort(ids_a, kind="stable")
     return ids_a[order], C[order]
 
 
 def _detect_charuco(img: NDArray[np.uint8], spec: CharucoSpec, mc: int) -> Detection:
     board = make_board(spec)
-    detector = cv2.aruco.CharucoDetector(board, cv2.aruco.CharucoParameters(), _detector_params())
-    ch_corners, ch_ids, _, _ = detector.detectBoard(img)
+    params = _detector_params(True)
+    detector = cv2.aruco.CharucoDetector(board, cv2.aruco.CharucoParameters(), params)
+    ch_corners, ch_ids, m_corners, _ = detector.detectBoard(img)
     if ch_ids is None or len(ch_ids) == 0:
         return _empty(spec, mc)
     _, img_pts = board.matchImagePoints(ch_corners, ch_ids)
     ids = np.asarray(ch_ids, dtype=np.int64).ravel()
     uv = np.asarray(img_pts, dtype=np.float64).reshape(-1, 2)
+    # The saddle window must not see the markers: mask them (or stay inside their margin).
+    M = np.asarray(m_corners, dtype=np.float64).reshape(-1, 4, 2)
+    side_px = float(np.median(np.linalg.norm(M - np.roll(M, 1, axis=1), axis=2)))
+    margin_px = side_px / spec.marker_m * (spec.square_m - spec.marker_m) / 2
+    fallback = np.full(len(uv), (margin_px - 1.0) / 1.5)
+    keep, radius = _charuco_mask(spec, ids, uv, 1.0)
+    free = np.where(radius > 0, np.minimum(radius, 8.0), fallback)
+    uv = refine_saddles(img, uv, np.clip(free, 1.5, 8.0), sigma_px=1.0, keep=keep)
     order = np.argsort(ids)
     ids, uv = ids[order], uv[order]
     return Detection(spec.to_string(), ids, uv, spec.object_points()[ids], mc)

@@ -1,0 +1,1 @@
+"""The virtual cell: geometrically exact rendering, a simulated robot, scheduled faults."""
