@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.interpolate import RectBivariateSpline
 
 from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform
@@ -37,6 +38,8 @@ __all__ = [
 ]
 
 Arr = NDArray[np.float64]
+F32 = NDArray[np.float32]
+Flt = NDArray[np.floating[Any]]
 
 
 class Texture(Protocol):
@@ -45,9 +48,9 @@ class Texture(Protocol):
     @property
     def front_is_minus_z(self) -> bool | None: ...
 
-    def inside(self, x: Arr, y: Arr) -> NDArray[np.bool_]: ...
+    def inside(self, x: Flt, y: Flt) -> NDArray[np.bool_]: ...
 
-    def reflectance(self, x: Arr, y: Arr) -> Arr: ...
+    def reflectance(self, x: Flt, y: Flt) -> Flt: ...
 
 
 @dataclass(frozen=True)
@@ -66,12 +69,14 @@ class Placement:
 class RenderSettings:
     """Image formation. Levels in DN (0..255), ``blur_sigma_px`` px, noise in DN.
 
+    ``supersample``: rays per edge pixel (a Fibonacci number; 1 = point sampling); default 55
+    up to 1.5 Mpx and 21 above (measured: both keep corners within 0.02 px of the truth).
     ``shot_gain_e_per_dn``: electrons per DN for the shot (Poisson) noise, 0 disables it.
     ``gradient``: relative illumination change across the image width (linear ramp, direction
     ``gradient_angle_rad``); ``vignetting``: relative fall-off at the image corner (cos^4-like).
     """
 
-    supersample: int = 55
+    supersample: int | None = None
     black_dn: float = 30.0
     white_dn: float = 215.0
     back_dn: float = 90.0
@@ -83,10 +88,16 @@ class RenderSettings:
     vignetting: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.supersample != 1:
+        if self.supersample not in (None, 1):
             fibonacci_lattice(self.supersample)
         if self.blur_sigma_px < 0 or self.read_noise_dn < 0 or self.shot_gain_e_per_dn < 0:
             raise InvalidInput("blur sigma, read noise and shot gain must be >= 0")
+
+    def rays_per_edge_pixel(self, size: tuple[int, int]) -> int:
+        """The supersampling used for an image of ``size`` (width, height)."""
+        if self.supersample is not None:
+            return self.supersample
+        return 55 if size[0] * size[1] <= 1_500_000 else 21
 
 
 @dataclass
@@ -113,30 +124,64 @@ class RayMap:
     camera: CameraModel
     x: Arr = field(repr=False)
     y: Arr = field(repr=False)
+    _jac: tuple[F32, F32, F32, F32] | None = field(default=None, repr=False)
+    _f32: tuple[NDArray[np.float32], NDArray[np.float32]] | None = field(default=None, repr=False)
 
     @classmethod
-    def for_camera(cls, camera: CameraModel) -> RayMap:
-        """Exact per-pixel undistortion (iterated to convergence)."""
-        w, h = camera.image_size
-        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        xy = camera.undistort_points(np.column_stack([u.ravel(), v.ravel()]))
-        return cls(camera, xy[:, 0].reshape(h, w), xy[:, 1].reshape(h, w))
+    def for_camera(cls, camera: CameraModel, *, step_px: int | None = None) -> RayMap:
+        """Per-pixel undistortion, exact (iterated to convergence) on a grid of ``step_px``.
 
-    def at(self, u: Arr, v: Arr) -> tuple[Arr, Arr]:
-        """Rays at fractional pixel positions (N,) by bilinear interpolation of the map."""
-        h, w = self.x.shape
-        u0 = np.clip(np.floor(u).astype(np.int64), 0, w - 2)
-        v0 = np.clip(np.floor(v).astype(np.int64), 0, h - 2)
-        fu = u - u0
-        fv = v - v0
-        out = []
-        for m in (self.x, self.y):
-            a = m[v0, u0]
-            b = m[v0, u0 + 1]
-            c = m[v0 + 1, u0]
-            d = m[v0 + 1, u0 + 1]
-            out.append((a * (1 - fu) + b * fu) * (1 - fv) + (c * (1 - fu) + d * fu) * fv)
-        return out[0], out[1]
+        Between grid nodes the rays are interpolated by bicubic splines (error < 1e-4 px for
+        any lens OpenCV's models describe sensibly, checked in the tests). Default step: 1
+        (exact everywhere) up to 1 Mpx, 4 above.
+        """
+        w, h = camera.image_size
+        step = step_px or (1 if w * h <= 1_000_000 else 4)
+        us = np.unique(np.r_[np.arange(0, w, step), w - 1]).astype(np.float64)
+        vs = np.unique(np.r_[np.arange(0, h, step), h - 1]).astype(np.float64)
+        U, V = np.meshgrid(us, vs)
+        xy = camera.undistort_points(np.column_stack([U.ravel(), V.ravel()]))
+        gx, gy = xy[:, 0].reshape(len(vs), len(us)), xy[:, 1].reshape(len(vs), len(us))
+        if step == 1:
+            return cls(camera, gx, gy)
+        fu, fv = np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64)
+        x = RectBivariateSpline(vs, us, gx, kx=3, ky=3)(fv, fu)
+        y = RectBivariateSpline(vs, us, gy, kx=3, ky=3)(fv, fu)
+        return cls(camera, np.asarray(x, np.float64), np.asarray(y, np.float64))
+
+    def float32(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """The ray maps as float32 (for the fast centre pass)."""
+        if self._f32 is None:
+            object.__setattr__(self, "_f32", (self.x.astype(np.float32), self.y.astype(np.float32)))
+        assert self._f32 is not None
+        return self._f32
+
+    def jacobian(self) -> tuple[F32, F32, F32, F32]:
+        """Per-pixel derivatives (dx/du, dx/dv, dy/du, dy/dv) of the rays, (H, W) each."""
+        if self._jac is None:
+            jac = tuple(
+                np.gradient(m, axis=a).astype(np.float32) for m in (self.x, self.y) for a in (1, 0)
+            )
+            object.__setattr__(self, "_jac", jac)
+        assert self._jac is not None
+        return self._jac
+
+    def around(
+        self, pu: NDArray[np.int64], pv: NDArray[np.int64], du: Arr, dv: Arr
+    ) -> tuple[F32, F32]:
+        """Rays (M, n) float32 at offsets du, dv (n,) px around pixel centres (pu, pv) (M,).
+
+        First-order expansion about the centre (|offset| <= 0.5 px): error < 1e-3 px; float32
+        keeps 2e-8 m on a plate at 1 m.
+        """
+        xu, xv, yu, yv = self.jacobian()
+        d_u = du.astype(np.float32)
+        d_v = dv.astype(np.float32)
+        x = self.x[pv, pu].astype(np.float32)[:, None] + xu[pv, pu][:, None] * d_u
+        x += xv[pv, pu][:, None] * d_v
+        y = self.y[pv, pu].astype(np.float32)[:, None] + yu[pv, pu][:, None] * d_u
+        y += yv[pv, pu][:, None] * d_v
+        return x, y
 
 
 def make_background(
@@ -165,16 +210,17 @@ def make_background(
 
 
 def _sample(
-    placements: list[tuple[Texture, Arr]], xr: Arr, yr: Arr, s: RenderSettings
-) -> tuple[Arr, NDArray[np.bool_]]:
+    placements: list[tuple[Texture, Arr]], xr: Flt, yr: Flt, s: RenderSettings
+) -> tuple[Flt, NDArray[np.bool_]]:
     """Intensity (N,) DN of rays (xr, yr) (N,) and whether any plate was hit (nearest wins)."""
     n = xr.shape[0]
     best = np.full(n, np.inf)
     val = np.zeros(n)
     for tex, Hinv in placements:
-        q0 = Hinv[0, 0] * xr + Hinv[0, 1] * yr + Hinv[0, 2]
-        q1 = Hinv[1, 0] * xr + Hinv[1, 1] * yr + Hinv[1, 2]
-        q2 = Hinv[2, 0] * xr + Hinv[2, 1] * yr + Hinv[2, 2]
+        h = [float(c) for c in Hinv.ravel()]  # Python floats keep float32 rays in float32
+        q0 = h[0] * xr + h[1] * yr + h[2]
+        q1 = h[3] * xr + h[4] * yr + h[5]
+        q2 = h[6] * xr + h[7] * yr + h[8]
         front = q2 > 1e-12  # depth along the ray is 1 / q2
         with np.errstate(divide="ignore", invalid="ignore"):
             x = np.where(front, q0 / q2, np.inf)
@@ -211,11 +257,11 @@ class _Back:
     of: Texture
     front_is_minus_z: bool | None = None
 
-    def inside(self, x: Arr, y: Arr) -> NDArray[np.bool_]:
+    def inside(self, x: Flt, y: Flt) -> NDArray[np.bool_]:
         return self.of.inside(x, y)
 
-    def reflectance(self, x: Arr, y: Arr) -> Arr:
-        return np.full(x.shape, 0.55)
+    def reflectance(self, x: Flt, y: Flt) -> Flt:
+        return np.full(x.shape, 0.55, dtype=x.dtype)
 
 
 def render_scene(
@@ -245,10 +291,15 @@ def render_scene(
     planes = _homographies(placements)
     t1 = time.perf_counter()
     bg = background if background is not None else np.full((h, w), s.back_dn, np.float32)
-    val, hit = _sample(planes, rays.x.ravel(), rays.y.ravel(), s)
+    # Centre samples in float32 (2e-8 m on the plate): only uniform pixels keep these values;
+    # edge pixels are re-sampled in float64 below.
+    x32, y32 = rays.float32()
+    val, hit = _sample(planes, x32.ravel(), y32.ravel(), s)
     img = np.where(hit, val, bg.ravel()).reshape(h, w)
-    if s.supersample > 1:
-        img = _supersample_edges(img, planes, rays, bg, s)
+    if s.rays_per_edge_pixel(camera.image_size) > 1:
+        # Edges of the plates only: a textured background needs no supersampling.
+        plates = np.where(hit, val, -50.0).reshape(h, w)
+        img = _supersample_edges(img, plates, planes, rays, bg, s)
     t2 = time.perf_counter()
     out = _finish(img, s, rng)
     t3 = time.perf_counter()
@@ -261,27 +312,26 @@ def render_scene(
 
 def _supersample_edges(
     img: Arr,
+    plates: Arr,
     planes: list[tuple[Texture, Arr]],
     rays: RayMap,
     bg: NDArray[np.float32],
     s: RenderSettings,
 ) -> Arr:
-    f = img.astype(np.float32)
+    f = plates.astype(np.float32)
     k = np.ones((3, 3), np.uint8)
     edge = (cv2.dilate(f, k) - cv2.erode(f, k)) > 1e-3
     vv, uu = np.nonzero(edge)
     if vv.size == 0:
         return img
-    du, dv = fibonacci_lattice(s.supersample)
+    du, dv = fibonacci_lattice(s.rays_per_edge_pixel((img.shape[1], img.shape[0])))
     n = du.size
     out = img.copy()
     chunk = max(1, 2_000_000 // n)
     for a in range(0, vv.size, chunk):
         pv, pu = vv[a : a + chunk], uu[a : a + chunk]
-        su = (pu[:, None] + du[None, :]).ravel()
-        sv = (pv[:, None] + dv[None, :]).ravel()
-        xr, yr = rays.at(su, sv)
-        val, hit = _sample(planes, xr, yr, s)
+        xr, yr = rays.around(pu, pv, du[None, :], dv[None, :])
+        val, hit = _sample(planes, xr.ravel(), yr.ravel(), s)
         back = np.repeat(bg[pv, pu].astype(np.float64), n)
         val = np.where(hit, val, back)
         out[pv, pu] = val.reshape(-1, n).mean(axis=1)

@@ -10,6 +10,7 @@ legacy ChArUco pattern and marker placement agree with what the detector expects
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,7 +27,7 @@ from registry.core.targets import (
 
 __all__ = ["PlateTexture", "TargetTexture", "make_plate_texture", "make_texture"]
 
-Arr = NDArray[np.float64]
+Arr = NDArray[np.floating[Any]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,11 +65,11 @@ class TargetTexture:
         """Reflectance (N,) in [0, 1] at plane points x, y (N,) m on the plate."""
         if self.y_up:
             y = -y
-        val = np.ones(x.shape)
+        val = np.ones(x.shape, dtype=x.dtype)
         if self.sq_black is not None:
             ny, nx = self.sq_black.shape
-            i = np.floor((x - self.sq_origin[0]) / self.sq_m).astype(np.int64)
-            j = np.floor((y - self.sq_origin[1]) / self.sq_m).astype(np.int64)
+            i = np.floor((x - self.sq_origin[0]) / self.sq_m).astype(np.int32)
+            j = np.floor((y - self.sq_origin[1]) / self.sq_m).astype(np.int32)
             ok = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
             black = ok & self.sq_black[np.clip(j, 0, ny - 1), np.clip(i, 0, nx - 1)]
             val[black] = 0.0
@@ -77,17 +78,17 @@ class TargetTexture:
             cells = self.mk_bits.shape[1]
             lx = x - self.mk_origin[0]
             ly = y - self.mk_origin[1]
-            i = np.floor(lx / self.mk_period).astype(np.int64)
-            j = np.floor(ly / self.mk_period).astype(np.int64)
+            i = np.floor(lx / self.mk_period).astype(np.int32)
+            j = np.floor(ly / self.mk_period).astype(np.int32)
             ok = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
             k = np.where(ok, self.mk_index[np.clip(j, 0, ny - 1), np.clip(i, 0, nx - 1)], -1)
             cx = (lx - i * self.mk_period - self.mk_offset) * (cells / self.mk_side)
             cy = (ly - j * self.mk_period - self.mk_offset) * (cells / self.mk_side)
             hit = (k >= 0) & (cx >= 0) & (cx < cells) & (cy >= 0) & (cy < cells)
-            ci = np.clip(np.floor(cx).astype(np.int64), 0, cells - 1)
-            cj = np.clip(np.floor(cy).astype(np.int64), 0, cells - 1)
+            ci = np.clip(np.floor(cx).astype(np.int32), 0, cells - 1)
+            cj = np.clip(np.floor(cy).astype(np.int32), 0, cells - 1)
             bits = self.mk_bits[np.clip(k, 0, None), cj, ci]
-            val = np.where(hit, bits.astype(np.float64), val)
+            val = np.where(hit, bits.astype(x.dtype), val)
         return val
 
 

@@ -46,7 +46,7 @@ def test_saddles_beat_cornersubpix_at_any_phase() -> None:
 
 
 def test_saddle_at_image_border_keeps_input() -> None:
-    img, P = chessboard(100.2, 80.6)
+    img, _ = chessboard(100.2, 80.6)
     out = refine_saddles(img, np.array([[1.0, 1.0]]), 6.0)  # at the image border
     assert np.allclose(out, [[1.0, 1.0]])
 

@@ -1,0 +1,1 @@
+"""Benchmarks: plain scripts (python -m tests.benchmarks.<name>), not collected by pytest."""
