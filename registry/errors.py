@@ -15,6 +15,7 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── InvalidPoseFormat                    unknown or malformed robot pose format/values
     │   └── InvalidTargetSpec                    target spec string that does not parse
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
+    ├── CameraUnavailable (ConnectionError)      monitor.sources: a frame source cannot deliver
     └── ... (registry, monitor and pick-log errors are added beside these in their modules)
 """
 
