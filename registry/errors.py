@@ -28,6 +28,7 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     ├── SchemaMismatch (RuntimeError)            DB unmigrated or newer than the code
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
     │   └── CalibrationRefused                   error diagnostics: nothing registered w/o --force
+    ├── CameraUnavailable (ConnectionError)      monitor.sources: a frame source cannot deliver
     └── ... (monitor and pick-log errors are added beside these in their modules)
 """
 
