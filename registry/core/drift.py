@@ -1,0 +1,354 @@
+"""Drift of the fiducial in the base frame against its commissioning reference, and the verdict.
+
+The drift is ``measured - reference`` in the ``base`` frame: translation ``dt`` (3,) m of the
+fiducial origin and rotation ``dtheta`` (3,) rad, the rotation vector of ``R_meas R_ref^T``. Its
+covariance is the sum of the two measurements' (independent corner noise; the calibration set is
+the same for both, or the check is ``uncommissioned``).
+
+The verdict is two questions, asked per channel (translation, rotation):
+
+1. **Is the drift real?** ``dt^T Cov^-1 dt`` is chi-square(3) without drift; the drift is
+   significant when it exceeds the ``1 - alpha/2`` quantile (alpha = ``false_alarm_rate``, split
+   between the channels), so pure noise gives a non-``ok`` verdict with probability <= alpha
+   whatever the thresholds. This test is direction-aware: a single-marker fiducial is ~10x
+   noisier along the optical axis than across it, and a Euclidean threshold cannot be both
+   sensitive across and quiet along.
+2. **Does it matter?** A significant drift whose magnitude reaches ``alarm_mm``/``alarm_deg``
+   is ``alarm``, one reaching ``warn_mm``/``warn_deg`` is ``warn``, else ``ok``.
+
+The **noise floor** is the minimum detectable drift: the magnitude a drift must have to be
+flagged significant with probability ``detection_probability`` (default 0.99) at the configured
+false-alarm rate, along the worst (and best) axis of the drift covariance (non-central
+chi-square). A threshold below the worst-axis floor is reported when thresholds are configured
+(:func:`threshold_warnings`): drifts between the threshold and the floor would not be reliably
+seen in the worst direction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+from scipy.optimize import brentq
+from scipy.spatial.transform import Rotation
+from scipy.stats import chi2, ncx2
+
+from registry.core.fiducial_measurement import FiducialMeasurement
+from registry.errors import InvalidInput
+
+__all__ = [
+    "CalibrationSet",
+    "CheckOutcome",
+    "Drift",
+    "DriftThresholds",
+    "FailureReason",
+    "NoiseFloor",
+    "ThresholdWarning",
+    "Verdict",
+    "commissioning_problem",
+    "evaluate_check",
+    "failed_check",
+    "measure_drift",
+    "minimum_detectable_drift",
+    "noise_floor",
+    "predict_check_cov",
+    "threshold_warnings",
+    "uncommissioned_check",
+]
+
+Array = NDArray[np.float64]
+
+
+class Verdict(StrEnum):
+    """Outcome of one fiducial check (the values are the metric label values)."""
+
+    OK = "ok"
+    WARN = "warn"
+    ALARM = "alarm"
+    FAILED = "failed"
+    UNCOMMISSIONED = "uncommissioned"
+
+
+class FailureReason(StrEnum):
+    """Why a check is ``failed`` (the values are metric label values and log words)."""
+
+    CAMERA_UNAVAILABLE = "camera-unavailable"
+    CORRUPTED_FRAME = "corrupted-frame"
+    FRAME_SIZE_MISMATCH = "frame-size-mismatch"
+    FIDUCIAL_NOT_FOUND = "fiducial-not-found"
+    FIDUCIAL_UNSTABLE = "fiducial-unstable"
+    POSE_NOT_FOUND = "pose-not-found"
+    REPROJECTION_TOO_HIGH = "reprojection-too-high"
+    NO_ROBOT_POSE = "no-robot-pose"
+    NO_HAND_EYE = "no-hand-eye"
+    NO_INTRINSICS = "no-intrinsics"
+
+
+_SEVERITY = {Verdict.OK: 0, Verdict.WARN: 1, Verdict.ALARM: 2}
+
+
+class DriftThresholds(BaseModel):
+    """Drift thresholds at the edge (mm, deg) and the statistics behind the verdict.
+
+    ``warn_mm < alarm_mm`` and ``warn_deg < alarm_deg``; ``false_alarm_rate`` is the probability
+    that a check without drift is not ``ok``; ``max_reprojection_px`` fails a check whose corners
+    do not fit a rigid fiducial (blur, occlusion, wrong intrinsics).
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    warn_mm: float = Field(0.5, gt=0)
+    alarm_mm: float = Field(1.0, gt=0)
+    warn_deg: float = Field(0.05, gt=0)
+    alarm_deg: float = Field(0.1, gt=0)
+    false_alarm_rate: float = Field(1e-3, gt=0, lt=0.5)
+    detection_probability: float = Field(0.99, gt=0.5, lt=1)
+    max_reprojection_px: float = Field(1.0, gt=0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> DriftThresholds:
+        if self.warn_mm >= self.alarm_mm:
+            raise ValueError(f"warn_mm {self.warn_mm} must be below alarm_mm {self.alarm_mm}")
+        if self.warn_deg >= self.alarm_deg:
+            raise ValueError(f"warn_deg {self.warn_deg} must be below alarm_deg {self.alarm_deg}")
+        return self
+
+    @property
+    def warn_m(self) -> float:
+        return self.warn_mm / 1000.0
+
+    @property
+    def alarm_m(self) -> float:
+        return self.alarm_mm / 1000.0
+
+    @property
+    def warn_rad(self) -> float:
+        return math.radians(self.warn_deg)
+
+    @property
+    def alarm_rad(self) -> float:
+        return math.radians(self.alarm_deg)
+
+
+@dataclass(frozen=True)
+class CalibrationSet:
+    """The calibration versions a fiducial measurement goes through (ids or content hashes)."""
+
+    intrinsics: str
+    hand_eye: str
+
+
+@dataclass(frozen=True)
+class Drift:
+    """Drift in ``base``: ``translation_m`` (3,) m, ``rotation_rad`` (3,) rad (rotation vector),
+    ``cov`` (6, 6) of ``(dtheta, dt)``; ``*_stat``: the Mahalanobis squares, chi-square(3)
+    without drift."""
+
+    translation_m: Array = field(repr=False)
+    rotation_rad: Array = field(repr=False)
+    cov: Array = field(repr=False)
+    translation_stat: float
+    rotation_stat: float
+
+    @property
+    def translation_norm_m(self) -> float:
+        return float(np.linalg.norm(self.translation_m))
+
+    @property
+    def rotation_angle_rad(self) -> float:
+        return float(np.linalg.norm(self.rotation_rad))
+
+    @property
+    def translation_mm(self) -> float:
+        return 1000.0 * self.translation_norm_m
+
+    @property
+    def rotation_deg(self) -> float:
+        return math.degrees(self.rotation_angle_rad)
+
+
+@dataclass(frozen=True)
+class NoiseFloor:
+    """Minimum detectable drift at the false-alarm rate and detection probability: worst and
+    best axis of the drift covariance (m, rad), and the 1-sigma of the worst axis."""
+
+    translation_worst_m: float
+    translation_best_m: float
+    rotation_worst_rad: float
+    rotation_best_rad: float
+    translation_sigma_m: float
+    rotation_sigma_rad: float
+
+
+@dataclass(frozen=True)
+class CheckOutcome:
+    """One check's verdict; ``reason`` for ``failed``; ``detail`` a human line; ``drift`` and
+    ``floor`` when the fiducial was measured."""
+
+    verdict: Verdict
+    reason: FailureReason | None = None
+    detail: str = ""
+    drift: Drift | None = None
+    floor: NoiseFloor | None = None
+    rms_px: float | None = None
+
+
+@dataclass(frozen=True)
+class ThresholdWarning:
+    """A configured threshold below what the measurement can detect (reported at start-up)."""
+
+    threshold: str
+    value: float
+    floor: float
+    unit: str
+
+    @property
+    def message(self) -> str:
+        return (
+            f"{self.threshold} = {self.value:.4g} {self.unit} is below the noise floor "
+            f"{self.floor:.4g} {self.unit} (worst axis): drifts in between are not reliably "
+            "detected; raise the threshold, take more frames per check or use a larger fiducial"
+        )
+
+
+def _stat(x: Array, C: Array) -> float:
+    return float(x @ np.linalg.solve(C, x))
+
+
+def measure_drift(measured: FiducialMeasurement, reference: FiducialMeasurement) -> Drift:
+    """Drift of ``measured`` from ``reference``: both must be ``T_base_fid``."""
+    for m in (measured, reference):
+        if (m.T.parent, m.T.child) != ("base", "fid"):
+            raise InvalidInput(f"drift needs T_base_fid measurements, got {m.T.name}")
+    dt = measured.T.t - reference.T.t
+    dtheta = Rotation.from_matrix(measured.T.R @ reference.T.R.T).as_rotvec()
+    C = measured.cov + reference.cov
+    return Drift(dt, dtheta, C, _stat(dt, C[3:, 3:]), _stat(dtheta, C[:3, :3]))
+
+
+def _critical(false_alarm_rate: float) -> float:
+    return float(chi2.isf(false_alarm_rate / 2.0, 3))
+
+
+def minimum_detectable_drift(
+    cov3: Array, false_alarm_rate: float, detection_probability: float
+) -> tuple[float, float]:
+    """Smallest drift magnitude (worst axis, best axis) of a 3-D channel with covariance ``cov3``
+    (3, 3) that the chi-square(3) test at ``false_alarm_rate / 2`` flags with probability
+    ``detection_probability``. Units are those of ``sqrt(cov3)``."""
+    c = _critical(false_alarm_rate)
+
+    def power_gap(lam: float) -> float:
+        return float(ncx2.sf(c, 3, lam)) - detection_probability
+
+    lam = brentq(power_gap, 1e-9, 1e4)
+    ev = np.clip(np.linalg.eigvalsh(cov3), 0.0, None)
+    return float(np.sqrt(lam * ev[-1])), float(np.sqrt(lam * ev[0]))
+
+
+def noise_floor(cov: Array, thresholds: DriftThresholds) -> NoiseFloor:
+    """:class:`NoiseFloor` of a drift covariance ``cov`` (6, 6) of ``(dtheta, dt)``."""
+    a, p = thresholds.false_alarm_rate, thresholds.detection_probability
+    tw, tb = minimum_detectable_drift(cov[3:, 3:], a, p)
+    rw, rb = minimum_detectable_drift(cov[:3, :3], a, p)
+    t_sig = float(np.sqrt(max(np.linalg.eigvalsh(cov[3:, 3:])[-1], 0.0)))
+    r_sig = float(np.sqrt(max(np.linalg.eigvalsh(cov[:3, :3])[-1], 0.0)))
+    return NoiseFloor(tw, tb, rw, rb, t_sig, r_sig)
+
+
+def predict_check_cov(reference: FiducialMeasurement, n_frames: int) -> Array:
+    """Drift covariance (6, 6) expected for a check of ``n_frames`` against ``reference``: the
+    same scene, so a check's covariance is the reference's scaled by its frame count."""
+    if n_frames < 1:
+        raise InvalidInput(f"frames per check {n_frames}: expected >= 1")
+    return reference.cov * (1.0 + reference.n_frames / n_frames)
+
+
+def threshold_warnings(thresholds: DriftThresholds, floor: NoiseFloor) -> list[ThresholdWarning]:
+    """The thresholds that lie below the worst-axis noise floor (empty when all are above)."""
+    out = []
+    t_mm = 1000.0 * floor.translation_worst_m
+    r_deg = math.degrees(floor.rotation_worst_rad)
+    for name, value in (("warn_mm", thresholds.warn_mm), ("alarm_mm", thresholds.alarm_mm)):
+        if value < t_mm:
+            out.append(ThresholdWarning(name, value, t_mm, "mm"))
+    for name, value in (("warn_deg", thresholds.warn_deg), ("alarm_deg", thresholds.alarm_deg)):
+        if value < r_deg:
+            out.append(ThresholdWarning(name, value, r_deg, "deg"))
+    return out
+
+
+def _level(significant: bool, magnitude: float, warn: float, alarm: float) -> Verdict:
+    if not significant or magnitude < warn:
+        return Verdict.OK
+    return Verdict.ALARM if magnitude >= alarm else Verdict.WARN
+
+
+def evaluate_check(
+    measured: FiducialMeasurement, reference: FiducialMeasurement, thresholds: DriftThresholds
+) -> CheckOutcome:
+    """Verdict of a measured ``T_base_fid`` against the commissioning reference."""
+    if measured.rms_px > thresholds.max_reprojection_px:
+        return failed_check(
+            FailureReason.REPROJECTION_TOO_HIGH,
+            f"reprojection RMS {measured.rms_px:.3f} px exceeds "
+            f"{thresholds.max_reprojection_px} px",
+        )
+    drift = measure_drift(measured, reference)
+    floor = noise_floor(drift.cov, thresholds)
+    c = _critical(thresholds.false_alarm_rate)
+    v_t = _level(
+        drift.translation_stat > c, drift.translation_norm_m, thresholds.warn_m, thresholds.alarm_m
+    )
+    v_r = _level(
+        drift.rotation_stat > c, drift.rotation_angle_rad, thresholds.warn_rad, thresholds.alarm_rad
+    )
+    verdict = max(v_t, v_r, key=_SEVERITY.__getitem__)
+    detail = (
+        f"drift {drift.translation_mm:.3f} mm (chi2 {drift.translation_stat:.1f}), "
+        f"{drift.rotation_deg:.4f} deg (chi2 {drift.rotation_stat:.1f}); critical {c:.1f}; "
+        f"floor {1000 * floor.translation_worst_m:.3f} mm, "
+        f"{math.degrees(floor.rotation_worst_rad):.4f} deg"
+    )
+    return CheckOutcome(verdict, None, detail, drift, floor, measured.rms_px)
+
+
+def failed_check(reason: FailureReason, detail: str) -> CheckOutcome:
+    """A check that produced no measurement, with its reason."""
+    return CheckOutcome(Verdict.FAILED, reason, detail)
+
+
+def uncommissioned_check(detail: str) -> CheckOutcome:
+    """A check without a reference valid for the active calibration set."""
+    return CheckOutcome(Verdict.UNCOMMISSIONED, None, detail)
+
+
+def commissioning_problem(
+    reference_set: CalibrationSet | None, active_set: CalibrationSet
+) -> str | None:
+    """Why the reference is not valid for ``active_set`` (``None`` when it is).
+
+    A reference measured through other intrinsics or another hand-eye is not compared: a new
+    calibration would otherwise show as a drift alarm.
+    """
+    if reference_set is None:
+        return "no fiducial reference: run `calwatch monitor commission`"
+    changed = [
+        f"{name} {ref} -> {act}"
+        for name, ref, act in (
+            ("intrinsics", reference_set.intrinsics, active_set.intrinsics),
+            ("hand-eye", reference_set.hand_eye, active_set.hand_eye),
+        )
+        if ref != act
+    ]
+    if changed:
+        return (
+            "fiducial reference was measured through another calibration set ("
+            + ", ".join(changed)
+            + "): re-commission"
+        )
+    return None

@@ -1,0 +1,138 @@
+"""One fiducial check from frames to verdict, pure: what the monitor's check and commissioning call.
+
+The caller (``monitor``) captures the frames, looks up the active calibration set and the
+reference, and stores the outcome; everything between is here, so it is tested without a
+camera, a database or a clock. Faults never raise out of :func:`check_fiducial`: each becomes a
+``failed`` outcome with its :class:`~registry.core.drift.FailureReason`.
+
+The setup follows from the hand-eye's frames: ``T_base_cam`` is eye-to-hand; ``T_flange_cam`` is
+eye-in-hand and needs the robot's check pose ``T_base_flange``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from registry.core.drift import (
+    CalibrationSet,
+    CheckOutcome,
+    DriftThresholds,
+    FailureReason,
+    commissioning_problem,
+    evaluate_check,
+    failed_check,
+    uncommissioned_check,
+)
+from registry.core.fiducial import (
+    CorruptFrame,
+    FiducialNotFound,
+    FrameSizeMismatch,
+    MarkerFiducial,
+)
+from registry.core.fiducial_measurement import (
+    FiducialMeasurement,
+    FiducialUnstable,
+    measure_marker,
+    to_base_frame,
+)
+from registry.core.frames import FramedTransform
+from registry.errors import CalibrationError, CalwatchError, InvalidInput
+
+__all__ = ["Intrinsics", "base_from_camera", "check_fiducial", "failure_for", "measure_in_base"]
+
+Array = NDArray[np.float64]
+
+
+class Intrinsics:
+    """What the check needs of an intrinsics artefact: ``K`` (3, 3), ``dist`` (k,),
+    ``image_size_wh`` (w, h) px."""
+
+    __slots__ = ("K", "dist", "image_size_wh")
+
+    def __init__(self, K: Array, dist: Array, image_size_wh: tuple[int, int]) -> None:
+        self.K = np.asarray(K, dtype=np.float64)
+        self.dist = np.asarray(dist, dtype=np.float64).reshape(-1)
+        self.image_size_wh = (int(image_size_wh[0]), int(image_size_wh[1]))
+
+
+def base_from_camera(
+    hand_eye: FramedTransform, T_base_flange: FramedTransform | None
+) -> FramedTransform:
+    """``T_base_cam`` for eye-to-hand (``hand_eye`` is ``T_base_cam``) or eye-in-hand
+    (``T_base_flange @ T_flange_cam``). Raises :class:`InvalidInput` without the robot pose."""
+    if (hand_eye.parent, hand_eye.child) == ("base", "cam"):
+        return hand_eye
+    if (hand_eye.parent, hand_eye.child) == ("flange", "cam"):
+        if T_base_flange is None:
+            raise InvalidInput("eye-in-hand check without the robot's check pose T_base_flange")
+        return T_base_flange @ hand_eye
+    raise InvalidInput(f"hand-eye must be T_base_cam or T_flange_cam, got {hand_eye.name}")
+
+
+def measure_in_base(
+    frames: Sequence[NDArray[np.uint8]],
+    fiducial: MarkerFiducial,
+    intrinsics: Intrinsics,
+    T_base_cam: FramedTransform,
+    prior_base: FramedTransform | None = None,
+) -> FiducialMeasurement:
+    """``T_base_fid`` with its covariance from ``frames``; ``prior_base`` (``T_base_fid``, the
+    reference) resolves the IPPE ambiguity. Raises the fiducial errors."""
+    prior = None if prior_base is None else T_base_cam.inverse() @ prior_base
+    m = measure_marker(
+        frames, fiducial, intrinsics.K, intrinsics.dist, intrinsics.image_size_wh, prior
+    )
+    return to_base_frame(m, T_base_cam)
+
+
+def failure_for(exc: CalwatchError) -> CheckOutcome:
+    """The ``failed`` outcome of a fault raised while measuring."""
+    reason = FailureReason.POSE_NOT_FOUND
+    if isinstance(exc, FiducialNotFound):
+        reason = FailureReason.FIDUCIAL_NOT_FOUND
+    elif isinstance(exc, FrameSizeMismatch):
+        reason = FailureReason.FRAME_SIZE_MISMATCH
+    elif isinstance(exc, CorruptFrame):
+        reason = FailureReason.CORRUPTED_FRAME
+    elif isinstance(exc, FiducialUnstable):
+        reason = FailureReason.FIDUCIAL_UNSTABLE
+    return failed_check(reason, str(exc))
+
+
+def check_fiducial(
+    frames: Sequence[NDArray[np.uint8]],
+    fiducial: MarkerFiducial,
+    intrinsics: Intrinsics | None,
+    hand_eye: FramedTransform | None,
+    reference: FiducialMeasurement | None,
+    reference_set: CalibrationSet | None,
+    active_set: CalibrationSet | None,
+    thresholds: DriftThresholds,
+    T_base_flange: FramedTransform | None = None,
+) -> tuple[CheckOutcome, FiducialMeasurement | None]:
+    """Verdict of one check and the base-frame measurement (``None`` when none was made).
+
+    Order: no intrinsics / no hand-eye -> ``failed``; no reference valid for ``active_set`` ->
+    ``uncommissioned`` (never a drift alarm after a recalibration); eye-in-hand without a robot
+    pose -> ``failed``; then the frames (``failed`` with the fault's reason) and the drift.
+    """
+    if intrinsics is None:
+        return failed_check(FailureReason.NO_INTRINSICS, "no active intrinsics"), None
+    if hand_eye is None or active_set is None:
+        return failed_check(FailureReason.NO_HAND_EYE, "no active hand-eye calibration"), None
+    problem = commissioning_problem(reference_set, active_set)
+    if problem is not None or reference is None:
+        return uncommissioned_check(problem or "no fiducial reference"), None
+    if hand_eye.parent == "flange" and T_base_flange is None:
+        return failed_check(
+            FailureReason.NO_ROBOT_POSE, "eye-in-hand check without the robot's check pose"
+        ), None
+    try:
+        T_base_cam = base_from_camera(hand_eye, T_base_flange)
+        measured = measure_in_base(frames, fiducial, intrinsics, T_base_cam, reference.T)
+    except (FiducialNotFound, CorruptFrame, CalibrationError) as exc:
+        return failure_for(exc), None
+    return evaluate_check(measured, reference, thresholds), measured

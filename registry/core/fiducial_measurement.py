@@ -1,0 +1,317 @@
+"""N frames of the fiducial combined into one measurement with its own uncertainty.
+
+Per-frame poses (:mod:`registry.core.fiducial`) are combined robustly: a frame far from the
+robust centre (geometric median of the translations, medoid of the rotations) under its own
+covariance is rejected (a misdetection or an IPPE flip), and the inliers are averaged
+(translation mean, SciPy's chordal rotation mean). The mean of the inliers, not their median,
+is reported, because its covariance is the one predicted below; the median only anchors the
+outlier test.
+
+Uncertainty, from the corner noise alone: the corner sigma (px, per image coordinate) is estimated
+from the reprojection residuals of every inlier corner against the combined pose (``2 M N - 6``
+degrees of freedom: the frame-to-frame scatter and the in-frame misfit together), and propagated
+through the PnP Jacobian, ``Cov_i = sigma^2 (J_i^T J_i)^-1``, to the covariance of the mean,
+``sum_i Cov_i / N^2``. This is the Cramér-Rao bound of the pose for Gaussian corner noise.
+
+Perturbation convention of every 6x6 covariance here: ``(dtheta, dt)`` with
+``R' = exp([dtheta]x) R`` and ``t' = t + dt``: rotation (rad) about the axes of the parent frame
+at the fiducial origin, translation (m) of the fiducial origin in the parent frame. It maps to
+another parent frame by rotating both blocks (see :func:`to_base_frame`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+from scipy.stats import chi2
+
+from registry.core.fiducial import (
+    FiducialNotFound,
+    FramePose,
+    MarkerFiducial,
+    check_grey_frame,
+    detect_marker,
+    estimate_marker_pose,
+    make_marker_detector,
+    reproject,
+)
+from registry.core.frames import FramedTransform, T_from_R_t, rotation_angle
+from registry.errors import CalibrationError, InvalidInput
+
+__all__ = [
+    "FiducialMeasurement",
+    "FiducialUnstable",
+    "combine_frame_poses",
+    "geometric_median",
+    "measure_marker",
+    "pose_jacobian",
+    "to_base_frame",
+    "to_base_frame_eye_in_hand",
+]
+
+Array = NDArray[np.float64]
+
+OUTLIER_PROBABILITY = 1e-4
+"""A frame is rejected when its 6-dof Mahalanobis distance from the robust centre (with the
+centre's own noise allowed for by doubling the covariance) exceeds this chi-square tail."""
+
+
+class FiducialUnstable(CalibrationError):
+    """Fewer than a majority of the frames agree on the fiducial pose."""
+
+    def __init__(self, inliers: int, frames: int) -> None:
+        self.inliers = inliers
+        self.frames = frames
+        super().__init__(
+            f"only {inliers} of {frames} frames agree on the fiducial pose: expected a majority "
+            "(camera or fiducial moving, misdetections?)"
+        )
+
+
+@dataclass(frozen=True)
+class FiducialMeasurement:
+    """The fiducial pose from N frames and its uncertainty.
+
+    ``T``: ``T_<parent>_fid`` (``cam`` after :func:`combine_frame_poses`, ``base`` after
+    :func:`to_base_frame`). ``cov`` (6, 6): covariance of ``(dtheta rad, dt m)`` of ``T`` in the
+    parent frame (module docstring). ``corner_sigma_px``: estimated corner noise per image
+    coordinate; ``dof``: its degrees of freedom. ``rms_px``: RMS reprojection error per corner of
+    the inlier frames against their own poses. ``inliers``: one flag per input frame.
+    """
+
+    T: FramedTransform
+    cov: Array = field(repr=False)
+    corner_sigma_px: float
+    corner_sigma_rt_px: tuple[float, float]
+    dof: int
+    rms_px: float
+    inliers: tuple[bool, ...]
+
+    @property
+    def n_frames(self) -> int:
+        """Frames used (inliers)."""
+        return sum(self.inliers)
+
+    @property
+    def translation_sigma_m(self) -> Array:
+        """Standard deviations (3,), m, along the principal axes of the translation covariance,
+        ascending."""
+        return np.asarray(np.sqrt(np.clip(np.linalg.eigvalsh(self.cov[3:, 3:]), 0.0, None)))
+
+    @property
+    def rotation_sigma_rad(self) -> Array:
+        """Standard deviations (3,), rad, along the principal axes of the rotation covariance,
+        ascending."""
+        return np.asarray(np.sqrt(np.clip(np.linalg.eigvalsh(self.cov[:3, :3]), 0.0, None)))
+
+
+def geometric_median(X: Array, iterations: int = 100, tol: float = 1e-12) -> Array:
+    """Geometric (spatial) median (D,) of points ``X`` (N, D), Weiszfeld's iteration."""
+    y = np.median(X, axis=0)
+    for _ in range(iterations):
+        d = np.linalg.norm(X - y, axis=1)
+        if np.any(d < tol):  # the median sits on a sample: Weiszfeld's fixed point is there
+            return np.asarray(X[int(np.argmin(d))], dtype=np.float64)
+        w = 1.0 / d
+        y_new = (w[:, None] * X).sum(axis=0) / w.sum()
+        if np.linalg.norm(y_new - y) < tol:
+            return np.asarray(y_new, dtype=np.float64)
+        y = y_new
+    return y
+
+
+def pose_jacobian(T_cam_fid: FramedTransform, P_fid: Array, K: Array, dist: Array) -> Array:
+    """Jacobian (2M, 6) of the projections of ``P_fid`` (M, 3) w.r.t. ``(dtheta, dt)`` in ``cam``.
+
+    ``d uv / d p_cam`` (lens distortion included) comes from ``cv2.projectPoints``' derivative
+    with respect to ``tvec`` at the camera-frame points; ``d p / d(dtheta, dt) = [-[R P]x, I]``.
+    """
+    RP = P_fid @ T_cam_fid.R.T
+    P_cam = RP + T_cam_fid.t
+    _, J = cv2.projectPoints(P_cam, np.zeros(3), np.zeros(3), K, dist)
+    duv_dp = np.asarray(J, dtype=np.float64)[:, 3:6].reshape(-1, 2, 3)
+    out = np.empty((P_fid.shape[0], 2, 6))
+    for j in range(P_fid.shape[0]):
+        x, y, z = RP[j]
+        skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+        out[j, :, :3] = duv_dp[j] @ (-skew)
+        out[j, :, 3:] = duv_dp[j]
+    return out.reshape(-1, 6)
+
+
+def _delta(T: FramedTransform, centre_R: Array, centre_t: Array) -> Array:
+    dtheta = Rotation.from_matrix(T.R @ centre_R.T).as_rotvec()
+    return np.concatenate([dtheta, T.t - centre_t])
+
+
+def _info(frame: FramePose, K: Array, dist: Array) -> Array:
+    J = pose_jacobian(frame.T_cam_fid, frame.P_fid, K, dist)
+    return J.T @ J
+
+
+def combine_frame_poses(
+    frames: Sequence[FramePose], K: Array, dist: Array, *, anisotropic: bool | None = None
+) -> FiducialMeasurement:
+    """Robust mean ``T_cam_fid`` of per-frame poses of one static fiducial, with its covariance.
+
+    ``K`` (3, 3), ``dist`` (k,): the intrinsics the poses were solved with. Raises
+    :class:`FiducialUnstable` when fewer than a majority of frames are inliers.
+    """
+    if not frames:
+        raise InvalidInput("no frames to combine: expected at least one fiducial pose")
+    n = len(frames)
+    Km = np.asarray(K, dtype=np.float64)
+    d = np.asarray(dist, dtype=np.float64).reshape(-1)
+    infos = [_info(f, Km, d) for f in frames]  # J^T J per frame (6, 6), px^2 per unit
+    for info in infos:
+        if np.linalg.cond(info) > 1e12:
+            raise CalibrationError("fiducial pose is not observable from the detected points")
+    inliers = [True] * n
+    if n >= 3:
+        t_med = geometric_median(np.array([f.T_cam_fid.t for f in frames]))
+        angles = np.array(
+            [[rotation_angle(a.T_cam_fid.R.T @ b.T_cam_fid.R) for b in frames] for a in frames]
+        )
+        R_med = frames[int(np.argmin(angles.sum(axis=1)))].T_cam_fid.R
+        rss = np.array([float(np.sum(f.residuals_px**2)) for f in frames])
+        dof_frame = 2 * frames[0].P_fid.shape[0] - 6
+        # Robust corner variance: each frame's RSS / sigma^2 is chi-square(dof_frame).
+        var_robust = max(float(np.median(rss)) / chi2.median(max(dof_frame, 1)), 1e-8)
+        limit = chi2.isf(OUTLIER_PROBABILITY, 6)
+        for i, (f, info) in enumerate(zip(frames, infos, strict=True)):
+            delta = _delta(f.T_cam_fid, R_med, t_med)
+            d2 = float(delta @ info @ delta) / var_robust / 2.0
+            inliers[i] = d2 <= limit
+    used = [f for f, ok in zip(frames, inliers, strict=True) if ok]
+    if 2 * len(used) <= n and n >= 3:
+        raise FiducialUnstable(len(used), n)
+    t_mean = np.mean([f.T_cam_fid.t for f in used], axis=0)
+    R_mean = Rotation.from_matrix(np.array([f.T_cam_fid.R for f in used])).mean().as_matrix()
+    T = FramedTransform("cam", "fid", T_from_R_t(R_mean, t_mean))
+    m = used[0].P_fid.shape[0]
+    # Residuals of every inlier corner against the combined pose: the scatter between frames
+    # and the misfit within each frame, 2 M N - 6 degrees of freedom.
+    E = np.array([f.uv - reproject(T, f.P_fid, Km, d) for f in used])  # (N, M, 2)
+    dof = 2 * m * len(used) - 6
+    if dof <= 0:
+        raise InvalidInput(
+            f"{m} points in {len(used)} frame(s) leave no residual to estimate noise"
+        )
+    square = m == 4 if anisotropic is None else anisotropic
+    if square:
+        # Sub-pixel corners of a square are less noisy along the diagonal (radial) than across
+        # it (measured ~1.6x in sd): model each corner's noise in its radial/tangential axes.
+        D = [_corner_axes(f.uv) for f in used]  # each (M, 2, 2): rows radial, tangential
+        a = np.concatenate([np.einsum("mkc,mc->mk", Di, Ei) for Di, Ei in zip(D, E, strict=True)])
+        var_rt = np.sum(a**2, axis=0) / (dof / 2.0)
+    else:
+        var_rt = np.full(2, float(np.sum(E**2)) / dof)
+    cov = np.zeros((6, 6))
+    for k, f in enumerate(used):
+        J = pose_jacobian(f.T_cam_fid, f.P_fid, Km, d).reshape(m, 2, 6)
+        A_inv = np.linalg.inv(np.einsum("mki,mkj->ij", J, J))
+        if square:
+            S = np.einsum("mak,a,mal->mkl", D[k], var_rt, D[k])  # per-corner (2, 2) covariance
+        else:
+            S = np.broadcast_to(var_rt[0] * np.eye(2), (m, 2, 2))
+        meat = np.einsum("mki,mkl,mlj->ij", J, S, J)
+        cov += A_inv @ meat @ A_inv  # sandwich: LM is an unweighted least-squares fit
+    cov /= len(used) ** 2
+    rms = float(np.sqrt(np.mean([f.rms_px**2 for f in used])))
+    sigma = float(np.sqrt(np.mean(var_rt)))
+    return FiducialMeasurement(
+        T,
+        cov,
+        sigma,
+        (float(np.sqrt(var_rt[0])), float(np.sqrt(var_rt[1]))),
+        dof,
+        rms,
+        tuple(inliers),
+    )
+
+
+def _corner_axes(uv: Array) -> Array:
+    """Unit radial (centre to corner) and tangential axes (M, 2, 2) of square-marker corners."""
+    r = uv - uv.mean(axis=0)
+    r /= np.linalg.norm(r, axis=1, keepdims=True)
+    t = np.stack([-r[:, 1], r[:, 0]], axis=1)
+    return np.stack([r, t], axis=1)
+
+
+def _rotate_cov(cov: Array, R: Array) -> Array:
+    B = np.zeros((6, 6))
+    B[:3, :3] = R
+    B[3:, 3:] = R
+    return B @ cov @ B.T
+
+
+def to_base_frame(
+    measurement: FiducialMeasurement, T_base_cam: FramedTransform
+) -> FiducialMeasurement:
+    """Eye-to-hand: ``T_base_fid = T_base_cam @ T_cam_fid``, the covariance rotated into ``base``.
+
+    The hand-eye ``T_base_cam`` is taken as exact: it is the same in the reference and in every
+    check measured through the same calibration set, so its error does not appear as drift.
+    """
+    T = T_base_cam @ measurement.T
+    return FiducialMeasurement(
+        T,
+        _rotate_cov(measurement.cov, T_base_cam.R),
+        measurement.corner_sigma_px,
+        measurement.corner_sigma_rt_px,
+        measurement.dof,
+        measurement.rms_px,
+        measurement.inliers,
+    )
+
+
+def to_base_frame_eye_in_hand(
+    measurement: FiducialMeasurement,
+    T_base_flange: FramedTransform,
+    T_flange_cam: FramedTransform,
+) -> FiducialMeasurement:
+    """Eye-in-hand, through the robot's check pose: ``T_base_flange @ T_flange_cam @ T_cam_fid``.
+
+    Robot repeatability at the check pose is not in the covariance (only the corner noise is).
+    """
+    return to_base_frame(measurement, T_base_flange @ T_flange_cam)
+
+
+def measure_marker(
+    frames: Sequence[NDArray[np.uint8]],
+    fiducial: MarkerFiducial,
+    K: Array,
+    dist: Array,
+    image_size_wh: tuple[int, int],
+    prior: FramedTransform | None = None,
+) -> FiducialMeasurement:
+    """Detect, solve and combine a single-marker fiducial in grey ``frames`` (each (H, W) uint8).
+
+    Every frame is validated first (:class:`~registry.core.fiducial.CorruptFrame`,
+    :class:`~registry.core.fiducial.FrameSizeMismatch` against ``image_size_wh`` (w, h) px).
+    Frames where the marker is not found are skipped while a majority still has it; otherwise
+    :class:`~registry.core.fiducial.FiducialNotFound` is raised. ``prior``: ``T_cam_fid`` used to
+    resolve the IPPE ambiguity (the reference mapped into the camera).
+    """
+    if not frames:
+        raise InvalidInput("no frames: expected at least one frame per check")
+    for image in frames:
+        check_grey_frame(image, image_size_wh)
+    detector = make_marker_detector(fiducial.dictionary)
+    poses: list[FramePose] = []
+    missing: FiducialNotFound | None = None
+    for image in frames:
+        try:
+            uv = detect_marker(image, fiducial, detector)
+        except FiducialNotFound as exc:
+            missing = exc
+            continue
+        poses.append(estimate_marker_pose(uv, fiducial.side_m, K, dist, prior))
+    if missing is not None and 2 * len(poses) <= len(frames):
+        raise missing
+    return combine_frame_poses(poses, K, dist)
