@@ -31,7 +31,7 @@ def render_marker(
     T_cam_fid: NDArray[np.float64],
     size_wh: tuple[int, int],
     *,
-    supersample: int = 4,
+    supersample: int = 8,
     blur_sigma_px: float = 0.7,
     black: float = 30.0,
     white: float = 220.0,

@@ -26,6 +26,7 @@ seen in the worst direction.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -234,18 +235,24 @@ def _critical(false_alarm_rate: float) -> float:
     return float(chi2.isf(false_alarm_rate / 2.0, 3))
 
 
+@functools.lru_cache(maxsize=64)
+def _required_noncentrality(false_alarm_rate: float, detection_probability: float) -> float:
+    """Non-centrality at which the chi-square(3) test reaches ``detection_probability``."""
+    c = _critical(false_alarm_rate)
+
+    def power_gap(lam: float) -> float:
+        return float(ncx2.sf(c, 3, lam)) - detection_probability
+
+    return float(brentq(power_gap, 1e-9, 1e4))
+
+
 def minimum_detectable_drift(
     cov3: Array, false_alarm_rate: float, detection_probability: float
 ) -> tuple[float, float]:
     """Smallest drift magnitude (worst axis, best axis) of a 3-D channel with covariance ``cov3``
     (3, 3) that the chi-square(3) test at ``false_alarm_rate / 2`` flags with probability
     ``detection_probability``. Units are those of ``sqrt(cov3)``."""
-    c = _critical(false_alarm_rate)
-
-    def power_gap(lam: float) -> float:
-        return float(ncx2.sf(c, 3, lam)) - detection_probability
-
-    lam = brentq(power_gap, 1e-9, 1e4)
+    lam = _required_noncentrality(false_alarm_rate, detection_probability)
     ev = np.clip(np.linalg.eigvalsh(cov3), 0.0, None)
     return float(np.sqrt(lam * ev[-1])), float(np.sqrt(lam * ev[0]))
 

@@ -133,6 +133,6 @@ def check_fiducial(
     try:
         T_base_cam = base_from_camera(hand_eye, T_base_flange)
         measured = measure_in_base(frames, fiducial, intrinsics, T_base_cam, reference.T)
-    except (FiducialNotFound, CorruptFrame, CalibrationError) as exc:
+    except (FiducialNotFound, CorruptFrame, FrameSizeMismatch, CalibrationError) as exc:
         return failure_for(exc), None
     return evaluate_check(measured, reference, thresholds), measured

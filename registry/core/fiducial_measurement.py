@@ -38,7 +38,6 @@ from registry.core.fiducial import (
     detect_marker,
     estimate_marker_pose,
     make_marker_detector,
-    reproject,
 )
 from registry.core.frames import FramedTransform, T_from_R_t, rotation_angle
 from registry.errors import CalibrationError, InvalidInput
@@ -194,21 +193,29 @@ def combine_frame_poses(
     R_mean = Rotation.from_matrix(np.array([f.T_cam_fid.R for f in used])).mean().as_matrix()
     T = FramedTransform("cam", "fid", T_from_R_t(R_mean, t_mean))
     m = used[0].P_fid.shape[0]
-    # Residuals of every inlier corner against the combined pose: the scatter between frames
-    # and the misfit within each frame, 2 M N - 6 degrees of freedom.
-    E = np.array([f.uv - reproject(T, f.P_fid, Km, d) for f in used])  # (N, M, 2)
-    dof = 2 * m * len(used) - 6
-    if dof <= 0:
-        raise InvalidInput(
-            f"{m} points in {len(used)} frame(s) leave no residual to estimate noise"
-        )
+    n_used = len(used)
+    if n_used >= 2:
+        # Frame-to-frame scatter of each corner about its mean over the frames: the noise a
+        # drift sees. The static misfit (detector bias not representable by a pose) is common
+        # to reference and check and is left out; M (N - 1) degrees of freedom per axis.
+        E = np.array([f.uv for f in used])
+        E = E - E.mean(axis=0)
+        dof_axis = m * (n_used - 1)
+    else:
+        # One frame: the PnP reprojection residuals (M - 3 per axis; include the static misfit,
+        # so conservative).
+        E = np.array([f.residuals_px for f in used])
+        dof_axis = m - 3
+    if dof_axis <= 0:
+        raise InvalidInput(f"{m} points in {n_used} frame(s) leave no residual to estimate noise")
+    dof = 2 * dof_axis
     square = m == 4 if anisotropic is None else anisotropic
     if square:
         # Sub-pixel corners of a square are less noisy along the diagonal (radial) than across
         # it (measured ~1.6x in sd): model each corner's noise in its radial/tangential axes.
         D = [_corner_axes(f.uv) for f in used]  # each (M, 2, 2): rows radial, tangential
         a = np.concatenate([np.einsum("mkc,mc->mk", Di, Ei) for Di, Ei in zip(D, E, strict=True)])
-        var_rt = np.sum(a**2, axis=0) / (dof / 2.0)
+        var_rt = np.sum(a**2, axis=0) / dof_axis
     else:
         var_rt = np.full(2, float(np.sum(E**2)) / dof)
     cov = np.zeros((6, 6))
