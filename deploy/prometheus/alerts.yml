@@ -1,0 +1,123 @@
+# calwatch alert rules. Every alert has a severity, a summary, a description and a runbook
+# anchor into the README's "Runbooks" section; `promtool test rules alerts_test.yml` proves each
+# fires when it should and stays quiet when it should not.
+#
+# Value alerts (drift, failing, overdue, uncommissioned, stale) go silent when the daemon dies
+# (its series go stale), so CalwatchDaemonDown and CalwatchDaemonAbsent cover that case.
+# No group-level `labels:` (Prometheus 2.42 rejects them).
+groups:
+  - name: calwatch
+    rules:
+      - alert: CalwatchDriftAlarm
+        expr: calwatch_check_verdict{verdict="alarm"} == 1
+        labels:
+          severity: critical
+        annotations:
+          summary: "Camera {{ $labels.camera }}: fiducial drift alarm"
+          description: >-
+            The last fiducial check of camera {{ $labels.camera }} on {{ $labels.instance }} found a
+            significant drift above the alarm threshold:
+            {{ with printf `1000 * calwatch_drift_translation_meters{camera="%s",instance="%s"}` $labels.camera $labels.instance | query }}{{ . | first | value | printf "%.3f" }}{{ end }} mm,
+            {{ with printf `57.29577951308232 * calwatch_drift_rotation_radians{camera="%s",instance="%s"}` $labels.camera $labels.instance | query }}{{ . | first | value | printf "%.4f" }}{{ end }} deg.
+            Picks through this camera are suspect until it is checked.
+          runbook: "README.md#calwatchdriftalarm"
+
+      - alert: CalwatchDriftWarn
+        expr: calwatch_check_verdict{verdict="warn"} == 1
+        labels:
+          severity: warning
+        annotations:
+          summary: "Camera {{ $labels.camera }}: fiducial drift above the warn threshold"
+          description: >-
+            The last fiducial check of camera {{ $labels.camera }} on {{ $labels.instance }} found a
+            significant drift above the warn threshold:
+            {{ with printf `1000 * calwatch_drift_translation_meters{camera="%s",instance="%s"}` $labels.camera $labels.instance | query }}{{ . | first | value | printf "%.3f" }}{{ end }} mm,
+            {{ with printf `57.29577951308232 * calwatch_drift_rotation_radians{camera="%s",instance="%s"}` $labels.camera $labels.instance | query }}{{ . | first | value | printf "%.4f" }}{{ end }} deg.
+          runbook: "README.md#calwatchdriftwarn"
+
+      - alert: CalwatchCheckFailing
+        expr: calwatch_check_verdict{verdict="failed"} == 1
+        labels:
+          severity: warning
+        annotations:
+          summary: "Camera {{ $labels.camera }}: fiducial check failed"
+          description: >-
+            The last fiducial check of camera {{ $labels.camera }} on {{ $labels.instance }} could not
+            measure the fiducial (camera unavailable, fiducial not found, frame size or reprojection);
+            `calwatch monitor history --camera {{ $labels.camera }}` shows the reason.
+            Drift is not being watched meanwhile.
+          runbook: "README.md#calwatchcheckfailing"
+
+      - alert: CalwatchCheckOverdue
+        expr: >-
+          time() - calwatch_last_successful_check_timestamp_seconds
+          > calwatch_check_interval_seconds
+        for: 15m
+        labels:
+          severity: warning
+        annotations:
+          summary: "Camera {{ $labels.camera }}: no successful fiducial check for over a shift"
+          description: >-
+            The last fiducial check of camera {{ $labels.camera }} on {{ $labels.instance }} that
+            measured the fiducial was {{ $value | humanizeDuration }} ago, longer than one shift
+            interval. The scheduler may be stuck or every check since has failed.
+          runbook: "README.md#calwatchcheckoverdue"
+
+      - alert: CalwatchUncommissioned
+        expr: calwatch_check_verdict{verdict="uncommissioned"} == 1
+        labels:
+          severity: warning
+        annotations:
+          summary: "Camera {{ $labels.camera }}: fiducial not commissioned for the active calibration"
+          description: >-
+            Camera {{ $labels.camera }} on {{ $labels.instance }} has no fiducial reference measured
+            through its active intrinsics and hand-eye (new install or recalibration), so drift is
+            not being watched. Run `calwatch monitor commission --camera {{ $labels.camera }}`.
+          runbook: "README.md#calwatchuncommissioned"
+
+      - alert: CalwatchCalibrationStale
+        expr: calwatch_calibration_info{stale="true"} == 1
+        for: 5m
+        labels:
+          severity: warning
+        annotations:
+          summary: "Camera {{ $labels.camera }}: {{ $labels.kind }} calibration is stale"
+          description: >-
+            The active {{ $labels.kind }} version {{ $labels.version }} of camera {{ $labels.camera }}
+            (lens {{ $labels.lens }}) was solved under other intrinsics than the active ones.
+          runbook: "README.md#calwatchcalibrationstale"
+
+      - alert: CalwatchPickLogDroppingFrames
+        expr: sum by (job, instance) (increase(calwatch_pick_frames_dropped_total[10m])) > 0
+        labels:
+          severity: warning
+        annotations:
+          summary: "Pick log on {{ $labels.instance }} is dropping frames"
+          description: >-
+            The pick log on {{ $labels.instance }} dropped {{ $value | printf "%.0f" }} frames in the
+            last 10 minutes (its queue was full); pick records are kept, their images are not.
+          runbook: "README.md#calwatchpicklogdroppingframes"
+
+      - alert: CalwatchDaemonDown
+        expr: up{job="calwatch"} == 0
+        for: 2m
+        labels:
+          severity: critical
+        annotations:
+          summary: "calwatch daemon on {{ $labels.instance }} is down"
+          description: >-
+            Prometheus cannot scrape the calwatch daemon on {{ $labels.instance }}: no fiducial
+            checks, no pick log, and every other calwatch alert is silent until it is back.
+          runbook: "README.md#calwatchdaemondown"
+
+      - alert: CalwatchDaemonAbsent
+        expr: absent(up{job="calwatch"})
+        for: 5m
+        labels:
+          severity: critical
+        annotations:
+          summary: "No calwatch daemon is being scraped"
+          description: >-
+            Prometheus has no `up` series for job calwatch at all (scrape config or service
+            discovery lost the target), so nothing about the cell's calibration is being watched.
+          runbook: "README.md#calwatchdaemonabsent"

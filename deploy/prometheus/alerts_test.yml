@@ -1,0 +1,207 @@
+# promtool test rules alerts_test.yml
+# Each alert is shown firing when it should and quiet when it should not. Sample intervals stay
+# under 5 minutes (longer gaps make series stale between samples and alerts never fire);
+# time() starts at 0.
+rule_files:
+  - alerts.yml
+
+evaluation_interval: 1m
+
+tests:
+  # Drift: ok for 10 min, warn for 10, alarm for 10, ok again.
+  - interval: 1m
+    input_series:
+      - series: 'calwatch_check_verdict{job="calwatch",instance="cell1:9468",camera="24051234",verdict="ok"}'
+        values: '1+0x9 0+0x19 1+0x10'
+      - series: 'calwatch_check_verdict{job="calwatch",instance="cell1:9468",camera="24051234",verdict="warn"}'
+        values: '0+0x9 1+0x9 0+0x20'
+      - series: 'calwatch_check_verdict{job="calwatch",instance="cell1:9468",camera="24051234",verdict="alarm"}'
+        values: '0+0x19 1+0x9 0+0x10'
+      - series: 'calwatch_drift_translation_meters{job="calwatch",instance="cell1:9468",camera="24051234"}'
+        values: '0.0001+0x9 0.0004+0x9 0.0015+0x9 0.0001+0x10'
+      - series: 'calwatch_drift_rotation_radians{job="calwatch",instance="cell1:9468",camera="24051234"}'
+        values: '0.0001+0x40'
+      - series: 'up{job="calwatch",instance="cell1:9468"}'
+        values: '1+0x40'
+    alert_rule_test:
+      - eval_time: 5m
+        alertname: CalwatchDriftWarn
+        exp_alerts: []
+      - eval_time: 5m
+        alertname: CalwatchDriftAlarm
+        exp_alerts: []
+      - eval_time: 15m
+        alertname: CalwatchDriftWarn
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468", camera: "24051234", verdict: warn}
+            exp_annotations:
+              summary: "Camera 24051234: fiducial drift above the warn threshold"
+              description: "The last fiducial check of camera 24051234 on cell1:9468 found a significant drift above the warn threshold: 0.400 mm, 0.0057 deg."
+              runbook: "README.md#calwatchdriftwarn"
+      - eval_time: 15m
+        alertname: CalwatchDriftAlarm
+        exp_alerts: []
+      - eval_time: 25m
+        alertname: CalwatchDriftAlarm
+        exp_alerts:
+          - exp_labels: {severity: critical, job: calwatch, instance: "cell1:9468", camera: "24051234", verdict: alarm}
+            exp_annotations:
+              summary: "Camera 24051234: fiducial drift alarm"
+              description: "The last fiducial check of camera 24051234 on cell1:9468 found a significant drift above the alarm threshold: 1.500 mm, 0.0057 deg. Picks through this camera are suspect until it is checked."
+              runbook: "README.md#calwatchdriftalarm"
+      - eval_time: 25m
+        alertname: CalwatchDriftWarn
+        exp_alerts: []
+      - eval_time: 35m
+        alertname: CalwatchDriftAlarm
+        exp_alerts: []
+      - eval_time: 35m
+        alertname: CalwatchDriftWarn
+        exp_alerts: []
+      - eval_time: 35m
+        alertname: CalwatchDaemonDown
+        exp_alerts: []
+      - eval_time: 35m
+        alertname: CalwatchDaemonAbsent
+        exp_alerts: []
+
+  # Failing from 10 min; a recalibration makes the camera uncommissioned from 20 to 30 min.
+  - interval: 1m
+    input_series:
+      - series: 'calwatch_check_verdict{job="calwatch",instance="cell1:9468",camera="24051234",verdict="failed"}'
+        values: '0+0x9 1+0x9 0+0x20'
+      - series: 'calwatch_check_verdict{job="calwatch",instance="cell1:9468",camera="24051234",verdict="uncommissioned"}'
+        values: '0+0x19 1+0x9 0+0x10'
+    alert_rule_test:
+      - eval_time: 5m
+        alertname: CalwatchCheckFailing
+        exp_alerts: []
+      - eval_time: 5m
+        alertname: CalwatchUncommissioned
+        exp_alerts: []
+      - eval_time: 12m
+        alertname: CalwatchCheckFailing
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468", camera: "24051234", verdict: failed}
+            exp_annotations:
+              summary: "Camera 24051234: fiducial check failed"
+              description: "The last fiducial check of camera 24051234 on cell1:9468 could not measure the fiducial (camera unavailable, fiducial not found, frame size or reprojection); `calwatch monitor history --camera 24051234` shows the reason. Drift is not being watched meanwhile."
+              runbook: "README.md#calwatchcheckfailing"
+      - eval_time: 25m
+        alertname: CalwatchCheckFailing
+        exp_alerts: []
+      - eval_time: 25m
+        alertname: CalwatchUncommissioned
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468", camera: "24051234", verdict: uncommissioned}
+            exp_annotations:
+              summary: "Camera 24051234: fiducial not commissioned for the active calibration"
+              description: "Camera 24051234 on cell1:9468 has no fiducial reference measured through its active intrinsics and hand-eye (new install or recalibration), so drift is not being watched. Run `calwatch monitor commission --camera 24051234`."
+              runbook: "README.md#calwatchuncommissioned"
+      - eval_time: 35m
+        alertname: CalwatchUncommissioned
+        exp_alerts: []
+
+  # Overdue: one-hour shifts. Camera A's last success is at t=0 and never again; camera B is
+  # checked again at 50 min. A fires once 1 h has passed plus the 15 min `for`; B stays quiet.
+  - interval: 1m
+    input_series:
+      - series: 'calwatch_last_successful_check_timestamp_seconds{job="calwatch",instance="cell1:9468",camera="A"}'
+        values: '0+0x120'
+      - series: 'calwatch_check_interval_seconds{job="calwatch",instance="cell1:9468",camera="A"}'
+        values: '3600+0x120'
+      - series: 'calwatch_last_successful_check_timestamp_seconds{job="calwatch",instance="cell1:9468",camera="B"}'
+        values: '0+0x49 3000+0x70'
+      - series: 'calwatch_check_interval_seconds{job="calwatch",instance="cell1:9468",camera="B"}'
+        values: '3600+0x120'
+    alert_rule_test:
+      - eval_time: 59m
+        alertname: CalwatchCheckOverdue
+        exp_alerts: []
+      - eval_time: 70m
+        alertname: CalwatchCheckOverdue
+        exp_alerts: []
+      - eval_time: 80m
+        alertname: CalwatchCheckOverdue
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468", camera: A}
+            exp_annotations:
+              summary: "Camera A: no successful fiducial check for over a shift"
+              description: "The last fiducial check of camera A on cell1:9468 that measured the fiducial was 1h 20m 0s ago, longer than one shift interval. The scheduler may be stuck or every check since has failed."
+              runbook: "README.md#calwatchcheckoverdue"
+
+  # Stale calibration: the hand-eye turns stale at 20 min (a new intrinsics version was activated).
+  - interval: 1m
+    input_series:
+      - series: 'calwatch_calibration_info{job="calwatch",instance="cell1:9468",kind="hand-eye",camera="24051234",lens="lm8hc",version="4",stale="false"}'
+        values: '1+0x19'
+      - series: 'calwatch_calibration_info{job="calwatch",instance="cell1:9468",kind="hand-eye",camera="24051234",lens="lm8hc",version="4",stale="true"}'
+        values: '_x20 1+0x20'
+    alert_rule_test:
+      - eval_time: 15m
+        alertname: CalwatchCalibrationStale
+        exp_alerts: []
+      - eval_time: 22m
+        alertname: CalwatchCalibrationStale
+        exp_alerts: []
+      - eval_time: 30m
+        alertname: CalwatchCalibrationStale
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468", kind: hand-eye, camera: "24051234", lens: lm8hc, version: "4", stale: "true"}
+            exp_annotations:
+              summary: "Camera 24051234: hand-eye calibration is stale"
+              description: "The active hand-eye version 4 of camera 24051234 (lens lm8hc) was solved under other intrinsics than the active ones."
+              runbook: "README.md#calwatchcalibrationstale"
+
+  # Pick log: 5 frames dropped per minute from 20 to 30 min, none before or after.
+  - interval: 1m
+    input_series:
+      - series: 'calwatch_pick_frames_dropped_total{job="calwatch",instance="cell1:9468"}'
+        values: '0+0x20 5+5x9 50+0x30'
+    alert_rule_test:
+      - eval_time: 15m
+        alertname: CalwatchPickLogDroppingFrames
+        exp_alerts: []
+      - eval_time: 30m
+        alertname: CalwatchPickLogDroppingFrames
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468"}
+            exp_annotations:
+              summary: "Pick log on cell1:9468 is dropping frames"
+              description: "The pick log on cell1:9468 dropped 50 frames in the last 10 minutes (its queue was full); pick records are kept, their images are not."
+              runbook: "README.md#calwatchpicklogdroppingframes"
+      - eval_time: 55m
+        alertname: CalwatchPickLogDroppingFrames
+        exp_alerts: []
+
+  # Daemon down at 11 min (scrapes fail: up == 0), then gone from service discovery at 30 min.
+  - interval: 1m
+    input_series:
+      - series: 'up{job="calwatch",instance="cell1:9468"}'
+        values: '1+0x10 0+0x19'
+    alert_rule_test:
+      - eval_time: 10m
+        alertname: CalwatchDaemonDown
+        exp_alerts: []
+      - eval_time: 12m
+        alertname: CalwatchDaemonDown
+        exp_alerts: []
+      - eval_time: 14m
+        alertname: CalwatchDaemonDown
+        exp_alerts:
+          - exp_labels: {severity: critical, job: calwatch, instance: "cell1:9468"}
+            exp_annotations:
+              summary: "calwatch daemon on cell1:9468 is down"
+              description: "Prometheus cannot scrape the calwatch daemon on cell1:9468: no fiducial checks, no pick log, and every other calwatch alert is silent until it is back."
+              runbook: "README.md#calwatchdaemondown"
+      - eval_time: 20m
+        alertname: CalwatchDaemonAbsent
+        exp_alerts: []
+      - eval_time: 45m
+        alertname: CalwatchDaemonAbsent
+        exp_alerts:
+          - exp_labels: {severity: critical, job: calwatch}
+            exp_annotations:
+              summary: "No calwatch daemon is being scraped"
+              description: "Prometheus has no `up` series for job calwatch at all (scrape config or service discovery lost the target), so nothing about the cell's calibration is being watched."
+              runbook: "README.md#calwatchdaemonabsent"

@@ -1,0 +1,150 @@
+"""Prometheus scrape config and alert rules, checked by the real promtool (Debian 2.42).
+
+Beyond ``promtool test rules`` passing, each alert is mutated twice to prove its tests can fail:
+made never to fire (its firing case must fail) and loosened to fire whenever its series exist
+(its quiet case must fail).
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+from prometheus_client import CollectorRegistry
+
+from monitor.metrics import PICK_LOG_METRICS, MonitorMetrics, RestoredCheck
+from registry.core.drift import DriftThresholds, Verdict
+from tests.conftest import REPO, require_service
+
+DEPLOY = REPO / "deploy" / "prometheus"
+ALERTS = DEPLOY / "alerts.yml"
+REQUIRED = {
+    "CalwatchDriftWarn",
+    "CalwatchDriftAlarm",
+    "CalwatchCheckFailing",
+    "CalwatchCheckOverdue",
+    "CalwatchUncommissioned",
+    "CalwatchCalibrationStale",
+    "CalwatchPickLogDroppingFrames",
+    "CalwatchDaemonDown",
+    "CalwatchDaemonAbsent",
+}
+LOOSENED = {
+    "CalwatchDriftWarn": 'calwatch_check_verdict{verdict="warn"} >= 0',
+    "CalwatchDriftAlarm": 'calwatch_check_verdict{verdict="alarm"} >= 0',
+    "CalwatchCheckFailing": 'calwatch_check_verdict{verdict="failed"} >= 0',
+    "CalwatchUncommissioned": 'calwatch_check_verdict{verdict="uncommissioned"} >= 0',
+    "CalwatchCheckOverdue": "time() - calwatch_last_successful_check_timestamp_seconds >= 0",
+    "CalwatchCalibrationStale": "calwatch_calibration_info >= 0",
+    "CalwatchPickLogDroppingFrames": (
+        "sum by (job, instance) (increase(calwatch_pick_frames_dropped_total[10m])) >= 0"
+    ),
+    "CalwatchDaemonDown": 'up{job="calwatch"} >= 0',
+    "CalwatchDaemonAbsent": 'absent(calwatch_no_such_series{job="calwatch"})',
+}
+
+
+@pytest.fixture(scope="module")
+def promtool() -> str:
+    path = shutil.which("promtool")
+    require_service(path is not None, "promtool not installed (Debian package prometheus)")
+    assert path is not None
+    return path
+
+
+def run(promtool: str, *args: str, cwd: Path = DEPLOY) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [promtool, *args], cwd=cwd, capture_output=True, text=True, timeout=60, check=False
+    )
+
+
+def rules() -> list[dict]:
+    data = yaml.safe_load(ALERTS.read_text())
+    return [r for g in data["groups"] for r in g["rules"] if "alert" in r]
+
+
+def test_promtool_check_rules(promtool: str) -> None:
+    res = run(promtool, "check", "rules", "alerts.yml")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert f"SUCCESS: {len(rules())} rules found" in res.stdout
+
+
+def test_promtool_check_config(promtool: str) -> None:
+    res = run(promtool, "check", "config", "prometheus.yml")
+    assert res.returncode == 0, res.stdout + res.stderr
+    cfg = yaml.safe_load((DEPLOY / "prometheus.yml").read_text())
+    assert [j["job_name"] for j in cfg["scrape_configs"]] == ["calwatch"]
+
+
+def test_promtool_test_rules(promtool: str) -> None:
+    res = run(promtool, "test", "rules", "alerts_test.yml")
+    assert res.returncode == 0, res.stdout + res.stderr
+
+
+def mutated(tmp_path: Path, alert: str, expr: str) -> Path:
+    data = yaml.safe_load(ALERTS.read_text())
+    for g in data["groups"]:
+        for r in g["rules"]:
+            if r.get("alert") == alert:
+                r["expr"] = expr
+    (tmp_path / "alerts.yml").write_text(yaml.safe_dump(data, sort_keys=False))
+    shutil.copy(DEPLOY / "alerts_test.yml", tmp_path / "alerts_test.yml")
+    return tmp_path
+
+
+@pytest.mark.parametrize("alert", sorted(REQUIRED))
+def test_each_alert_has_a_firing_and_a_quiet_case(
+    promtool: str, tmp_path: Path, alert: str
+) -> None:
+    (tmp_path / "never").mkdir()
+    never = mutated(tmp_path / "never", alert, "vector(0) > 1")
+    res = run(promtool, "test", "rules", "alerts_test.yml", cwd=never)
+    assert res.returncode != 0, f"{alert}: no test notices when it never fires"
+    (tmp_path / "loose").mkdir()
+    loose = mutated(tmp_path / "loose", alert, LOOSENED[alert])
+    res = run(promtool, "test", "rules", "alerts_test.yml", cwd=loose)
+    assert res.returncode != 0, f"{alert}: no test notices when it fires too eagerly"
+
+
+def github_anchor(heading: str) -> str:
+    s = heading.strip().lower()
+    s = re.sub(r"[^\w\- ]", "", s)
+    return s.replace(" ", "-")
+
+
+def test_every_alert_is_documented_and_has_a_runbook() -> None:
+    readme = (REPO / "README.md").read_text()
+    anchors = {github_anchor(h) for h in re.findall(r"^#{2,4} (.+)$", readme, flags=re.M)}
+    assert "runbooks" in anchors
+    names = set()
+    for r in rules():
+        names.add(r["alert"])
+        assert r["labels"]["severity"] in {"critical", "warning", "info"}, r["alert"]
+        ann = r["annotations"]
+        assert ann["summary"] and ann["description"], r["alert"]
+        path, _, anchor = ann["runbook"].partition("#")
+        assert path == "README.md" and anchor == r["alert"].lower()
+        assert anchor in anchors, f"README has no runbook heading for {r['alert']}"
+    assert names == REQUIRED
+
+
+def test_alerts_reference_only_metrics_that_exist() -> None:
+    reg = CollectorRegistry()
+    m = MonitorMetrics(reg, version="0", opencv="0", python="0")
+    m.configure_camera("c", interval_s=3600, thresholds=DriftThresholds())
+    m.restore("c", RestoredCheck(Verdict.OK, 0), 0)
+    m.calibration_info.labels("intrinsics", "c", "l", "1", "false").set(1)
+    for name in ("translation", "rotation"):
+        getattr(m, name).labels("c").set(0)
+    exported = {s.name for fam in reg.collect() for s in fam.samples}
+    known = exported | set(PICK_LOG_METRICS) | {"up"}
+    for r in rules():
+        used = set(re.findall(r"\b(calwatch_[a-z_]+|up)\b", r["expr"]))
+        for desc in (r["annotations"]["description"],):
+            used |= set(re.findall(r"\b(calwatch_[a-z_]+)\{", desc))
+        missing = used - known
+        assert not missing, f"{r['alert']} uses unknown metrics {missing}"
