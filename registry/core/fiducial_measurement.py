@@ -38,6 +38,9 @@ from registry.core.fiducial import (
     detect_marker,
     estimate_marker_pose,
     make_marker_detector,
+    marker_object_points,
+    reproject,
+    roi_around,
 )
 from registry.core.frames import FramedTransform, T_from_R_t, rotation_angle
 from registry.errors import CalibrationError, InvalidInput
@@ -310,11 +313,18 @@ def measure_marker(
     for image in frames:
         check_grey_frame(image, image_size_wh)
     detector = make_marker_detector(fiducial.dictionary)
+    roi = None
+    if prior is not None:
+        # Search where the reference puts the fiducial (a nudge moves it by a few pixels; a
+        # bigger move falls back to the whole frame), with a margin of half a marker side.
+        uv_prior = reproject(prior, marker_object_points(fiducial.side_m), K, dist)
+        side_px = float(np.max(np.ptp(uv_prior, axis=0)))
+        roi = roi_around(uv_prior, image_size_wh, max(0.5 * side_px, 48.0))
     poses: list[FramePose] = []
     missing: FiducialNotFound | None = None
     for image in frames:
         try:
-            uv = detect_marker(image, fiducial, detector)
+            uv = detect_marker(image, fiducial, detector, roi)
         except FiducialNotFound as exc:
             missing = exc
             continue

@@ -163,3 +163,16 @@ def test_marker_object_points_follow_opencv_ippe_square_order() -> None:
     assert ok and np.allclose(tvec.ravel(), T[:3, 3], atol=1e-9)
     # Top-left in the image is the corner at (-s/2, +s/2): x right, y up on the marker.
     assert uv[0, 0] < uv[1, 0] and uv[0, 1] < uv[3, 1]
+
+
+def test_roi_search_matches_full_frame_and_falls_back(scene: tuple) -> None:
+    from registry.core.fiducial import roi_around
+
+    fid, size, K, T, clean = scene
+    img = add_noise(clean, np.random.default_rng(9))
+    full = detect_marker(img, fid)
+    roi = roi_around(true_corners(fid, K, T), size, 40)
+    assert roi[2] - roi[0] < size[0] / 2
+    np.testing.assert_allclose(detect_marker(img, fid, roi=roi), full, atol=1e-9)
+    elsewhere = (0, 0, 60, 60)  # the marker is not in this window: the whole frame is searched
+    np.testing.assert_allclose(detect_marker(img, fid, roi=elsewhere), full, atol=1e-9)
