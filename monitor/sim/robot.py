@@ -153,22 +153,18 @@ def _view(
     standoff_m: float,
     aim: NDArray[np.float64],
 ) -> FramedTransform:
-    """``T_cam_target``: camera ``standoff_m`` from the target centre, view tilted by
-    ``tilt_rad`` from the board normal towards ``azimuth_rad``, rolled by ``roll_rad``."""
+    """``T_cam_target``: the camera ``standoff_m`` from the target centre (+ ``aim``), its
+    optical axis tilted by ``tilt_rad`` from the board normal about the in-plane axis at
+    ``azimuth_rad``, then rolled by ``roll_rad`` about the optical axis."""
     P = spec.object_points()
     c = 0.5 * (P.min(axis=0) + P.max(axis=0)) + aim
-    front = 1.0 if spec.kind != "aruco" else -1.0  # boards are seen from -z, markers from +z
-    d = np.array(
-        [
-            np.sin(tilt_rad) * np.cos(azimuth_rad),
-            np.sin(tilt_rad) * np.sin(azimuth_rad),
-            -front * np.cos(tilt_rad),
-        ]
-    )
-    eye = c + standoff_m * d
-    T_target_cam = look_at(eye, c, roll_rad)
-    # look_at builds x from an 'up' hint; spin about the optical axis for a uniform roll.
-    return FramedTransform("target", "cam", T_target_cam).inverse()
+    # Head-on: boards are seen from their -z side (camera axes = board axes); a single marker
+    # (z towards the viewer) from +z.
+    R0 = np.eye(3) if spec.kind != "aruco" else np.diag([1.0, -1.0, -1.0])
+    axis = np.array([np.cos(azimuth_rad), np.sin(azimuth_rad), 0.0])
+    R = R0 @ _rot(tilt_rad * axis) @ _rot(np.array([0.0, 0.0, roll_rad]))
+    eye = c - standoff_m * R[:, 2]
+    return FramedTransform("target", "cam", T_from_R_t(R, eye)).inverse()
 
 
 def _visible(cam: CameraModel, spec: TargetSpec, T: FramedTransform, margin: float) -> bool:
@@ -191,13 +187,16 @@ def sample_poses(
     tilt_deg: tuple[float, float] = (20.0, 30.0),
     degenerate: Degenerate | None = None,
     margin_px: float = 15.0,
+    spread: float = 0.15,
 ) -> list[FramedTransform]:
     """``n`` true ``T_base_flange`` poses that see the whole target.
 
     Good sets: views tilted ``tilt_deg`` from the board normal about directions spread around
-    the circle (plus a few near head-on ones), rolls over ±90°, standoff varied ±20 % about
+    the circle (plus a few near head-on ones), rolls over ±40°, standoff varied ±20 % about
     ``standoff_m`` (default: the target fills ~half the image). Degenerate sets keep one
     orientation (translation-only) or rotate only about the flange z axis (single-axis).
+    ``spread`` moves the aim point off the target centre (fraction of the target size) so that
+    views cover the image (intrinsics datasets use ~0.6).
     """
     if n < 1:
         raise InvalidInput(f"number of poses must be >= 1, got {n}")
@@ -222,8 +221,8 @@ def sample_poses(
         else:
             az = 2 * np.pi * (k + rng.uniform(0, 1)) / max(n, 1) * 2.3
             tilt = np.radians(rng.uniform(*tilt_deg)) if k % 5 else np.radians(rng.uniform(3, 10))
-            roll = rng.uniform(-np.pi / 2, np.pi / 2)
-            aim = np.r_[rng.uniform(-0.15, 0.15, 2) * size, 0.0]
+            roll = rng.uniform(-0.7, 0.7)
+            aim = np.r_[rng.uniform(-spread, spread, 2) * size, 0.0]
             view = _view(spec, tilt, az, roll, d0 * rng.uniform(0.8, 1.2), aim)
             T = rig.T_base_flange_for(view).matrix
         pose = FramedTransform("base", "flange", T)
@@ -255,10 +254,10 @@ def add_pose_noise(
     stale: set[int] = set()
     if outliers:
         stale = set(rng.choice(np.arange(1, len(poses)), size=outliers, replace=False).tolist())
-    out = []
+    out: list[RobotSample] = []
     for i, p in enumerate(poses):
-        if i in stale:
-            out.append(RobotSample(p, reported[i - 1], stale=True))
+        if i in stale:  # the controller repeats what it reported last time
+            out.append(RobotSample(p, out[i - 1].reported, stale=True))
         else:
             out.append(RobotSample(p, reported[i]))
     return out
