@@ -1,5 +1,8 @@
-"""File formats in and out: ROS camera_info YAML, OpenCV FileStorage YAML/JSON, calwatch JSON,
-the ROS static-transform line, and the importer that turns a file plus options into an artefact.
+"""File formats in and out: calibration interchange, robot pose files, datasets.
+
+Calibration interchange: ROS camera_info YAML, OpenCV FileStorage YAML/JSON, calwatch JSON, the
+ROS static-transform line, and the importer that turns a file plus options into an artefact
+(robot pose files: :mod:`registry.io.poses`; datasets: their own modules).
 
 Readers take the file's text and a ``source`` name (for messages) and raise
 :class:`~registry.errors.InvalidArtefactFile` naming the file and the problem; writers return
