@@ -13,7 +13,7 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── InvalidTransform                     shape, NaN, non-orthonormal, reflection, last row
     │   ├── FrameMismatch                        composing T_a_b @ T_c_d with b != c
     │   ├── InvalidPoseFormat                    unknown or malformed robot pose format/values
-    │   └── InvalidTargetSpec                    target spec string that does not parse
+    │   ├── InvalidTargetSpec                    target spec string that does not parse
     │   ├── InvalidArtefact                      payload/residuals/lineage that do not fit the kind
     │   │   ├── MissingResiduals                 an artefact without the residuals of its kind
     │   │   └── HandEyeFrameMismatch             transform frames that do not fit the setup
