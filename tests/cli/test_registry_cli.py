@@ -475,3 +475,82 @@ def test_python_m_cli_subprocess(tmp_path: Path) -> None:
     )
     assert bad.returncode == 1
     assert bad.stderr.startswith("calwatch: error: nothing to roll back")
+
+
+def test_grasp_and_fiducial_reference_streams(migrated_url: str, tmp_path: Path) -> None:
+    db = ["--db", migrated_url]
+    key = ["--camera", f.CAMERA, "--lens", f.LENS]
+    ok(
+        *db,
+        "register",
+        "intrinsics",
+        *key,
+        _file(tmp_path, "i.json", dump_artefact(f.intrinsics())),
+    )
+    ok(*db, "register", "hand-eye", *key, _file(tmp_path, "h.json", dump_artefact(f.hand_eye())))
+    ref = _file(tmp_path, "r.json", dump_artefact(f.fiducial_reference(1, 1)))
+    ok(*db, "register", "fiducial-reference", *key, ref)
+    line = _file(tmp_path, "g.tf", "0 0 0.02 0 0 0 1 obj grasp\n")
+    grasp = [*key, "--part", "bracket-a"]
+    r = calwatch(*db, "register", "grasp", *grasp, "--format", "tf", line, "--coverage", "0.5")
+    assert r.code == 1 and "--coverage is a intrinsics residual, not grasp" in r.err
+    ok(*db, "register", "grasp", *grasp, "--format", "tf", line, "--source", "pick-test",
+       "--error-mm", "0.8", "--trials", "20")  # fmt: skip
+    assert (
+        ok(*db, "export", "grasp", *grasp, "--format", "tf")
+        == "0.0 0.0 0.02 0.0 0.0 0.0 1.0 obj grasp\n"
+    )
+    r = calwatch(*db, "show", "grasp", *key)
+    assert r.code == 1 and "a grasp stream needs a part" in r.err
+    status = {s["key"]["kind"]: s for s in json.loads(ok(*db, "status", "--json"))}
+    assert set(status) == {"intrinsics", "hand-eye", "fiducial-reference", "grasp"}
+    assert all(s["stale"] is None for s in status.values())
+    ok(
+        *db,
+        "register",
+        "intrinsics",
+        *key,
+        _file(tmp_path, "i2.json", dump_artefact(f.intrinsics(1201.0))),
+    )
+    status = {s["key"]["kind"]: s for s in json.loads(ok(*db, "status", "--json"))}
+    assert status["fiducial-reference"]["stale"] == "solved with intrinsics v1, active is v2"
+    d = json.loads(ok(*db, "diff", "intrinsics", *key, "1", "2", "--json"))
+    assert d["d_fx_px"] == pytest.approx(1.0)
+
+
+def test_opencv_json_export_reimports(migrated_url: str, tmp_path: Path) -> None:
+    db = ["--db", migrated_url]
+    key = ["--camera", f.CAMERA, "--lens", f.LENS]
+    ok(
+        *db,
+        "register",
+        "intrinsics",
+        *key,
+        _file(tmp_path, "i.json", dump_artefact(f.intrinsics())),
+    )
+    ok(*db, "export", "intrinsics", *key, "--format", "opencv-json", "-o", str(tmp_path / "o.json"))
+    assert (
+        json.loads((tmp_path / "o.json").read_text())["camera_matrix"]["type_id"] == "opencv-matrix"
+    )
+    ok(*db, "register", "intrinsics", *key, "--format", "opencv", str(tmp_path / "o.json"),
+       "--coverage", "0.7")  # fmt: skip
+    a, b = json.loads(ok(*db, "list", "--json"))
+    assert a["artefact"]["payload"] == b["artefact"]["payload"]
+    assert (
+        a["artefact"]["residuals"] == b["artefact"]["residuals"]
+    )  # rms, per-view, views from file
+
+
+def test_force_needs_a_reason_and_per_view_lists_parse(migrated_url: str, tmp_path: Path) -> None:
+    db = ["--db", migrated_url]
+    ci = _file(tmp_path, "c.yaml", _camera_info())
+    base = ["register", "intrinsics", *KEYF, "--format", "camera-info", ci, "--views-used", "3",
+            "--coverage", "0.5"]  # fmt: skip
+    r = calwatch(*db, *base, "--rms-px", "0.9", "--force")
+    assert r.code == 1 and "--force needs a --reason" in r.err
+    assert snapshot(migrated_url) == (0, 0, 0)
+    ok(*db, *base, "--rms-px", "0.2", "--per-view-px", "0.1, 0.2,0.3")
+    shown = json.loads(ok(*db, "show", "intrinsics", *KEYF, "--json"))
+    assert shown["version"]["artefact"]["residuals"]["per_view_px"] == [0.1, 0.2, 0.3]
+    r = calwatch(*db, *base, "--rms-px", "-1")
+    assert r.code == 1 and "rms_px: Input should be greater than or equal to 0" in r.err

@@ -1,13 +1,11 @@
-"""Two processes writing one SQLite file at once (the daemon and the CLI): no lost or duplicate
-versions, no "database is locked"."""
+"""Two processes writing one registry at once (the daemon and the CLI), on a real SQLite file and
+on PostgreSQL: no lost or duplicate versions, no "database is locked", an unbroken event chain."""
 
 from __future__ import annotations
 
 import itertools
 import multiprocessing as mp
-from pathlib import Path
 
-from registry.db import migrate
 from registry.db.engine import make_engine
 from registry.store import Registry
 from tests.registry import factories as f
@@ -30,10 +28,9 @@ def _writer(url: str, offset: float, queue: mp.Queue) -> None:  # type: ignore[t
         queue.put(("error", repr(exc)))
 
 
-def test_two_processes_register_into_one_stream(tmp_path: Path) -> None:
-    url = f"sqlite:///{tmp_path}/shared.db"
+def test_two_processes_register_into_one_stream(migrated_url: str) -> None:
+    url = migrated_url
     engine = make_engine(url)
-    migrate.upgrade(engine)
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
     procs = [ctx.Process(target=_writer, args=(url, off, queue)) for off in (0.0, 100.0)]
