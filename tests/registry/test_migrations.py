@@ -54,3 +54,44 @@ def test_sqlite_ddl_is_transactional(tmp_path: object) -> None:
         assert "half" not in inspect(engine).get_table_names()
     finally:
         engine.dispose()
+
+
+def test_versions_and_events_cannot_be_updated_or_deleted(engine: object) -> None:
+    from sqlalchemy.exc import DatabaseError
+
+    from registry.store import Registry
+    from tests.registry import factories as f
+
+    reg = Registry(engine)  # type: ignore[arg-type]
+    reg.register(f.intrinsics())
+    for sql in (
+        "UPDATE versions SET reason = 'rewritten'",
+        "DELETE FROM versions",
+        "UPDATE events SET to_version = 7",
+        "DELETE FROM events",
+    ):
+        with (
+            pytest.raises(DatabaseError, match="never updated or deleted"),
+            engine.begin() as conn,  # type: ignore[attr-defined]
+        ):
+            conn.execute(text(sql))
+    assert reg.get(f.key("intrinsics")).provenance.reason == "registered"
+
+
+def _migrate(url: str) -> str:
+    engine = make_engine(url)
+    try:
+        migrate.upgrade(engine)
+        return str(migrate.current_revision(engine))
+    finally:
+        engine.dispose()
+
+
+def test_two_processes_migrating_at_once(db_url: str) -> None:
+    """PostgreSQL's advisory lock / SQLite's BEGIN IMMEDIATE: the second migrator waits, then
+    finds the schema at head instead of failing on 'table already exists'."""
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(2) as pool:
+        revisions = pool.map(_migrate, [db_url, db_url])
+    assert revisions == [migrate.head_revision()] * 2
