@@ -4,19 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any, TypeVar
 
 import click
 from pydantic import ValidationError
-from sqlalchemy.engine import make_url
 
 from cli.context import CliContext
 from registry.artefacts import ArtefactKind, StreamKey, describe_validation_error
-from registry.db.engine import make_engine
-from registry.db.migrate import head_revision, upgrade
-from registry.errors import InvalidInput, SchemaMismatch
-from registry.settings import DbTarget, RegistrySettings, load_registry_settings, resolve_db
+from registry.connect import open_configured_registry, registry_target, sqlite_path
+from registry.errors import InvalidInput
+from registry.settings import DbTarget, RegistrySettings
 from registry.store import Registry
 
 __all__ = ["db_target", "key_options", "make_key", "open_registry", "parse_kind", "sqlite_path"]
@@ -61,38 +58,14 @@ def key_options(fn: F) -> F:
 
 def db_target(ctx: CliContext) -> tuple[DbTarget, RegistrySettings]:
     """The resolved database and the ``[registry]`` settings."""
-    settings = load_registry_settings(ctx.config_path)
-    return resolve_db(ctx.db_url, settings), settings
-
-
-def sqlite_path(url: str) -> Path | None:
-    """The file of a SQLite URL (``None`` for other engines or in-memory)."""
-    parsed = make_url(url)
-    if parsed.get_backend_name() != "sqlite" or not parsed.database:
-        return None
-    return None if parsed.database == ":memory:" else Path(parsed.database)
+    return registry_target(ctx.db_url, ctx.config_path)
 
 
 @contextmanager
 def open_registry(ctx: CliContext, *, create_default: bool = False) -> Iterator[Registry]:
-    """The registry of ``--db``/config; refuses an unmigrated DB with SchemaMismatch.
-
-    ``create_default``: a brand-new embedded default SQLite file is created and migrated
-    (``register`` only, when ``[registry] auto_migrate_default`` is on).
-    """
-    target, settings = db_target(ctx)
-    path = sqlite_path(target.url)
-    if path is not None and not path.exists():
-        if create_default and target.embedded_default and settings.auto_migrate_default:
-            engine = make_engine(target.url, create_dirs=True)
-            try:
-                upgrade(engine)
-            finally:
-                engine.dispose()
-        else:
-            # Never create an empty file as a side effect of a read or a typo in --db.
-            raise SchemaMismatch(target.url, None, head_revision(), known=False)
-    registry = Registry.open(target.url, gates=settings.gates())
+    """The registry of ``--db``/config; refuses an unmigrated DB with SchemaMismatch
+    (``create_default``: ``register`` may create the brand-new embedded default)."""
+    registry = open_configured_registry(ctx.db_url, ctx.config_path, create_default=create_default)
     try:
         yield registry
     finally:
