@@ -106,8 +106,15 @@ def _read(path: Path) -> str:
     help="File format (opencv reads FileStorage YAML and JSON).",
 )
 @click.option("--setup", type=click.Choice([s.value for s in HandEyeSetup]), default=None)
-@click.option("--robot", default=None, help="Robot name (hand-eye from a tf line).")
-@click.option("--cell", default=None, help="Cell name (hand-eye from a tf line).")
+@click.option("--robot", default=None, help="Robot name (hand-eye from a tf line or pose).")
+@click.option("--cell", default=None, help="Cell name (hand-eye from a tf line or pose).")
+@click.option(
+    "--pose-format",
+    default=None,
+    help="--format pose: the row's format (matrix, franka, xyz-quat-wxyz, xyz-quat-xyzw, "
+    "xyz-rotvec, xyz-euler-ORDER-intrinsic|extrinsic-deg|rad, ur, kuka, abb, fanuc).",
+)
+@click.option("--units", type=click.Choice(["m", "mm"]), default=None, help="--format pose units.")
 @click.option(
     "--target-spec", default=None, help="Board used (intrinsics), e.g. chessboard:9x6:0.025."
 )
@@ -133,6 +140,8 @@ def register(
     setup: str | None,
     robot: str | None,
     cell: str | None,
+    pose_format: str | None,
+    units: str | None,
     target_spec: str | None,
     intrinsics_version: int | None,
     hand_eye_version: int | None,
@@ -160,6 +169,8 @@ def register(
             robot=robot,
             cell=cell,
             target_spec=target_spec,
+            pose_format=pose_format,
+            units=units,
             residuals=_given_residuals(key.kind, residuals),
             lineage=lineage,
         )

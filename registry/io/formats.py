@@ -13,6 +13,8 @@ class FileFormat(StrEnum):
     OPENCV = "opencv"
     OPENCV_JSON = "opencv-json"
     TF = "tf"
+    POSE = "pose"
+    """One robot pose row in a stated pose format (``registry.io.poses``): hand-eye, grasp."""
 
 
 def float_text(x: float) -> str:

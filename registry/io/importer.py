@@ -1,10 +1,12 @@
 """Turn a calibration file plus the user's options into an :class:`Artefact` to register.
 
 Formats per kind: intrinsics from calwatch-json, camera-info or opencv (YAML/JSON); hand-eye and
-grasp from calwatch-json or a tf line; fiducial-reference from calwatch-json. Residuals come from
-the file where it has them (calwatch JSON, OpenCV's ``avg_reprojection_error`` ...) and from
-options otherwise; options never silently replace what the file states. Whatever is still
-missing is refused by name (:class:`~registry.errors.MissingResiduals`).
+grasp from calwatch-json, a tf line, or one robot pose row in a stated pose format (``--format
+pose --pose-format kuka``; frames from the kind and setup); fiducial-reference from
+calwatch-json. Residuals come from the file where it has them (calwatch JSON, OpenCV's
+``avg_reprojection_error`` ...) and from options otherwise; options never silently replace what
+the file states. Whatever is still missing is refused by name
+(:class:`~registry.errors.MissingResiduals`).
 """
 
 from __future__ import annotations
@@ -30,11 +32,20 @@ from registry.artefacts import (
     StreamKey,
     describe_validation_error,
 )
-from registry.errors import InvalidArtefact, InvalidInput, MissingResiduals
+from registry.core.frames import FramedTransform
+from registry.core.poses import PoseFormat
+from registry.errors import (
+    InvalidArtefact,
+    InvalidArtefactFile,
+    InvalidInput,
+    InvalidPoseFormat,
+    MissingResiduals,
+)
 from registry.io.calwatch_json import load_calwatch_json
 from registry.io.camera_info import read_camera_info
 from registry.io.formats import FileFormat
 from registry.io.opencv_storage import read_opencv_storage
+from registry.io.poses import parse_pose_text
 from registry.io.tf import parse_static_transform
 
 __all__ = ["RESIDUAL_MODELS", "ImportOptions", "Imported", "import_artefact", "residual_fields"]
@@ -48,8 +59,8 @@ RESIDUAL_MODELS: dict[ArtefactKind, type[BaseModel]] = {
 
 FORMATS: dict[ArtefactKind, tuple[FileFormat, ...]] = {
     ArtefactKind.INTRINSICS: (FileFormat.CALWATCH_JSON, FileFormat.CAMERA_INFO, FileFormat.OPENCV),
-    ArtefactKind.HAND_EYE: (FileFormat.CALWATCH_JSON, FileFormat.TF),
-    ArtefactKind.GRASP: (FileFormat.CALWATCH_JSON, FileFormat.TF),
+    ArtefactKind.HAND_EYE: (FileFormat.CALWATCH_JSON, FileFormat.TF, FileFormat.POSE),
+    ArtefactKind.GRASP: (FileFormat.CALWATCH_JSON, FileFormat.TF, FileFormat.POSE),
     ArtefactKind.FIDUCIAL_REFERENCE: (FileFormat.CALWATCH_JSON,),
 }
 
@@ -68,6 +79,8 @@ class ImportOptions:
     robot: str | None = None
     cell: str | None = None
     target_spec: str | None = None
+    pose_format: str | None = None
+    units: str | None = None
     residuals: Mapping[str, Any] = field(default_factory=dict)
     lineage: Lineage = field(default_factory=Lineage)
 
@@ -117,8 +130,8 @@ def import_artefact(
         raise InvalidInput(f"{key.kind} artefacts are read from {allowed}, not {fmt}")
     if fmt is FileFormat.CALWATCH_JSON:
         return _from_calwatch_json(text, source, key, opts)
-    if fmt is FileFormat.TF:
-        return Imported(_from_tf(text, source, key, opts))
+    if fmt in (FileFormat.TF, FileFormat.POSE):
+        return Imported(_from_transform(text, source, fmt, key, opts))
     if fmt is FileFormat.CAMERA_INFO:
         payload: IntrinsicsPayload = read_camera_info(text, source).payload
         hints: dict[str, Any] = {}
@@ -135,13 +148,45 @@ def import_artefact(
     return Imported(_build(key, payload, _residuals(key.kind, hints, opts), opts.lineage))
 
 
-def _from_tf(text: str, source: str, key: StreamKey, opts: ImportOptions) -> Artefact:
-    T = parse_static_transform(text, source)
+def _pose_transform(text: str, source: str, key: StreamKey, opts: ImportOptions) -> FramedTransform:
+    """The one pose row of ``text`` as the stream's transform (frames from kind and setup)."""
+    if not opts.pose_format:
+        raise InvalidInput("--format pose needs --pose-format (e.g. xyz-quat-wxyz, ur, kuka)")
+    try:
+        rows = parse_pose_text(
+            text, PoseFormat.from_name(opts.pose_format), opts.units, source=source
+        )
+    except InvalidPoseFormat as exc:
+        raise InvalidArtefactFile(source, str(exc)) from exc
+    if len(rows) != 1:
+        raise InvalidArtefactFile(source, f"expected one pose row, found {len(rows)}")
+    if key.kind is ArtefactKind.GRASP:
+        parent, child = "obj", "grasp"
+    elif opts.setup is None:
+        raise InvalidInput("a hand-eye pose needs --setup eye-in-hand|eye-to-hand")
+    else:
+        parent = "flange" if opts.setup is HandEyeSetup.EYE_IN_HAND else "base"
+        child = "cam"
+    try:
+        return FramedTransform(parent, child, rows[0])
+    except InvalidInput as exc:
+        raise InvalidArtefactFile(source, str(exc)) from exc
+
+
+def _from_transform(
+    text: str, source: str, fmt: FileFormat, key: StreamKey, opts: ImportOptions
+) -> Artefact:
+    if fmt is FileFormat.TF:
+        T = parse_static_transform(text, source)
+    else:
+        T = _pose_transform(text, source, key, opts)
     payload: HandEyePayload | GraspPayload
     try:
         if key.kind is ArtefactKind.HAND_EYE:
             if opts.setup is None or not opts.robot or not opts.cell:
-                raise InvalidInput("a hand-eye from a tf line needs --setup, --robot and --cell")
+                raise InvalidInput(
+                    f"a hand-eye from --format {fmt} needs --setup, --robot and --cell"
+                )
             payload = HandEyePayload(
                 setup=opts.setup, transform=T, robot=opts.robot, cell=opts.cell
             )

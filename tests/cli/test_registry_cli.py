@@ -554,3 +554,34 @@ def test_force_needs_a_reason_and_per_view_lists_parse(migrated_url: str, tmp_pa
     assert shown["version"]["artefact"]["residuals"]["per_view_px"] == [0.1, 0.2, 0.3]
     r = calwatch(*db, *base, "--rms-px", "-1")
     assert r.code == 1 and "rms_px: Input should be greater than or equal to 0" in r.err
+
+
+def test_hand_eye_from_a_vendor_pose_row(migrated_url: str, tmp_path: Path) -> None:
+    """KUKA preset: mm + A, B, C deg about Z, Y', X''. A = 90 deg turns x_cam onto +y_flange."""
+    db = ["--db", migrated_url]
+    ok(
+        *db,
+        "register",
+        "intrinsics",
+        *KEYF,
+        _file(tmp_path, "i.json", dump_artefact(f.intrinsics())),
+    )
+    row = _file(tmp_path, "x.txt", "# calwatch poses: format=kuka units=mm\n12.5 -40 100 90 0 0\n")
+    opts = ["--format", "pose", "--setup", "eye-in-hand", "--robot", "kr10", "--cell", "c",
+            *HE_RESIDUALS]  # fmt: skip
+    he = ["register", "hand-eye", *KEYF, row, *opts]
+    r = calwatch(*db, *he)
+    assert r.code == 1 and "needs --pose-format" in r.err
+    ok(*db, *he, "--pose-format", "kuka")
+    T = json.loads(ok(*db, "show", "hand-eye", *KEYF, "--json"))["version"]["artefact"]
+    M = T["payload"]["transform"]["matrix"]
+    assert (
+        T["payload"]["transform"]["parent"] == "flange" and T["lineage"]["intrinsics_version"] == 1
+    )
+    assert [M[0][3], M[1][3], M[2][3]] == pytest.approx([0.0125, -0.040, 0.100])
+    assert [M[0][0], M[1][0], M[2][0]] == pytest.approx([0.0, 1.0, 0.0], abs=1e-12)
+    bad = _file(tmp_path, "y.txt", "1 2 3 4 5 6\n7 8 9 10 11 12\n")
+    before = snapshot(migrated_url)
+    r = calwatch(*db, "register", "hand-eye", *KEYF, bad, *opts, "--pose-format", "kuka")
+    assert r.code == 1 and "expected one pose row, found 2" in r.err
+    assert snapshot(migrated_url) == before
