@@ -24,7 +24,6 @@ from registry.artefacts import (
     Artefact,
     ArtefactKind,
     ArtefactVersion,
-    Status,
     StreamKey,
     canonical_json,
 )
@@ -342,15 +341,20 @@ class Registry:
         """One line per stream: versions, active, latest, rejected count, stale reason."""
         out = []
         for key in self.streams():
-            all_versions = self.versions(key)
-            active = next((v for v in all_versions if v.status is Status.ACTIVE), None)
+            # Only the active version's body is parsed: status stays cheap with 10,000 versions.
+            with self._read() as conn:
+                sid = q.stream_id(conn, key)
+                latest = q.latest_version(conn, sid)
+                rejected = q.rejected_versions(conn, sid)
+                number = q.active_version(conn, sid, None)
+                active = None if number is None else self._version(conn, sid, key, number, number)
             out.append(
                 StreamStatus(
                     key=key,
-                    versions=len(all_versions),
-                    latest=all_versions[-1].version,
-                    active=None if active is None else active.version,
-                    rejected=[v.version for v in all_versions if v.gate_failures],
+                    versions=latest,  # numbered 1..latest without gaps (never deleted)
+                    latest=latest,
+                    active=number,
+                    rejected=[v for v in rejected if v != number],
                     stale=None if active is None else self.stale_reason(active),
                 )
             )

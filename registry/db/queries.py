@@ -31,6 +31,7 @@ __all__ = [
     "key_values",
     "last_event_ns",
     "latest_version",
+    "rejected_versions",
     "stream_id",
     "version_from_row",
     "version_row",
@@ -53,6 +54,11 @@ _ACTIVE_AT = (
     .where(events.c.stream_id == bindparam("sid"), events.c.at_ns <= bindparam("t"))
     .order_by(events.c.at_ns.desc(), events.c.id.desc())
     .limit(1)
+)
+_REJECTED = (
+    select(versions.c.version)
+    .where(versions.c.stream_id == bindparam("sid"), versions.c.gate_failures != "")
+    .order_by(versions.c.version)
 )
 _LAST_EVENT = select(func.max(events.c.at_ns)).where(events.c.stream_id == bindparam("sid"))
 _VERSION = select(versions).where(
@@ -119,6 +125,11 @@ def active_version(conn: Connection, sid: int, t_ns: int | None) -> int | None:
     else:
         value = conn.execute(_ACTIVE_AT, {"sid": sid, "t": t_ns}).scalar_one_or_none()
     return None if value is None else int(value)
+
+
+def rejected_versions(conn: Connection, sid: int) -> list[int]:
+    """Versions that failed a gate at registration (whether or not later forced active)."""
+    return [int(v) for v in conn.execute(_REJECTED, {"sid": sid}).scalars()]
 
 
 def last_event_ns(conn: Connection, sid: int) -> int | None:
