@@ -70,48 +70,9 @@ def upgrade() -> None:
         sa.PrimaryKeyConstraint("id", name="pk_events"),
     )
     op.create_index("ix_events_stream_at", "events", ["stream_id", "at_ns", "id"])
-    _append_only()
-
-
-# Versions are immutable and events append-only, also against a hand-written UPDATE or DELETE.
-_GUARDED = ("versions", "events")
-
-
-def _append_only() -> None:
-    if op.get_context().dialect.name == "postgresql":
-        op.execute(
-            "CREATE FUNCTION calwatch_append_only() RETURNS trigger AS $$ BEGIN "
-            "RAISE EXCEPTION 'calwatch registry: % rows are never updated or deleted', "
-            "TG_TABLE_NAME; END; $$ LANGUAGE plpgsql"
-        )
-        for table in _GUARDED:
-            op.execute(
-                f"CREATE TRIGGER {table}_append_only BEFORE UPDATE OR DELETE ON {table} "
-                "FOR EACH ROW EXECUTE FUNCTION calwatch_append_only()"
-            )
-        return
-    for table in _GUARDED:
-        for action in ("UPDATE", "DELETE"):
-            op.execute(
-                f"CREATE TRIGGER {table}_no_{action.lower()} BEFORE {action} ON {table} "
-                f"BEGIN SELECT RAISE(ABORT, 'calwatch registry: {table} rows are never "
-                "updated or deleted'); END"
-            )
-
-
-def _drop_append_only() -> None:
-    if op.get_context().dialect.name == "postgresql":
-        for table in _GUARDED:
-            op.execute(f"DROP TRIGGER {table}_append_only ON {table}")
-        op.execute("DROP FUNCTION calwatch_append_only()")
-        return
-    for table in _GUARDED:
-        for action in ("update", "delete"):
-            op.execute(f"DROP TRIGGER {table}_no_{action}")
 
 
 def downgrade() -> None:
-    _drop_append_only()
     op.drop_index("ix_events_stream_at", table_name="events")
     op.drop_table("events")
     op.drop_table("versions")

@@ -26,6 +26,7 @@ __all__ = [
     "downgrade",
     "head_revision",
     "is_known_revision",
+    "revisions",
     "upgrade",
 ]
 
@@ -92,7 +93,12 @@ def check_schema(engine: Engine) -> None:
     )
 
 
+def revisions() -> list[str]:
+    """Every revision this code knows, oldest first."""
+    walked = ScriptDirectory(_script_location()).walk_revisions()
+    return [rev.revision for rev in walked][::-1]
+
+
 def is_known_revision(revision: str | None) -> bool:
     """Whether this code has a migration ``revision`` (a newer database's is unknown)."""
-    revisions = {rev.revision for rev in ScriptDirectory(_script_location()).walk_revisions()}
-    return revision in revisions
+    return revision in revisions()

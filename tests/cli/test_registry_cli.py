@@ -411,6 +411,7 @@ def test_unmigrated_and_newer_databases_are_refused(db_url: str, tmp_path: Path)
     from sqlalchemy import text
 
     from registry.db.engine import make_engine
+    from registry.db.migrate import head_revision
 
     engine = make_engine(db_url)
     with engine.begin() as conn:  # an existing database that was never migrated
@@ -421,8 +422,9 @@ def test_unmigrated_and_newer_databases_are_refused(db_url: str, tmp_path: Path)
         r = calwatch("--db", db_url, *args)
         assert r.code == 1 and "is not migrated" in r.err and "calwatch db upgrade" in r.err
     assert "needs `calwatch db upgrade`" in ok("--db", db_url, "db", "current")
-    assert "upgraded empty -> 0001" in ok("--db", db_url, "db", "upgrade")
-    assert "already at 0001" in ok("--db", db_url, "db", "upgrade")
+    head = head_revision()
+    assert f"upgraded empty -> {head}" in ok("--db", db_url, "db", "upgrade")
+    assert f"already at {head}" in ok("--db", db_url, "db", "upgrade")
     with engine.begin() as conn:
         conn.execute(text("UPDATE alembic_version SET version_num = '0042'"))
     before = snapshot(engine)

@@ -11,6 +11,22 @@ from registry.db.engine import make_engine
 from registry.errors import SchemaMismatch
 
 
+def test_every_revision_upgrades_and_downgrades_step_by_step(db_url: str) -> None:
+    """Each migration on its own, up and down, so a downgrade bug cannot hide behind 'base'."""
+    revisions = migrate.revisions()
+    assert revisions[0] == "0001" and revisions[-1] == migrate.head_revision()
+    engine = make_engine(db_url)
+    try:
+        for rev in revisions:
+            migrate.upgrade(engine, rev)
+            assert migrate.current_revision(engine) == rev
+        for rev in [*revisions[-2::-1], None]:
+            migrate.downgrade(engine, "-1")
+            assert migrate.current_revision(engine) == rev
+    finally:
+        engine.dispose()
+
+
 def test_upgrade_check_downgrade(db_url: str) -> None:
     engine = make_engine(db_url)
     try:
