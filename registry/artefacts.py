@@ -248,11 +248,13 @@ class IntrinsicsResiduals(BaseModel):
 
     model_config = _FROZEN
     kind: Literal[ArtefactKind.INTRINSICS] = ArtefactKind.INTRINSICS
-    rms_px: NonNeg
-    per_view_px: tuple[NonNeg, ...] = ()
-    views_used: Count
-    views_rejected: Count = 0
-    coverage: Annotated[float, Field(ge=0.0, le=1.0)]
+    rms_px: NonNeg = Field(description="RMS reprojection error over all views, px")
+    per_view_px: tuple[NonNeg, ...] = Field((), description="RMS per view, px")
+    views_used: Count = Field(description="views in the final solve")
+    views_rejected: Count = Field(0, description="views rejected as outliers")
+    coverage: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
+        description="fraction of the image covered by detected points, 0..1"
+    )
 
 
 class HandEyeResiduals(BaseModel):
@@ -260,18 +262,20 @@ class HandEyeResiduals(BaseModel):
 
     model_config = _FROZEN
     kind: Literal[ArtefactKind.HAND_EYE] = ArtefactKind.HAND_EYE
-    consistency_mean_mm: NonNeg
-    consistency_max_mm: NonNeg
-    consistency_mean_deg: NonNeg
-    consistency_max_deg: NonNeg
-    reprojection_rms_px: NonNeg
-    method_spread_mm: NonNeg
-    method_spread_deg: NonNeg
-    rotation_diversity: NonNeg
-    poses_used: Count
-    poses_rejected: Count = 0
-    method: str
-    method_reason: str
+    consistency_mean_mm: NonNeg = Field(description="fixed-target position spread, mean, mm")
+    consistency_max_mm: NonNeg = Field(description="fixed-target position spread, max, mm")
+    consistency_mean_deg: NonNeg = Field(description="fixed-target rotation spread, mean, deg")
+    consistency_max_deg: NonNeg = Field(description="fixed-target rotation spread, max, deg")
+    reprojection_rms_px: NonNeg = Field(description="target reprojection RMS through X, px")
+    method_spread_mm: NonNeg = Field(description="largest distance between solver methods, mm")
+    method_spread_deg: NonNeg = Field(description="largest angle between solver methods, deg")
+    rotation_diversity: NonNeg = Field(
+        description="smallest eigenvalue share of the relative rotation axes (0: one axis)"
+    )
+    poses_used: Count = Field(description="robot poses in the final solve")
+    poses_rejected: Count = Field(0, description="poses rejected (stale, outlier)")
+    method: str = Field(description="the solver method chosen (e.g. park, horaud, refined)")
+    method_reason: str = Field(description="why it was chosen, from observable evidence")
 
 
 class GraspResiduals(BaseModel):
@@ -279,9 +283,9 @@ class GraspResiduals(BaseModel):
 
     model_config = _FROZEN
     kind: Literal[ArtefactKind.GRASP] = ArtefactKind.GRASP
-    source: GraspSource
-    error_mm: NonNeg
-    trials: Count
+    source: GraspSource = Field(description="pick-test, touch-test or cad-tolerance")
+    error_mm: NonNeg = Field(description="measured error (or the CAD tolerance), mm")
+    trials: Count = Field(description="pick/touch trials (0 for cad-tolerance)")
 
     @model_validator(mode="after")
     def _trials(self) -> GraspResiduals:
@@ -295,9 +299,9 @@ class FiducialReferenceResiduals(BaseModel):
 
     model_config = _FROZEN
     kind: Literal[ArtefactKind.FIDUCIAL_REFERENCE] = ArtefactKind.FIDUCIAL_REFERENCE
-    noise_translation_mm: NonNeg
-    noise_rotation_deg: NonNeg
-    frames_used: Annotated[int, Field(ge=1)]
+    noise_translation_mm: NonNeg = Field(description="noise floor of the position, mm")
+    noise_rotation_deg: NonNeg = Field(description="noise floor of the rotation, deg")
+    frames_used: Annotated[int, Field(ge=1)] = Field(description="frames combined")
 
 
 Residuals = Annotated[
