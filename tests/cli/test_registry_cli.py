@@ -587,3 +587,26 @@ def test_hand_eye_from_a_vendor_pose_row(migrated_url: str, tmp_path: Path) -> N
     r = calwatch(*db, "register", "hand-eye", *KEYF, bad, *opts, "--pose-format", "kuka")
     assert r.code == 1 and "expected one pose row, found 2" in r.err
     assert snapshot(migrated_url) == before
+
+
+def test_diff_hand_eye_in_mm_and_deg(migrated_url: str, tmp_path: Path) -> None:
+    db = ["--db", migrated_url]
+    ok(
+        *db,
+        "register",
+        "intrinsics",
+        *KEYF,
+        _file(tmp_path, "i.json", dump_artefact(f.intrinsics())),
+    )
+    for n, tx in ((1, 0.05), (2, 0.0515)):
+        ok(*db, "register", "hand-eye", *KEYF,
+           _file(tmp_path, f"h{n}.json", dump_artefact(f.hand_eye(tx=tx))))  # fmt: skip
+    d = json.loads(ok(*db, "diff", "hand-eye", *KEYF, "1", "2", "--json"))
+    assert d["frames"] == "T_flange_cam"
+    assert d["translation_mm"] == pytest.approx(1.5) and d["rotation_deg"] == pytest.approx(0.0)
+    assert d["d_translation_mm"] == pytest.approx([1.5, 0.0, 0.0])
+    assert d["displacement_at_working_distance_mm"] == pytest.approx(1.5)  # pure translation
+    text = ok(*db, "diff", "hand-eye", *KEYF, "1", "2")
+    assert "Δt        1.500 mm" in text and "at 0.5 m on the optical axis: 1.500 mm" in text
+    r = calwatch(*db, "diff", "hand-eye", *KEYF, "1", "5")
+    assert r.code == 1 and "has no version 5" in r.err
