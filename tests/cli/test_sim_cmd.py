@@ -68,8 +68,8 @@ def test_hand_eye_dataset_kuka_mm(tmp_path: Path, setup: str, fixed: str) -> Non
     out = tmp_path / setup
     r = calwatch(
         "sim", "dataset", "hand-eye", "--setup", setup, "--target", CHARUCO, "--poses", "5",
-        "--pose-format", "kuka", "--units", "mm", "--robot-noise-mm", "0.2", "--robot-noise-deg", "0.05",
-        "--outliers", "1", "--out", str(out), "--seed", "5",
+        "--pose-format", "kuka", "--units", "mm", "--robot-noise-mm", "0.2",
+        "--robot-noise-deg", "0.05", "--outliers", "1", "--out", str(out), "--seed", "5",
     )  # fmt: skip
     assert r.code == 0, r.err
     gt = json.loads((out / "ground_truth.json").read_text())
