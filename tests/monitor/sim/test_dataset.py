@@ -38,7 +38,7 @@ def test_intrinsics_dataset_recovers_focal(tmp_path: Path) -> None:
         assert not det.weak
         obj.append(det.object_points.astype(np.float32))
         img.append(det.image_points.astype(np.float32))
-    rms, K, dist, *_ = cv2.calibrateCamera(obj, img, (640, 480), None, None)
+    rms, K, *_ = cv2.calibrateCamera(obj, img, (640, 480), None, None)
     assert rms < 0.12  # noise and blur on
     Kt = np.array(gt["camera"]["K"])
     assert abs(K[0, 0] / Kt[0, 0] - 1) < 1e-3 and abs(K[1, 1] / Kt[1, 1] - 1) < 1e-3
