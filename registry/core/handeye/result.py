@@ -1,0 +1,133 @@
+"""The frozen result of :func:`registry.core.handeye.solve.solve_hand_eye`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from registry.core.frames import FramedTransform
+from registry.core.handeye.diagnostics import Code, Diagnostic, Severity
+from registry.core.handeye.model import Setup
+from registry.core.handeye.residuals import Residuals
+from registry.errors import CalibrationError
+
+__all__ = [
+    "HandEyeResult",
+    "MethodResult",
+    "RefinementSummary",
+    "RejectedSample",
+    "Selection",
+]
+
+
+@dataclass(frozen=True)
+class MethodResult:
+    """One solver's X (``transform``) and residuals, or its ``failure`` reason."""
+
+    method: str
+    transform: FramedTransform | None
+    residuals: Residuals | None
+    failure: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "method": self.method,
+            "transform": None if self.transform is None else self.transform.to_dict(),
+            "residuals": None if self.residuals is None else self.residuals.to_dict(),
+            "failure": self.failure,
+        }
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Which result was selected (a method name or ``refined``) and why, with the numbers."""
+
+    method: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class RejectedSample:
+    """A view left out of the solve: its index in the caller's list and why."""
+
+    index: int
+    reason: str
+
+
+@dataclass(frozen=True)
+class RefinementSummary:
+    """How the bundle adjustment went: start method, convergence, robot corrections.
+
+    ``rms_px``: reprojection RMS with the corrected robot poses; ``prior_rms``: corrections in
+    units of the stated noise (about 1 when the stated noise is right); ``max_correction_mm`` /
+    ``_deg``: the largest robot pose correction.
+    """
+
+    start: str
+    success: bool
+    message: str
+    rms_px: float
+    prior_rms: float
+    max_correction_mm: float
+    max_correction_deg: float
+    pixel_sigma_px: float
+
+
+@dataclass(frozen=True)
+class HandEyeResult:
+    """Selected X with residuals, every method's result, rejected samples and diagnostics.
+
+    ``transform`` is X (``T_flange_cam`` eye-in-hand, ``T_base_cam`` eye-to-hand); ``target``
+    the fixed target pose (``T_base_target`` / ``T_flange_target``). Error-level diagnostics mean
+    the result must not be registered: check :attr:`ok` or call :meth:`raise_on_errors`.
+    """
+
+    setup: Setup
+    transform: FramedTransform
+    target: FramedTransform
+    residuals: Residuals
+    methods: tuple[MethodResult, ...]
+    selected: Selection
+    rejected_samples: tuple[RejectedSample, ...]
+    diagnostics: tuple[Diagnostic, ...]
+    refinement: RefinementSummary | None
+    method_spread_mm: float
+    method_spread_deg: float
+    views_used: tuple[int, ...]
+
+    @property
+    def errors(self) -> tuple[Diagnostic, ...]:
+        return tuple(d for d in self.diagnostics if d.severity is Severity.ERROR)
+
+    @property
+    def ok(self) -> bool:
+        """False when any diagnostic is an error (the caller must refuse to register)."""
+        return not self.errors
+
+    def codes(self) -> set[Code]:
+        return {d.code for d in self.diagnostics}
+
+    def raise_on_errors(self) -> None:
+        """Raise :class:`CalibrationError` naming every error-level diagnostic."""
+        if self.errors:
+            raise CalibrationError(
+                "hand-eye result not trustworthy: "
+                + "; ".join(f"[{d.code.value}] {d.message}" for d in self.errors)
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (the ``--json`` contract of issue 4)."""
+        ref = self.refinement
+        return {
+            "setup": self.setup.value,
+            "transform": self.transform.to_dict(),
+            "target": self.target.to_dict(),
+            "residuals": self.residuals.to_dict(),
+            "methods": [m.to_dict() for m in self.methods],
+            "method_spread": {"max_mm": self.method_spread_mm, "max_deg": self.method_spread_deg},
+            "selected": {"method": self.selected.method, "reason": self.selected.reason},
+            "rejected_samples": [{"index": r.index, "reason": r.reason} for r in self.rejected_samples],
+            "diagnostics": [d.to_dict() for d in self.diagnostics],
+            "refinement": None if ref is None else dict(ref.__dict__),
+            "views_used": list(self.views_used),
+        }

@@ -1,0 +1,295 @@
+"""``solve_hand_eye``: the entry point of the hand-eye solve.
+
+Order of work: validate, drop weak views, judge the data (rotation diversity, inverted poses,
+rotation convention, units), find and exclude outlying samples, run the seven OpenCV methods,
+refine the best of them by bundle adjustment with a robot-pose prior, select by observable
+evidence (never ground truth), and measure the spread between methods.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from registry.core.frames import FramedTransform, check_T
+from registry.core.handeye.diagnostics import (
+    Code,
+    Diagnostic,
+    Severity,
+    check_convention,
+    check_methods_agree,
+    check_rotation_diversity,
+    check_units,
+    method_spread,
+)
+from registry.core.handeye.methods import MethodSolution, run_methods
+from registry.core.handeye.model import Camera, RobotNoise, Setup, ViewObservation, robot_side
+from registry.core.handeye.outliers import find_outliers
+from registry.core.handeye.projection import pack_corners
+from registry.core.handeye.refine import Loss, estimate_pixel_sigma, refine
+from registry.core.handeye.residuals import Residuals, batch_inv, compute_residuals
+from registry.core.handeye.result import (
+    HandEyeResult,
+    MethodResult,
+    RefinementSummary,
+    RejectedSample,
+    Selection,
+)
+from registry.errors import CalibrationError, InvalidInput
+
+__all__ = ["solve_hand_eye"]
+
+log = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+MIN_VIEWS = 3
+PRIOR_RMS_LIMIT = 3.0
+"""Robot corrections larger than this many stated sigmas (RMS) mean the stated noise is too low."""
+REFINED_RMS_GUARD = 1.5
+"""The refined X is rejected if, with the robot poses as measured, it reprojects worse than this
+factor times the best method (the refinement went astray)."""
+
+
+def _robot_arrays(robot_poses: Sequence[FramedTransform | ArrayLike]) -> tuple[Array, str]:
+    mats, hands = [], set()
+    for i, pose in enumerate(robot_poses):
+        if isinstance(pose, FramedTransform):
+            if pose.parent != "base":
+                raise InvalidInput(
+                    f"robot pose {i} is {pose.name}: expected T_base_flange (parent 'base')"
+                )
+            hands.add(pose.child)
+            mats.append(pose.matrix)
+        else:
+            mats.append(check_T(pose, f"robot pose {i} (T_base_flange)"))
+    if len(hands) > 1:
+        raise InvalidInput(f"robot poses mix child frames {sorted(hands)}: expected one")
+    return np.array(mats).reshape(-1, 4, 4), hands.pop() if hands else "flange"
+
+
+def _weak_views(
+    observations: Sequence[ViewObservation | None], min_corners: int
+) -> tuple[list[int], list[RejectedSample], list[Diagnostic]]:
+    used, rejected, diags = [], [], []
+    for i, obs in enumerate(observations):
+        n = None if obs is None else obs.n_corners
+        if obs is None:
+            reason = "target not detected"
+        elif n is not None and n < min_corners:
+            reason = f"only {n} corners (< {min_corners})"
+        else:
+            used.append(i)
+            continue
+        rejected.append(RejectedSample(i, f"weak view: {reason}"))
+        diags.append(Diagnostic(Code.WEAK_VIEW, Severity.WARNING, f"view {i}: {reason}; excluded"))
+    return used, rejected, diags
+
+
+def _data_checks(
+    A: Array, B: Array, alternatives: Mapping[str, Array], setup: Setup
+) -> tuple[list[Diagnostic], bool]:
+    """Diagnostics about the data itself; ``structural`` is True when rotations are unusable."""
+    diags = check_rotation_diversity(A)
+    other = "eye-in-hand" if setup is Setup.EYE_TO_HAND else "eye-to-hand"
+    inverted = {
+        f"robot poses look inverted (T_flange_base given as T_base_flange, or the setup is "
+        f"{other})": (batch_inv(A), B),
+        "target poses look inverted (T_target_cam given as T_cam_target)": (A, batch_inv(B)),
+    }
+    conv = check_convention(A, B, alternatives, inverted)
+    structural = bool(conv)
+    degenerate = any(d.severity is Severity.ERROR for d in diags)
+    diags += conv
+    diags += check_units(A, B, rotation_ok=not structural and not degenerate)
+    return diags, structural
+
+
+def _rank_key(s: MethodSolution) -> float:
+    assert s.residuals is not None
+    r = s.residuals
+    return r.reprojection_rms_px if r.reprojection_rms_px is not None else r.score_mm
+
+
+def solve_hand_eye(
+    setup: Setup,
+    robot_poses: Sequence[FramedTransform | ArrayLike],
+    observations: Sequence[ViewObservation | None],
+    *,
+    camera: Camera | None = None,
+    robot_noise: RobotNoise | None = None,
+    pixel_sigma_px: float | None = None,
+    alternatives: Mapping[str, Sequence[ArrayLike]] | None = None,
+    min_corners: int = 10,
+    max_outliers: int | None = None,
+    loss: Loss = Loss.SOFT_L1,
+    do_refine: bool = True,
+) -> HandEyeResult:
+    """Solve X for ``setup`` from robot poses and per-view target observations.
+
+    ``robot_poses``: ``T_base_flange`` per view (FramedTransform with parent ``base``, or (4, 4)
+    arrays, metres). ``observations``: one per robot pose, ``None`` where the target was not
+    found; corners (``uv``, ``P_target``) need ``camera``. ``robot_noise``: stated per-axis noise
+    of the robot poses (default 0.1 mm / 0.02 deg). ``pixel_sigma_px``: corner noise, estimated
+    from the PnP residuals when None. ``alternatives``: other readings of the same raw robot poses
+    (name -> list of T_base_flange), used to name a rotation-convention mismatch. Views with fewer
+    than ``min_corners`` corners are rejected as weak; up to ``max_outliers`` (default
+    ``max(2, N // 10)``) outlying samples are excluded.
+
+    Raises :class:`InvalidInput` for malformed input and :class:`CalibrationError` when fewer
+    than 3 views remain or every method fails. Error-level diagnostics do not raise: check
+    ``result.ok`` (or ``result.raise_on_errors()``) before registering.
+    """
+    if not isinstance(setup, Setup):
+        raise InvalidInput(f"setup {setup!r}: expected a Setup (eye-in-hand or eye-to-hand)")
+    noise = robot_noise or RobotNoise()
+    Tbf, hand = _robot_arrays(robot_poses)
+    if len(observations) != len(Tbf):
+        raise InvalidInput(
+            f"{len(Tbf)} robot poses but {len(observations)} observations: expected one each"
+        )
+    for i, obs in enumerate(observations):
+        if obs is not None:
+            check_T(obs.T_cam_target, f"T_cam_target of view {i}")
+            if obs.uv is not None and camera is None:
+                raise InvalidInput("corner pixels given without a camera (K, dist)")
+    used, rejected, diags = _weak_views(observations, min_corners)
+    if len(used) < MIN_VIEWS:
+        raise CalibrationError(
+            f"only {len(used)} usable views of {len(Tbf)}: hand-eye needs at least {MIN_VIEWS}"
+        )
+    A_all = robot_side(setup, Tbf)
+    B_all = np.array([o.T_cam_target if o is not None else np.eye(4) for o in observations])
+    alt_A: dict[str, Array] = {}
+    for name, poses in (alternatives or {}).items():
+        alt, _ = _robot_arrays(poses)
+        if len(alt) != len(Tbf):
+            raise InvalidInput(f"alternative {name!r} has {len(alt)} poses, expected {len(Tbf)}")
+        alt_A[name] = robot_side(setup, alt)[used]
+    data_diags, structural = _data_checks(A_all[used], B_all[used], alt_A, setup)
+    diags += data_diags
+
+    inliers = list(used)
+    if not structural:
+        limit = max_outliers if max_outliers is not None else max(2, len(used) // 10)
+        for out in find_outliers(A_all[used], B_all[used], limit):
+            idx = used[out.index]
+            inliers.remove(idx)
+            why = f"leave-one-out residual {out.residual_mm:.1f} mm ({out.z:.0f} robust sigma)"
+            rejected.append(RejectedSample(idx, f"outlier: {why}"))
+            diags.append(
+                Diagnostic(
+                    Code.SAMPLE_OUTLIER,
+                    Severity.WARNING,
+                    f"sample {idx} is an outlier ({why}): stale or unsynchronised robot pose? "
+                    "excluded",
+                )
+            )
+    A, B = A_all[inliers], B_all[inliers]
+    obs_in = [observations[i] for i in inliers]
+    corners = pack_corners([o for o in obs_in if o is not None])
+    use_pixels = camera is not None and not corners.empty
+    cam = camera if use_pixels else None
+
+    solutions = run_methods(A, B, cam, corners if use_pixels else None)
+    valid = [s for s in solutions if s.ok]
+    if not valid:
+        raise CalibrationError(
+            "every hand-eye method failed: "
+            + "; ".join(f"{s.method.value}: {s.failure}" for s in solutions)
+            + "".join(f" [{d.code.value}] {d.message}" for d in diags)
+        )
+    best = min(valid, key=_rank_key)
+    assert best.X is not None and best.Y is not None and best.residuals is not None
+    X, Y, res = best.X, best.Y, best.residuals
+    metric = "reprojection RMS" if use_pixels else "consistency score"
+    unit = "px" if use_pixels else "mm"
+    selection = Selection(
+        best.method.value,
+        f"lowest {metric} of {len(valid)} valid methods: {_rank_key(best):.3f} {unit}",
+    )
+    summary = None
+    if do_refine and use_pixels and cam is not None:
+        sigma = pixel_sigma_px or estimate_pixel_sigma(cam, B, corners)
+        Tbf_in = Tbf[inliers]
+        ref = refine(setup, Tbf_in, X, Y, cam, corners, noise, sigma, loss)
+        _, ref_res = compute_residuals(A, B, ref.X, ref.Y, cam, corners)
+        corr_mm = 1000.0 * np.linalg.norm(ref.corrections[:, 3:], axis=1)
+        corr_deg = np.degrees(np.linalg.norm(ref.corrections[:, :3], axis=1))
+        summary = RefinementSummary(
+            start=best.method.value,
+            success=ref.success,
+            message=ref.message,
+            rms_px=ref.rms_px,
+            prior_rms=ref.prior_rms,
+            max_correction_mm=float(corr_mm.max()),
+            max_correction_deg=float(corr_deg.max()),
+            pixel_sigma_px=sigma,
+        )
+        measured = ref_res.reprojection_rms_px or np.inf
+        assert res.reprojection_rms_px is not None
+        if ref.success and measured <= REFINED_RMS_GUARD * res.reprojection_rms_px:
+            X, Y, res = ref.X, ref.Y, ref_res
+            selection = Selection(
+                "refined",
+                f"bundle adjustment from {best.method.value} converged: reprojection RMS "
+                f"{ref.rms_px:.3f} px with robot poses corrected within their stated noise "
+                f"({ref.prior_rms:.2f} sigma RMS), {measured:.3f} px as measured; best method "
+                f"{best.method.value}: {_rank_key(best):.3f} px",
+            )
+        else:
+            diags.append(
+                Diagnostic(
+                    Code.REFINEMENT_FAILED,
+                    Severity.WARNING,
+                    f"refinement not used ({ref.message}; reprojection {measured:.3f} px vs "
+                    f"{res.reprojection_rms_px:.3f} px for {best.method.value})",
+                )
+            )
+        if ref.prior_rms > PRIOR_RMS_LIMIT:
+            diags.append(
+                Diagnostic(
+                    Code.ROBOT_NOISE_UNDERSTATED,
+                    Severity.WARNING,
+                    f"robot poses had to move {ref.prior_rms:.1f} sigma RMS (stated noise "
+                    f"{noise.sigma_mm} mm / {noise.sigma_deg} deg is too small, or the poses are "
+                    "not synchronised with the images)",
+                )
+            )
+    spread_mm, spread_deg, _ = method_spread(solutions, X)
+    diags += check_methods_agree(
+        solutions, X, res.consistency_mean_mm, res.consistency_mean_deg
+    )
+    (xp, xc), (yp, yc) = setup.frames(hand)
+    methods = tuple(
+        MethodResult(
+            s.method.value,
+            None if s.X is None else FramedTransform(xp, xc, s.X),
+            s.residuals,
+            s.failure,
+        )
+        for s in solutions
+    )
+    order = {Severity.ERROR: 0, Severity.WARNING: 1, Severity.INFO: 2}
+    diags.sort(key=lambda d: order[d.severity])
+    for d in diags:
+        log.log(logging.WARNING if d.severity is not Severity.INFO else logging.INFO,
+                "hand-eye %s: %s", d.code.value, d.message)
+    return HandEyeResult(
+        setup=setup,
+        transform=FramedTransform(xp, xc, X),
+        target=FramedTransform(yp, yc, Y),
+        residuals=res,
+        methods=methods,
+        selected=selection,
+        rejected_samples=tuple(sorted(rejected, key=lambda r: r.index)),
+        diagnostics=tuple(diags),
+        refinement=summary,
+        method_spread_mm=spread_mm,
+        method_spread_deg=spread_deg,
+        views_used=tuple(inliers),
+    )
+
