@@ -8,18 +8,22 @@ Each check looks at the data through X-free invariants of ``M_ij X = X N_ij`` (s
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from registry.core.handeye.methods import MethodSolution
+from registry.core.handeye.methods import MethodSolution, check_solution
 from registry.core.handeye.motion import relative_motions, rotation_residuals_deg, rotvecs
+from registry.core.handeye.opencv_adapter import Method, solve_ax_xb
+from registry.core.handeye.residuals import compute_residuals
 
 __all__ = [
     "Code",
     "Diagnostic",
+    "Reading",
     "Severity",
     "check_convention",
     "check_methods_agree",
@@ -71,8 +75,12 @@ RANGE_WARN_DEG = 20.0
 # Rotational AX=XB residual (median over pairs): real PnP gives ~1 deg, a wrong convention or an
 # inverted pose tens of degrees.
 ROTATION_RESIDUAL_LIMIT_DEG = 3.0
+SCORE_FACTOR = 5.0
+SCORE_FLOOR_MM = 1.0
+TIE_FACTOR = 2.0
 # Translation scale between robot and camera (robot / camera): outside [1/2, 2] is a units error.
 SCALE_LIMIT = 2.0
+SCALE_LIMIT_ROUGH = 8.0
 KNOWN_FACTORS = {
     1000.0: "robot translations look like millimetres read as metres",
     0.001: "robot translations look like metres read as millimetres (or board size in mm)",
@@ -149,52 +157,81 @@ def median_rotation_residual_deg(A: Array, B: Array) -> float:
     return float(np.median(rotation_residuals_deg(A, B)[1]))
 
 
-def check_convention(
-    A: Array,
-    B: Array,
-    alternatives: Mapping[str, Array] | None = None,
-    inverted: Mapping[str, tuple[Array, Array]] | None = None,
-) -> list[Diagnostic]:
-    """``transform-inverted`` / ``rotation-convention-mismatch`` from the rotational residual.
+@dataclass(frozen=True, eq=False)
+class Reading:
+    """One interpretation of the raw data: robot side ``A`` and camera side ``B`` (N, 4, 4).
 
-    ``inverted``: name -> ``(A, B)`` with robot and/or target poses inverted; ``alternatives``:
-    name -> ``A`` (N, 4, 4) built from another reading of the raw robot poses. When the declared
-    data is inconsistent and one of these fits, it is named.
+    ``code`` is the diagnostic raised when this reading fits and the declared one does not.
     """
-    given = median_rotation_residual_deg(A, B)
-    if given <= ROTATION_RESIDUAL_LIMIT_DEG:
-        return []
+
+    name: str
+    code: Code
+    A: Array
+    B: Array
+
+
+def reading_fit(A: Array, B: Array) -> tuple[float, float]:
+    """``(median rotational residual deg, consistency score mm)`` of a reading (PARK's X)."""
+    rot = median_rotation_residual_deg(A, B)
+    try:
+        X, _ = check_solution(solve_ax_xb(A, B, Method.PARK))
+    except cv2.error:
+        X = None
+    if X is None:
+        return rot, float("inf")
+    return rot, compute_residuals(A, B, X)[1].score_mm
+
+
+def _mm(score: float) -> str:
+    return f"{score:.1f} mm" if np.isfinite(score) else "no valid X"
+
+
+def check_convention(
+    A: Array, B: Array, readings: Sequence[Reading] = (), *, compare_scores: bool = True
+) -> list[Diagnostic]:
+    """``transform-inverted`` / ``rotation-convention-mismatch``: does another reading fit?
+
+    The declared data is suspect when its rotational AX=XB residual (X-free up to R_X) exceeds
+    ``ROTATION_RESIDUAL_LIMIT_DEG``, or when another reading is rotationally fine and more than
+    ``SCORE_FACTOR`` times more consistent in translation. Rotation alone cannot tell an inverted
+    pose from some Euler-order mix-ups (a swapped order is a conjugated inverse), so the readings
+    that pass the rotation test are ranked by translation consistency.
+    """
     limit = ROTATION_RESIDUAL_LIMIT_DEG
-    for name, (A_alt, B_alt) in (inverted or {}).items():
-        r = median_rotation_residual_deg(A_alt, B_alt)
-        if r <= limit and r < given / 3.0:
-            return [
-                Diagnostic(
-                    Code.TRANSFORM_INVERTED,
-                    Severity.ERROR,
-                    f"{name}: rotational AX=XB residual {given:.1f} deg as given, {r:.2f} deg "
-                    "with the inverse; fix the pose direction (T_a_b vs T_b_a) or the setup",
-                )
-            ]
-    fits = sorted(
-        ((median_rotation_residual_deg(A_alt, B), name) for name, A_alt in (alternatives or {}).items()),
-    )
-    if fits and fits[0][0] <= limit and fits[0][0] < given / 3.0:
-        r, name = fits[0]
+    rot, score = reading_fit(A, B)
+    fits = []
+    for reading in readings:
+        r_rot, r_score = reading_fit(reading.A, reading.B)
+        if r_rot <= limit:
+            fits.append((r_score, r_rot, reading))
+    fits.sort(key=lambda f: (f[0], f[1]))
+    bad = rot > limit
+    better = compare_scores and bool(fits) and score > SCORE_FACTOR * fits[0][0] + SCORE_FLOOR_MM
+    if fits and (bad or better):
+        r_score, r_rot, reading = fits[0]
+        tied = [
+            f[2]
+            for f in fits[1:]
+            if f[2].code is reading.code and f[0] <= TIE_FACTOR * r_score + SCORE_FLOOR_MM
+        ]
+        name = " or ".join([reading.name, *(t.name for t in tied)])
         return [
             Diagnostic(
-                Code.ROTATION_CONVENTION_MISMATCH,
+                reading.code,
                 Severity.ERROR,
-                f"robot rotations do not match the camera (rotational AX=XB residual {given:.1f} "
-                f"deg) but read as {name!r} they do ({r:.2f} deg): the pose format is {name!r}",
+                f"{name}: as declared the rotational AX=XB residual is {rot:.1f} deg and the "
+                f"consistency {_mm(score)}; read that way {r_rot:.2f} deg and {_mm(r_score)}",
             )
         ]
-    tried = f"; none of {len(fits)} alternative readings fits either" if fits else ""
+    if not bad:
+        return []
+    n_alt = sum(1 for r in readings if r.code is Code.ROTATION_CONVENTION_MISMATCH)
+    tried = f"; none of {n_alt} alternative readings fits either" if n_alt else ""
     return [
         Diagnostic(
             Code.ROTATION_CONVENTION_MISMATCH,
             Severity.ERROR,
-            f"robot rotations do not match the camera: rotational AX=XB residual {given:.1f} deg "
+            f"robot rotations do not match the camera: rotational AX=XB residual {rot:.1f} deg "
             f"(expected < {limit:.0f}){tried}; check the Euler order, intrinsic/extrinsic, "
             "degrees/radians and the quaternion order of the pose format",
         )
@@ -213,11 +250,18 @@ def translation_scale(A: Array, B: Array, R_X: Array | None) -> float:
         tn = np.median(np.linalg.norm(N[:, :3, 3], axis=1))
         return float(tm / tn) if tn > 0 else float("nan")
     P = len(M)
-    lhs = np.zeros((3 * P, 4))
-    lhs[:, :3] = (M[:, :3, :3] - np.eye(3)).reshape(3 * P, 3)
-    lhs[:, 3] = M[:, :3, 3].reshape(3 * P)
-    rhs = (N[:, :3, 3] @ R_X.T).reshape(3 * P)
-    sol, *_ = np.linalg.lstsq(lhs, rhs, rcond=None)
+    lhs = np.zeros((P, 3, 4))
+    lhs[:, :, :3] = M[:, :3, :3] - np.eye(3)
+    lhs[:, :, 3] = M[:, :3, 3]
+    rhs = N[:, :3, 3] @ R_X.T
+    keep = np.ones(P, dtype=bool)
+    sol: Array = np.zeros(4)
+    for _ in range(3):
+        # Trimmed least squares: a stale pose spoils N-1 pairs and must not set the scale.
+        fit = np.linalg.lstsq(lhs[keep].reshape(-1, 4), rhs[keep].reshape(-1), rcond=None)
+        sol = np.asarray(fit[0], dtype=np.float64)
+        r = np.linalg.norm(np.einsum("pij,j->pi", lhs, sol) - rhs, axis=1)
+        keep = r <= 3.0 * np.median(r) + 1e-12
     return float(1.0 / sol[3]) if sol[3] != 0 else float("inf")
 
 
@@ -227,7 +271,9 @@ def check_units(A: Array, B: Array, rotation_ok: bool) -> list[Diagnostic]:
     k = translation_scale(A, B, R_X)
     if not np.isfinite(k) or k <= 0:
         return []
-    if 1.0 / SCALE_LIMIT <= k <= SCALE_LIMIT:
+    # Without a usable rotation the ratio of motion lengths is only good to a factor of a few.
+    limit = SCALE_LIMIT if R_X is not None else SCALE_LIMIT_ROUGH
+    if 1.0 / limit <= k <= limit:
         return []
     factor, why = min(KNOWN_FACTORS.items(), key=lambda kv: abs(np.log(kv[0] / k)))
     if abs(np.log(factor / k)) > np.log(1.3):
@@ -278,9 +324,7 @@ def check_methods_agree(
     lim_deg = max(DISAGREE_MIN_DEG, DISAGREE_FACTOR * consistency_deg)
     if max_mm <= lim_mm and max_deg <= lim_deg:
         return []
-    worst = max(
-        (r for r in rows if r[0] not in CORE_METHODS_EXCLUDE), key=lambda r: r[1] / lim_mm
-    )
+    worst = max((r for r in rows if r[0] not in CORE_METHODS_EXCLUDE), key=lambda r: r[1] / lim_mm)
     return [
         Diagnostic(
             Code.METHODS_DISAGREE,

@@ -44,7 +44,7 @@ class MethodSolution:
 
 
 def check_solution(X: Array) -> tuple[Array | None, str | None]:
-    """``(X re-orthonormalised, None)`` if ``X`` (4, 4) is a rigid transform, else ``(None, why)``."""
+    """``(X re-orthonormalised, None)`` if ``X`` (4, 4) is rigid, else ``(None, why)``."""
     if not np.all(np.isfinite(X)):
         return None, "result contains NaN or infinity"
     R = X[:3, :3]

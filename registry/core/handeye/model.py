@@ -118,7 +118,9 @@ class ViewObservation:
         T = np.array(T_cam_target, dtype=np.float64)
         if uv is None or P_target is None:
             if (uv is None) != (P_target is None):
-                raise InvalidInput("give both corner pixels uv and board points P_target, or neither")
+                raise InvalidInput(
+                    "give both corner pixels uv and board points P_target, or neither"
+                )
             return cls(T)
         uv_a = np.array(uv, dtype=np.float64).reshape(-1, 2)
         P_a = np.array(P_target, dtype=np.float64).reshape(-1, 3)

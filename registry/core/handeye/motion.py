@@ -76,6 +76,12 @@ def rotation_residuals_deg(A: Array, B: Array) -> tuple[Array, Array]:
     are read in the wrong convention.
     """
     M, N = relative_motions(A, B)
+    a, b = rotvecs(M), rotvecs(N)
     R_X = rotation_from_axes(M, N)
-    r = rotvecs(M) - rotvecs(N) @ R_X.T
-    return R_X, np.asarray(np.degrees(np.linalg.norm(r, axis=1)))
+    for _ in range(2):
+        # Refit on the pairs that agree, so one bad view (it spoils N-1 pairs) cannot drag R_X.
+        r = np.linalg.norm(a - b @ R_X.T, axis=1)
+        keep = r <= 3.0 * np.median(r) + 1e-12
+        R_X = rotation_from_axes(M[keep], N[keep])
+    r = np.linalg.norm(a - b @ R_X.T, axis=1)
+    return R_X, np.asarray(np.degrees(r))

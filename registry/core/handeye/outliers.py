@@ -51,7 +51,10 @@ def _loo_residuals(A: Array, B: Array, scale_m: float) -> Array:
             continue
         Y = robust_mean_T(A[keep] @ X @ B[keep], scale_m)
         Yi = A[i] @ X @ B[i]
-        d = np.linalg.norm(Yi[:3, 3] - Y[:3, 3]) + scale_m * angles_between(Y[:3, :3], Yi[:3, :3])[0]
+        d = (
+            np.linalg.norm(Yi[:3, 3] - Y[:3, 3])
+            + scale_m * angles_between(Y[:3, :3], Yi[:3, :3])[0]
+        )
         out[i] = 1000.0 * d
     return out
 

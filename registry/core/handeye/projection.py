@@ -42,7 +42,7 @@ def project(K: Array, dist12: Array, P_cam: Array) -> Array:
 def transform_points(T: Array, P: Array, view: NDArray[np.intp]) -> Array:
     """``T[view[k]] @ P[k]`` for every point: ``T`` (V, 4, 4), ``P`` (M, 3), ``view`` (M,)."""
     R = T[view, :3, :3]
-    return np.einsum("mij,mj->mi", R, P) + T[view, :3, 3]
+    return np.asarray(np.einsum("mij,mj->mi", R, P) + T[view, :3, 3])
 
 
 @dataclass(frozen=True, eq=False)

@@ -148,9 +148,9 @@ def _projection_jacobian(camera: Camera, P_cam: Array) -> Array:
     for k in range(3):
         d = np.zeros(3)
         d[k] = h
-        J[:, :, k] = (project(camera.K, camera.dist, P_cam + d) - project(
-            camera.K, camera.dist, P_cam - d
-        )) / (2 * h)
+        J[:, :, k] = (
+            project(camera.K, camera.dist, P_cam + d) - project(camera.K, camera.dist, P_cam - d)
+        ) / (2 * h)
     return J
 
 
@@ -218,10 +218,7 @@ def refine(
         Jp = (_projection_jacobian(camera, P_cam) @ dP) / pixel_sigma_px  # (M, 2, 6)
         JX = -Jp @ D[0]
         JY = Jp @ (_adjoint(B_pred) @ D[1])[view_local]
-        if eye_in_hand:
-            G = -_adjoint(X_inv[None]) @ D[2:]
-        else:
-            G = _adjoint(X_inv @ Tbf_c) @ D[2:]
+        G = -_adjoint(X_inv[None]) @ D[2:] if eye_in_hand else _adjoint(X_inv @ Tbf_c) @ D[2:]
         Jd = Jp @ G[view_local]
         data = np.concatenate([JX, JY, Jd], axis=2).reshape(m_pix * 18)
         values = np.concatenate([data, np.ones(6 * n)])
@@ -232,9 +229,7 @@ def refine(
         sparsity = None
     else:
         jac_arg = "2-point"
-        sparsity = csr_matrix(
-            (np.ones(len(rows)), (rows, cols)), shape=(m_pix + 6 * n, 12 + 6 * n)
-        )
+        sparsity = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(m_pix + 6 * n, 12 + 6 * n))
     sol = least_squares(
         fun,
         np.zeros(12 + 6 * n),

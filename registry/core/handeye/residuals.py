@@ -26,6 +26,7 @@ __all__ = [
     "compute_residuals",
     "predicted_cam_target",
     "project_mean_R",
+    "reprojection_errors",
     "robust_mean_T",
 ]
 

@@ -126,7 +126,9 @@ class HandEyeResult:
             "methods": [m.to_dict() for m in self.methods],
             "method_spread": {"max_mm": self.method_spread_mm, "max_deg": self.method_spread_deg},
             "selected": {"method": self.selected.method, "reason": self.selected.reason},
-            "rejected_samples": [{"index": r.index, "reason": r.reason} for r in self.rejected_samples],
+            "rejected_samples": [
+                {"index": r.index, "reason": r.reason} for r in self.rejected_samples
+            ],
             "diagnostics": [d.to_dict() for d in self.diagnostics],
             "refinement": None if ref is None else dict(ref.__dict__),
             "views_used": list(self.views_used),

@@ -18,6 +18,7 @@ from registry.core.frames import FramedTransform, check_T
 from registry.core.handeye.diagnostics import (
     Code,
     Diagnostic,
+    Reading,
     Severity,
     check_convention,
     check_methods_agree,
@@ -30,7 +31,11 @@ from registry.core.handeye.model import Camera, RobotNoise, Setup, ViewObservati
 from registry.core.handeye.outliers import find_outliers
 from registry.core.handeye.projection import pack_corners
 from registry.core.handeye.refine import Loss, estimate_pixel_sigma, refine
-from registry.core.handeye.residuals import Residuals, batch_inv, compute_residuals
+from registry.core.handeye.residuals import (
+    batch_inv,
+    compute_residuals,
+    reprojection_errors,
+)
 from registry.core.handeye.result import (
     HandEyeResult,
     MethodResult,
@@ -89,20 +94,68 @@ def _weak_views(
     return used, rejected, diags
 
 
+def _target_inverted(
+    B: Array, observations: Sequence[ViewObservation], camera: Camera | None
+) -> bool | None:
+    """Do the corner pixels say the target poses are inverted? ``None`` without pixels."""
+    with_px = [i for i, o in enumerate(observations) if o.uv is not None]
+    if camera is None or not with_px:
+        return None
+    corners = pack_corners([observations[i] for i in with_px])
+    B_px = B[with_px]
+    given = float(np.median(reprojection_errors(camera, B_px, corners)))
+    inverted = float(np.median(reprojection_errors(camera, batch_inv(B_px), corners)))
+    return bool(inverted < given)
+
+
 def _data_checks(
-    A: Array, B: Array, alternatives: Mapping[str, Array], setup: Setup
+    A: Array,
+    B: Array,
+    alternatives: Mapping[str, Array],
+    setup: Setup,
+    target_inverted: bool | None,
 ) -> tuple[list[Diagnostic], bool]:
     """Diagnostics about the data itself; ``structural`` is True when rotations are unusable."""
     diags = check_rotation_diversity(A)
-    other = "eye-in-hand" if setup is Setup.EYE_TO_HAND else "eye-to-hand"
-    inverted = {
-        f"robot poses look inverted (T_flange_base given as T_base_flange, or the setup is "
-        f"{other})": (batch_inv(A), B),
-        "target poses look inverted (T_target_cam given as T_cam_target)": (A, batch_inv(B)),
-    }
-    conv = check_convention(A, B, alternatives, inverted)
-    structural = bool(conv)
     degenerate = any(d.severity is Severity.ERROR for d in diags)
+    inv = Code.TRANSFORM_INVERTED
+    if target_inverted:
+        diags.append(
+            Diagnostic(
+                inv,
+                Severity.ERROR,
+                "target poses are inverted: the board corners reproject through T_cam_target^-1, "
+                "not T_cam_target (T_target_cam given as T_cam_target)",
+            )
+        )
+        return diags, True
+    other = "eye-in-hand" if setup is Setup.EYE_TO_HAND else "eye-to-hand"
+    readings = [
+        Reading(
+            f"robot poses look inverted (T_flange_base given as T_base_flange, or the setup is "
+            f"{other})",
+            inv,
+            batch_inv(A),
+            B,
+        )
+    ]
+    if target_inverted is None:
+        readings.append(
+            Reading(
+                "target poses look inverted (T_target_cam given as T_cam_target)",
+                inv,
+                A,
+                batch_inv(B),
+            )
+        )
+    readings += [
+        Reading(
+            f"robot poses fit when read as {name!r}", Code.ROTATION_CONVENTION_MISMATCH, A_alt, B
+        )
+        for name, A_alt in alternatives.items()
+    ]
+    conv = check_convention(A, B, readings, compare_scores=not degenerate)
+    structural = bool(conv)
     diags += conv
     diags += check_units(A, B, rotation_ok=not structural and not degenerate)
     return diags, structural
@@ -169,7 +222,9 @@ def solve_hand_eye(
         if len(alt) != len(Tbf):
             raise InvalidInput(f"alternative {name!r} has {len(alt)} poses, expected {len(Tbf)}")
         alt_A[name] = robot_side(setup, alt)[used]
-    data_diags, structural = _data_checks(A_all[used], B_all[used], alt_A, setup)
+    used_obs = [o for o in (observations[i] for i in used) if o is not None]
+    flipped = _target_inverted(B_all[used], used_obs, camera)
+    data_diags, structural = _data_checks(A_all[used], B_all[used], alt_A, setup, flipped)
     diags += data_diags
 
     inliers = list(used)
@@ -260,9 +315,7 @@ def solve_hand_eye(
                 )
             )
     spread_mm, spread_deg, _ = method_spread(solutions, X)
-    diags += check_methods_agree(
-        solutions, X, res.consistency_mean_mm, res.consistency_mean_deg
-    )
+    diags += check_methods_agree(solutions, X, res.consistency_mean_mm, res.consistency_mean_deg)
     (xp, xc), (yp, yc) = setup.frames(hand)
     methods = tuple(
         MethodResult(
@@ -276,8 +329,12 @@ def solve_hand_eye(
     order = {Severity.ERROR: 0, Severity.WARNING: 1, Severity.INFO: 2}
     diags.sort(key=lambda d: order[d.severity])
     for d in diags:
-        log.log(logging.WARNING if d.severity is not Severity.INFO else logging.INFO,
-                "hand-eye %s: %s", d.code.value, d.message)
+        log.log(
+            logging.WARNING if d.severity is not Severity.INFO else logging.INFO,
+            "hand-eye %s: %s",
+            d.code.value,
+            d.message,
+        )
     return HandEyeResult(
         setup=setup,
         transform=FramedTransform(xp, xc, X),
@@ -292,4 +349,3 @@ def solve_hand_eye(
         method_spread_deg=spread_deg,
         views_used=tuple(inliers),
     )
-
