@@ -34,7 +34,8 @@ def project(K: Array, dist12: Array, P_cam: Array) -> Array:
     xy2 = 2.0 * x * y
     xd = x * radial + p1 * xy2 + p2 * (r2 + 2.0 * x * x) + s1 * r2 + s2 * r4
     yd = y * radial + p1 * (r2 + 2.0 * y * y) + p2 * xy2 + s3 * r2 + s4 * r4
-    u = K[0, 0] * xd + K[0, 1] * yd + K[0, 2]
+    # Like cv2.projectPoints, the skew K[0, 1] is ignored (pinned by a test).
+    u = K[0, 0] * xd + K[0, 2]
     v = K[1, 1] * yd + K[1, 2]
     return np.stack([u, v], axis=1)
 

@@ -120,3 +120,8 @@ def x_error(X_est: Array, X_true: Array) -> tuple[float, float]:
     D = X_est[:3, :3].T @ X_true[:3, :3]
     ang = float(np.degrees(np.arccos(np.clip((np.trace(D) - 1) / 2, -1, 1))))
     return dt, ang
+
+
+def assert_close(X_est: Array, X_true: Array, mm: float, deg: float) -> None:
+    dt, ang = x_error(X_est, X_true)
+    assert dt <= mm and ang <= deg, f"error {dt:.4f} mm / {ang:.4f} deg > {mm} mm / {deg} deg"

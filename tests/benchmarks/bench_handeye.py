@@ -1,0 +1,105 @@
+"""Hand-eye accuracy and speed on synthetic virtual-cell-like scenes.
+
+    python -m tests.benchmarks.bench_handeye [--seeds 30]
+
+For each setup and robot noise level (0.05 mm/0.01 deg and 0.5 mm/0.1 deg), 20 poses, 0.15 px
+corner noise: the median rotation and translation error of every OpenCV method, the best of
+them (the method with the lowest median, chosen with hindsight) and calwatch's selected X, as
+ratios to the best method. Then the time of one full solve_hand_eye (7 methods + leave-one-out +
+diagnostics + refinement) next to a baseline measured in the same run: one
+cv2.calibrateHandEye (PARK) call on the same 20 poses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from registry.core.handeye import RobotNoise, Setup, solve_hand_eye
+from registry.core.handeye.model import robot_side
+from registry.core.handeye.opencv_adapter import Method, solve_ax_xb
+from tests.registry.core.handeye.scenes import make_scene, x_error
+
+NOISES = ((0.05, 0.01), (0.5, 0.1))
+
+
+def accuracy(setup: Setup, sigma_mm: float, sigma_deg: float, seeds: int) -> None:
+    errs: dict[str, list[tuple[float, float]]] = {}
+    for seed in range(seeds):
+        sc = make_scene(
+            np.random.default_rng(1000 + seed),
+            setup,
+            20,
+            pixel_sigma_px=0.15,
+            robot_sigma_mm=sigma_mm,
+            robot_sigma_deg=sigma_deg,
+        )
+        res = solve_hand_eye(
+            setup,
+            sc.T_base_flange,
+            sc.observations,
+            camera=sc.camera,
+            robot_noise=RobotNoise(sigma_mm, sigma_deg),
+        )
+        for m in res.methods:
+            if m.transform is not None:
+                errs.setdefault(m.method, []).append(x_error(m.transform.matrix, sc.X))
+        errs.setdefault("calwatch", []).append(x_error(res.transform.matrix, sc.X))
+    med = {k: np.median(np.array(v), axis=0) for k, v in errs.items()}
+    methods = [m.value for m in Method if m.value in med]
+    best_t = min(methods, key=lambda m: med[m][0])
+    best_r = min(methods, key=lambda m: med[m][1])
+    print(f"\n{setup.value}, robot noise {sigma_mm} mm / {sigma_deg} deg, {seeds} seeds")
+    print(f"  {'method':<12} {'median mm':>10} {'median deg':>11} {'n':>4}")
+    for name in [*methods, "calwatch"]:
+        t, r = med[name]
+        print(f"  {name:<12} {t:10.4f} {r:11.5f} {len(errs[name]):4d}")
+    cw_t, cw_r = med["calwatch"]
+    print(
+        f"  best method: translation {best_t} {med[best_t][0]:.4f} mm, rotation {best_r} "
+        f"{med[best_r][1]:.5f} deg"
+    )
+    print(
+        f"  calwatch / best: translation {cw_t / med[best_t][0]:.2f}, "
+        f"rotation {cw_r / med[best_r][1]:.2f}"
+    )
+
+
+def timing(repeats: int) -> None:
+    sc = make_scene(np.random.default_rng(5), Setup.EYE_IN_HAND, 20)
+    A = robot_side(Setup.EYE_IN_HAND, sc.T_base_flange)
+    B = np.array([o.T_cam_target for o in sc.observations])
+    n_corners = sum(len(o.uv) for o in sc.observations if o.uv is not None)
+    t0 = time.perf_counter()
+    for _ in range(repeats * 20):
+        solve_ax_xb(A, B, Method.PARK)
+    base = (time.perf_counter() - t0) / (repeats * 20)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        solve_hand_eye(
+            Setup.EYE_IN_HAND, sc.T_base_flange, sc.observations, camera=sc.camera,
+            robot_noise=RobotNoise(0.05, 0.01),
+        )
+        times.append(time.perf_counter() - t0)
+    full = float(np.median(times))
+    print(f"\ntiming, 20 poses, {n_corners} corners, median of {repeats}:")
+    print(f"  baseline cv2.calibrateHandEye PARK: {base * 1e3:8.2f} ms (1.00)")
+    print(f"  solve_hand_eye (all):               {full * 1e3:8.2f} ms ({full / base:.0f}x)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seeds", type=int, default=30)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    for setup in Setup:
+        for sigma_mm, sigma_deg in NOISES:
+            accuracy(setup, sigma_mm, sigma_deg, args.seeds)
+    timing(args.repeats)
+
+
+if __name__ == "__main__":
+    main()
