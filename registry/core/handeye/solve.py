@@ -267,7 +267,13 @@ def solve_hand_eye(
         f"lowest {metric} of {len(valid)} valid methods: {_rank_key(best):.3f} {unit}",
     )
     summary = None
-    if do_refine and use_pixels and cam is not None:
+    data_errors = any(d.severity is Severity.ERROR for d in diags)
+    if data_errors:
+        selection = Selection(
+            selection.method,
+            selection.reason + "; not refined: the data has error-level diagnostics",
+        )
+    if do_refine and use_pixels and cam is not None and not data_errors:
         sigma = pixel_sigma_px or estimate_pixel_sigma(cam, B, corners)
         Tbf_in = Tbf[inliers]
         ref = refine(setup, Tbf_in, X, Y, cam, corners, noise, sigma, loss)
