@@ -80,7 +80,10 @@ def timing(repeats: int) -> None:
     for _ in range(repeats):
         t0 = time.perf_counter()
         solve_hand_eye(
-            Setup.EYE_IN_HAND, sc.T_base_flange, sc.observations, camera=sc.camera,
+            Setup.EYE_IN_HAND,
+            sc.T_base_flange,
+            sc.observations,
+            camera=sc.camera,
             robot_noise=RobotNoise(0.05, 0.01),
         )
         times.append(time.perf_counter() - t0)

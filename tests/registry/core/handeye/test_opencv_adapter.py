@@ -14,7 +14,11 @@ from tests.registry.core.handeye.scenes import assert_close, make_scene
 
 def _exact_scene(setup: Setup):  # type: ignore[no-untyped-def]
     sc = make_scene(
-        np.random.default_rng(7), setup, 12, pixel_sigma_px=0.0, robot_sigma_mm=0.0,
+        np.random.default_rng(7),
+        setup,
+        12,
+        pixel_sigma_px=0.0,
+        robot_sigma_mm=0.0,
         robot_sigma_deg=0.0,
     )
     return sc, sc.B_true
@@ -68,8 +72,10 @@ def test_robot_world_rejects_flat_translations() -> None:
     A = [inv_T(T) for T in sc.T_base_flange_true]
     with pytest.raises(cv2.error):
         cv2.calibrateRobotWorldHandEye(
-            [T[:3, :3] for T in B], [T[:3, 3] for T in B],
-            [T[:3, :3] for T in A], [T[:3, 3] for T in A],
+            [T[:3, :3] for T in B],
+            [T[:3, 3] for T in B],
+            [T[:3, :3] for T in A],
+            [T[:3, 3] for T in A],
         )
 
 

@@ -47,8 +47,10 @@ def test_robust_mean_ignores_one_far_sample() -> None:
     rng = np.random.default_rng(1)
     T0 = T_from_R_t(R_from_rotvec([0.2, 0.1, -0.3]), [0.5, 0.1, 0.2])
     Ts = np.array(
-        [T0 @ T_from_R_t(R_from_rotvec(rng.normal(0, 1e-3, 3)), rng.normal(0, 1e-4, 3))
-         for _ in range(9)]
+        [
+            T0 @ T_from_R_t(R_from_rotvec(rng.normal(0, 1e-3, 3)), rng.normal(0, 1e-4, 3))
+            for _ in range(9)
+        ]
         + [T0 @ T_from_R_t(R_from_rotvec([0.5, 0, 0]), [0.2, 0, 0])]
     )
     T = robust_mean_T(Ts, 0.5)

@@ -1,0 +1,81 @@
+"""ROS-Industrial eye-to-hand ChArUco set (ABB arm, 16 views): the published acceptance.
+
+Detection happens here with plain OpenCV 5 (``CharucoDetector``, ``matchImagePoints``,
+``solvePnP``). Acceptance (industrial_calibration, examples/extrinsic_hand_eye.cpp): per-point
+reprojection RMS / 2 < 1.5 px, mean |camera->target (calibration) - PnP| < 6 mm and < 1.5 deg,
+with views 2 and 15 (6-9 corners) rejected.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from registry.core.frames import FramedTransform, T_from_R_t
+from registry.core.handeye import Code, HandEyeResult, Setup, solve_hand_eye
+from registry.core.rotations import R_from_q_xyzw
+from tests.registry.core.handeye.rosi_data import RosiSet, load
+
+DATASET = "industrial_calibration_test_set_charuco"
+
+
+@pytest.fixture(scope="module")
+def rosi(shared_data: Path) -> RosiSet:
+    root = shared_data / DATASET
+    if not (root / "cal_data.yaml").is_file():
+        pytest.skip(f"{root} not found")
+    return load(root)
+
+
+@pytest.fixture(scope="module")
+def result(rosi: RosiSet) -> HandEyeResult:
+    return solve_hand_eye(
+        Setup.EYE_TO_HAND, rosi.T_base_tool0, rosi.observations, camera=rosi.camera
+    )
+
+
+def test_board_layout_and_detection(rosi: RosiSet, shared_data: Path) -> None:
+    # 7 rows is odd: the legacy-pattern flag (which changed even-row boards in OpenCV 4.6)
+    # must not change anything, and the PnP fit per view must be good.
+    legacy = load(shared_data / DATASET, legacy=True)
+    assert legacy.n_corners == rosi.n_corners
+    assert len(rosi.n_corners) == 16
+    assert rosi.n_corners[2] < 10 and rosi.n_corners[15] < 10
+    assert all(n >= 10 for i, n in enumerate(rosi.n_corners) if i not in (2, 15))
+    assert max(r for r in rosi.pnp_rms_px if np.isfinite(r)) < 1.5
+
+
+def test_weak_views_rejected_automatically(result: HandEyeResult) -> None:
+    assert [r.index for r in result.rejected_samples] == [2, 15]
+    assert [d.code for d in result.diagnostics].count(Code.WEAK_VIEW) == 2
+    assert result.ok, [d.to_dict() for d in result.errors]
+
+
+def test_published_acceptance(result: HandEyeResult) -> None:
+    res = result.residuals
+    assert result.selected.method == "refined"
+    assert res.reprojection_rms_px is not None
+    assert res.reprojection_rms_px / 2.0 < 1.5
+    assert res.cam_target_vs_pnp_mean_mm < 6.0
+    assert res.cam_target_vs_pnp_mean_deg < 1.5
+
+
+def test_every_method_solves_and_agrees_with_the_published_guess(result: HandEyeResult) -> None:
+    # OpenCV 4.6 got TSAI ~700 mm wrong here (opencv#24871); 5.x must not. The published initial
+    # guess of T_base_camera is not ground truth, only a coarse cross-check.
+    guess = FramedTransform(
+        "base",
+        "cam",
+        T_from_R_t(
+            R_from_q_xyzw([-0.048080, -0.558686, 0.827604, -0.025104]),
+            [-0.019646, 1.27843, 0.283965],
+        ),
+    )
+    for m in result.methods:
+        assert m.transform is not None, m.failure
+        d_m, d_rad = m.transform.distance_to(guess)
+        assert d_m < 0.06 and np.degrees(d_rad) < 3.0, (m.method, d_m, np.degrees(d_rad))
+    d_m, d_rad = result.transform.distance_to(guess)
+    assert d_m < 0.02 and np.degrees(d_rad) < 2.0
