@@ -8,6 +8,7 @@ Entry point: :func:`solve_hand_eye`. X is ``T_flange_cam`` (eye-in-hand) or ``T_
 from registry.core.handeye.diagnostics import Code, Diagnostic, Severity
 from registry.core.handeye.model import Camera, RobotNoise, Setup, ViewObservation
 from registry.core.handeye.opencv_adapter import Method
+from registry.core.handeye.readings import alternative_readings
 from registry.core.handeye.refine import Loss
 from registry.core.handeye.residuals import Residuals
 from registry.core.handeye.result import (
@@ -35,5 +36,6 @@ __all__ = [
     "Setup",
     "Severity",
     "ViewObservation",
+    "alternative_readings",
     "solve_hand_eye",
 ]

@@ -8,6 +8,8 @@ import pytest
 from registry.core.frames import T_from_R_t, inv_T
 from registry.core.handeye import Code, HandEyeResult, RobotNoise, Setup, Severity, solve_hand_eye
 from registry.core.handeye.model import ViewObservation
+from registry.core.handeye.readings import alternative_formats, alternative_readings
+from registry.core.poses import PoseFormat, pose_from_T, poses_from_rows
 from registry.core.rotations import R_from_euler, euler_from_R
 from tests.registry.core.handeye.scenes import Scene, assert_close, make_scene
 
@@ -190,3 +192,37 @@ def test_weak_views_are_reported_and_excluded() -> None:
     assert [r.index for r in res.rejected_samples] == [5, 9]
     assert 5 not in res.views_used and 9 not in res.views_used
     assert res.ok
+
+
+@pytest.mark.parametrize(
+    ("written", "declared", "expected"),
+    [
+        ("kuka", "fanuc", "xyz-euler-ZYX-intrinsic-deg (kuka)"),
+        ("fanuc", "kuka", "xyz-euler-XYZ-extrinsic-deg (fanuc)"),
+        ("abb", "xyz-quat-xyzw", "xyz-quat-wxyz"),
+        (
+            "xyz-euler-XYZ-intrinsic-rad",
+            "xyz-euler-XYZ-intrinsic-deg",
+            "xyz-euler-XYZ-intrinsic-rad",
+        ),
+    ],
+)
+def test_pose_file_in_the_wrong_format_names_the_right_one(
+    written: str, declared: str, expected: str
+) -> None:
+    sc = scene(Setup.EYE_IN_HAND, n=12)
+    rows = [pose_from_T(T, PoseFormat.from_name(written), "mm") for T in sc.T_base_flange]
+    fmt = PoseFormat.from_name(declared)
+    poses = poses_from_rows(rows, fmt, "mm")
+    res = solve(sc, np.array(poses), alternatives=alternative_readings(rows, fmt, "mm"))
+    msg = only(res, Code.ROTATION_CONVENTION_MISMATCH)
+    assert f"read as {expected!r}" in msg, msg
+
+
+def test_alternative_formats_cover_the_usual_mixups() -> None:
+    names = set(alternative_formats(PoseFormat.from_name("kuka")))
+    assert "xyz-euler-XYZ-extrinsic-deg (fanuc)" in names
+    assert "xyz-euler-ZYX-intrinsic-rad" in names  # degrees read as radians
+    assert "xyz-euler-ZYX-intrinsic-deg (kuka)" not in names  # the declared one itself
+    assert len(names) == 12 * 2 * 2 - 1 + 1
+    assert set(alternative_formats(PoseFormat.from_name("matrix"))) == {"franka"}
