@@ -20,10 +20,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from registry.core.camera import CameraModel, DistortionModel
 from registry.core.frames import inv_T
 from registry.errors import InvalidInput
 
-__all__ = ["Camera", "RobotNoise", "Setup", "ViewObservation", "robot_side"]
+__all__ = ["Camera", "RobotNoise", "Setup", "ViewObservation", "as_pinhole", "robot_side"]
 
 Array = NDArray[np.float64]
 
@@ -133,3 +134,29 @@ class ViewObservation:
     @property
     def n_corners(self) -> int | None:
         return None if self.uv is None else len(self.uv)
+
+
+def as_pinhole(
+    camera: Camera | CameraModel, observations: list[ViewObservation | None]
+) -> tuple[Camera, list[ViewObservation | None]]:
+    """A :class:`Camera` the vectorised projection handles, with observations to match.
+
+    A radial-tangential :class:`CameraModel` with up to 12 coefficients maps directly. Other
+    models (fisheye, 14-coefficient tilted) are handled by undistorting the corner pixels to an
+    ideal pinhole camera with the same K (``uv' = K @ undistort(uv)``), so residuals stay in
+    pixels of about the same size near the image centre.
+    """
+    if isinstance(camera, Camera):
+        return camera, observations
+    if camera.model is DistortionModel.RADTAN and camera.dist.size <= 12:
+        return Camera(camera.K, camera.dist), observations
+    K = np.array(camera.K)
+    out: list[ViewObservation | None] = []
+    for obs in observations:
+        if obs is None or obs.uv is None:
+            out.append(obs)
+            continue
+        xy = camera.undistort_points(obs.uv)
+        uv = xy @ K[:2, :2].T + K[:2, 2]
+        out.append(ViewObservation(obs.T_cam_target, uv, obs.P_target))
+    return Camera(K, np.zeros(5)), out

@@ -68,20 +68,25 @@ def rotation_from_axes(M: Array, N: Array) -> Array:
 
 
 def rotation_residuals_deg(A: Array, B: Array) -> tuple[Array, Array]:
-    """``(R_X, residuals)``: R_X fitted from the axes, and per pair ``|rotvec(M_ij) - R_X
-    rotvec(N_ij)|`` in degrees (P,), the rotational part of the AX=XB residual.
+    """``(R_X, residuals)``: R_X fitted from the axes, and per pair the angle (deg) between
+    ``R_M`` and ``R_X R_N R_X^T`` (P,), the rotational part of the AX=XB residual.
 
     Small for consistent data whatever the motion (with one rotation axis R_X is not unique but
     the residual stays small); large when robot or target poses are inverted or their rotations
     are read in the wrong convention.
     """
     M, N = relative_motions(A, B)
-    a, b = rotvecs(M), rotvecs(N)
+    R_M, R_N = M[:, :3, :3], N[:, :3, :3]
+
+    def residual(R_X: Array) -> Array:
+        # Angle of R_M^T R_X R_N R_X^T: no rotation-vector sign ambiguity near 180 degrees.
+        D = np.transpose(R_M, (0, 2, 1)) @ R_X @ R_N @ R_X.T
+        return np.asarray(Rotation.from_matrix(D).magnitude())
+
     R_X = rotation_from_axes(M, N)
     for _ in range(2):
         # Refit on the pairs that agree, so one bad view (it spoils N-1 pairs) cannot drag R_X.
-        r = np.linalg.norm(a - b @ R_X.T, axis=1)
+        r = residual(R_X)
         keep = r <= 3.0 * np.median(r) + 1e-12
         R_X = rotation_from_axes(M[keep], N[keep])
-    r = np.linalg.norm(a - b @ R_X.T, axis=1)
-    return R_X, np.asarray(np.degrees(r))
+    return R_X, np.asarray(np.degrees(residual(R_X)))

@@ -27,7 +27,15 @@ from registry.core.handeye.diagnostics import (
     method_spread,
 )
 from registry.core.handeye.methods import MethodSolution, run_methods
-from registry.core.handeye.model import Camera, RobotNoise, Setup, ViewObservation, robot_side
+from registry.core.camera import CameraModel
+from registry.core.handeye.model import (
+    Camera,
+    RobotNoise,
+    Setup,
+    ViewObservation,
+    as_pinhole,
+    robot_side,
+)
 from registry.core.handeye.outliers import find_outliers
 from registry.core.handeye.projection import pack_corners
 from registry.core.handeye.refine import Loss, estimate_pixel_sigma, refine
@@ -172,7 +180,7 @@ def solve_hand_eye(
     robot_poses: Sequence[FramedTransform | ArrayLike],
     observations: Sequence[ViewObservation | None],
     *,
-    camera: Camera | None = None,
+    camera: Camera | CameraModel | None = None,
     robot_noise: RobotNoise | None = None,
     pixel_sigma_px: float | None = None,
     alternatives: Mapping[str, Sequence[ArrayLike]] | None = None,
@@ -185,7 +193,8 @@ def solve_hand_eye(
 
     ``robot_poses``: ``T_base_flange`` per view (FramedTransform with parent ``base``, or (4, 4)
     arrays, metres). ``observations``: one per robot pose, ``None`` where the target was not
-    found; corners (``uv``, ``P_target``) need ``camera``. ``robot_noise``: stated per-axis noise
+    found; corners (``uv``, ``P_target``) need ``camera`` (a :class:`Camera` or a
+    :class:`~registry.core.camera.CameraModel`, any distortion model). ``robot_noise``: stated per-axis noise
     of the robot poses (default 0.1 mm / 0.02 deg). ``pixel_sigma_px``: corner noise, estimated
     from the PnP residuals when None. ``alternatives``: other readings of the same raw robot poses
     (name -> list of T_base_flange), used to name a rotation-convention mismatch. Views with fewer
@@ -209,6 +218,8 @@ def solve_hand_eye(
             check_T(obs.T_cam_target, f"T_cam_target of view {i}")
             if obs.uv is not None and camera is None:
                 raise InvalidInput("corner pixels given without a camera (K, dist)")
+    if camera is not None:
+        camera, observations = as_pinhole(camera, list(observations))
     used, rejected, diags = _weak_views(observations, min_corners)
     if len(used) < MIN_VIEWS:
         raise CalibrationError(

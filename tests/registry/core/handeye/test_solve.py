@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from registry.core import handeye
+from registry.core.camera import CameraModel, DistortionModel
 from registry.core.frames import FramedTransform
 from registry.core.handeye import Code, RobotNoise, Setup, solve_hand_eye
 from registry.core.handeye.model import ViewObservation
@@ -133,3 +134,22 @@ def test_bad_input_is_named() -> None:
         )
     with pytest.raises(InvalidInput, match="sigma_mm"):
         RobotNoise(-1.0, 0.1)
+
+
+def test_fisheye_camera_model_is_handled_by_undistorting_the_corners() -> None:
+    rng = np.random.default_rng(31)
+    sc = make_scene(
+        rng, Setup.EYE_TO_HAND, 12, pixel_sigma_px=0.0, robot_sigma_mm=0.05, robot_sigma_deg=0.01
+    )
+    cam = CameraModel(
+        sc.camera.K, np.array([0.05, -0.02, 0.004, -0.001]), (1600, 1200), DistortionModel.FISHEYE
+    )
+    obs = []
+    for o, B in zip(sc.observations, sc.B_true, strict=True):
+        assert o.P_target is not None
+        uv = cam.project(o.P_target @ B[:3, :3].T + B[:3, 3]) + rng.normal(0, 0.15, (48, 2))
+        obs.append(ViewObservation.make(o.T_cam_target, uv, o.P_target))
+    res = solve_hand_eye(Setup.EYE_TO_HAND, sc.T_base_flange, obs, camera=cam, robot_noise=NOISE)
+    assert res.ok and res.selected.method == "refined"
+    assert res.residuals.reprojection_rms_px is not None and res.residuals.reprojection_rms_px < 0.5
+    assert res.transform.distance_to(FramedTransform("base", "cam", sc.X))[0] < 1e-3
