@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform, check_T
 from registry.core.handeye.diagnostics import (
     Code,
@@ -27,7 +28,6 @@ from registry.core.handeye.diagnostics import (
     method_spread,
 )
 from registry.core.handeye.methods import MethodSolution, run_methods
-from registry.core.camera import CameraModel
 from registry.core.handeye.model import (
     Camera,
     RobotNoise,
@@ -194,12 +194,13 @@ def solve_hand_eye(
     ``robot_poses``: ``T_base_flange`` per view (FramedTransform with parent ``base``, or (4, 4)
     arrays, metres). ``observations``: one per robot pose, ``None`` where the target was not
     found; corners (``uv``, ``P_target``) need ``camera`` (a :class:`Camera` or a
-    :class:`~registry.core.camera.CameraModel`, any distortion model). ``robot_noise``: stated per-axis noise
-    of the robot poses (default 0.1 mm / 0.02 deg). ``pixel_sigma_px``: corner noise, estimated
-    from the PnP residuals when None. ``alternatives``: other readings of the same raw robot poses
-    (name -> list of T_base_flange), used to name a rotation-convention mismatch. Views with fewer
-    than ``min_corners`` corners are rejected as weak; up to ``max_outliers`` (default
-    ``max(2, N // 10)``) outlying samples are excluded.
+    :class:`~registry.core.camera.CameraModel` of any distortion model). ``robot_noise``: the
+    stated per-axis noise of the robot poses (default 0.1 mm / 0.02 deg). ``pixel_sigma_px``:
+    corner noise, estimated from the PnP residuals when None. ``alternatives``: other readings
+    of the same raw robot poses (name -> list of T_base_flange, e.g. from
+    :func:`~registry.core.handeye.readings.alternative_readings`), used to name a
+    rotation-convention mismatch. Views with fewer than ``min_corners`` corners are rejected as
+    weak; up to ``max_outliers`` (default ``max(2, N // 10)``) outlying samples are excluded.
 
     Raises :class:`InvalidInput` for malformed input and :class:`CalibrationError` when fewer
     than 3 views remain or every method fails. Error-level diagnostics do not raise: check
