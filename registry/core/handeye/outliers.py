@@ -1,6 +1,6 @@
 """Find one or two bad samples (stale or unsynchronised robot poses) by leave-one-out.
 
-For each view, X is solved without it (PARK) and the view's implied target pose ``A_i X B_i``
+For each view, X is solved without it (Park and Martin's linear method) and the view's implied target pose ``A_i X B_i``
 is compared with the robust mean of the others; a view whose leave-one-out residual stands far
 out of the crowd is excluded, and the search repeats on the rest.
 """
@@ -9,12 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from registry.core.handeye.methods import check_solution
-from registry.core.handeye.opencv_adapter import Method, solve_ax_xb
+from registry.core.handeye.motion import pairs, relative_motions, rotvecs
 from registry.core.handeye.residuals import angles_between, robust_mean_T
 
 __all__ = ["Outlier", "find_outliers"]
@@ -37,25 +35,54 @@ class Outlier:
     z: float
 
 
+def _kabsch(H: Array) -> Array:
+    """R (3, 3) maximising ``trace(R H)`` for ``H = sum b a^T`` (so ``a ~ R b``)."""
+    U, _, Vt = np.linalg.svd(H)
+    D = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(Vt.T @ U.T)))])
+    return np.asarray(Vt.T @ D @ U.T)
+
+
 def _loo_residuals(A: Array, B: Array, scale_m: float) -> Array:
-    """(N,) leave-one-out residual (mm, rotation converted at ``scale_m``) of each view."""
+    """(N,) leave-one-out residual (mm, rotation converted at ``scale_m``) of each view.
+
+    X without view ``i`` is Park and Martin's linear solution over the pairs not involving
+    ``i``: R_X by Kabsch on the rotation vectors of the relative motions, t_X by least squares
+    on ``(R_M - I) t_X = R_X t_N - t_M``. Pair sums are formed once and the pairs of ``i``
+    subtracted, so the whole leave-one-out costs about one solve.
+    """
     n = len(A)
+    pi, pj = pairs(n)
+    M, N = relative_motions(A, B)
+    a, b = rotvecs(M), rotvecs(N)
+    w = (np.linalg.norm(a, axis=1) > np.radians(1.0)).astype(np.float64)
+    if w.sum() < 2:
+        w[:] = 1.0
+    Hp = w[:, None, None] * np.einsum("pi,pj->pij", b, a)
+    H_all = Hp.sum(axis=0)
+    C = M[:, :3, :3] - np.eye(3)
+    CtC = np.einsum("pki,pkj->pij", C, C)
     out = np.full(n, np.nan)
     for i in range(n):
-        keep = np.arange(n) != i
+        mine = (pi == i) | (pj == i)
+        R_X = _kabsch(H_all - Hp[mine].sum(axis=0))
+        d = N[:, :3, 3] @ R_X.T - M[:, :3, 3]
+        keep = ~mine
+        lhs = CtC[keep].sum(axis=0)
+        rhs = np.einsum("pki,pk->i", C[keep], d[keep])
         try:
-            X, _ = check_solution(solve_ax_xb(A[keep], B[keep], Method.PARK))
-        except cv2.error:
+            t_X = np.linalg.solve(lhs, rhs)
+        except np.linalg.LinAlgError:
             continue
-        if X is None:
-            continue
-        Y = robust_mean_T(A[keep] @ X @ B[keep], scale_m)
+        X = np.eye(4)
+        X[:3, :3], X[:3, 3] = R_X, t_X
+        others = np.arange(n) != i
+        Y = robust_mean_T(A[others] @ X @ B[others], scale_m)
         Yi = A[i] @ X @ B[i]
-        d = (
+        d_i = (
             np.linalg.norm(Yi[:3, 3] - Y[:3, 3])
             + scale_m * angles_between(Y[:3, :3], Yi[:3, :3])[0]
         )
-        out[i] = 1000.0 * d
+        out[i] = 1000.0 * d_i
     return out
 
 

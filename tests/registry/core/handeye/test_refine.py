@@ -116,3 +116,25 @@ def test_trusting_the_robot_exactly_is_worse_at_high_noise() -> None:
             )
             errs.append(x_error(r.X, sc.X)[1])
     assert np.median(errs_prior) < np.median(errs_exact)
+
+
+@pytest.mark.parametrize("loss", [Loss.SOFT_L1, Loss.HUBER])
+def test_robust_loss_resists_gross_corner_outliers(loss: Loss) -> None:
+    sc = make_scene(
+        np.random.default_rng(41), Setup.EYE_TO_HAND, 12, robot_sigma_mm=0.05, robot_sigma_deg=0.01
+    )
+    A = robot_side(sc.setup, sc.T_base_flange)
+    B = np.array([o.T_cam_target for o in sc.observations])
+    corners = pack_corners(sc.observations)
+    bad = np.random.default_rng(0).choice(len(corners.uv), 15, replace=False)
+    corners.uv[bad] += 25.0  # 15 of 576 corners mis-detected by 25 px
+    start = run_methods(A, B, sc.camera, corners)[1]
+    assert start.X is not None and start.Y is not None
+    noise = RobotNoise(0.05, 0.01)
+    plain = refine(
+        sc.setup, sc.T_base_flange, start.X, start.Y, sc.camera, corners, noise, 0.15, Loss.LINEAR
+    )
+    robust = refine(
+        sc.setup, sc.T_base_flange, start.X, start.Y, sc.camera, corners, noise, 0.15, loss
+    )
+    assert x_error(robust.X, sc.X)[0] < 0.5 * x_error(plain.X, sc.X)[0]
