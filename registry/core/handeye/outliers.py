@@ -1,8 +1,9 @@
 """Find one or two bad samples (stale or unsynchronised robot poses) by leave-one-out.
 
-For each view, X is solved without it (Park and Martin's linear method) and the view's implied target pose ``A_i X B_i``
-is compared with the robust mean of the others; a view whose leave-one-out residual stands far
-out of the crowd is excluded, and the search repeats on the rest.
+For each view, X is solved without it (Park and Martin's linear method) and the view's implied
+target pose ``A_i X B_i`` is compared with the robust mean of the others; a view whose
+leave-one-out residual stands far out of the crowd is excluded, and the search repeats on the
+rest.
 """
 
 from __future__ import annotations
