@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from registry.core.handeye.methods import MethodSolution, check_solution
 from registry.core.handeye.motion import relative_motions, rotation_residuals_deg, rotvecs
 from registry.core.handeye.opencv_adapter import Method, solve_ax_xb
-from registry.core.handeye.residuals import compute_residuals
+from registry.core.handeye.residuals import MethodSpread, compute_residuals, method_spread
 
 __all__ = [
     "Code",
@@ -29,6 +29,7 @@ __all__ = [
     "check_methods_agree",
     "check_rotation_diversity",
     "check_units",
+    "core_method_spread",
 ]
 
 Array = NDArray[np.float64]
@@ -291,25 +292,12 @@ def check_units(A: Array, B: Array, rotation_ok: bool) -> list[Diagnostic]:
     ]
 
 
-def method_spread(
-    solutions: Sequence[MethodSolution], X_ref: Array
-) -> tuple[float, float, list[tuple[str, float, float]]]:
-    """``(max mm, max deg, [(method, mm, deg)])``: distance of each valid method from ``X_ref``
-    (max over the core methods, i.e. without ANDREFF and LI)."""
-    rows = []
-    for s in solutions:
-        if s.X is None:
-            continue
-        d_mm = 1000.0 * float(np.linalg.norm(s.X[:3, 3] - X_ref[:3, 3]))
-        D = s.X[:3, :3].T @ X_ref[:3, :3]
-        d_deg = float(np.degrees(np.arccos(np.clip((np.trace(D) - 1.0) / 2.0, -1.0, 1.0))))
-        rows.append((s.method.value, d_mm, d_deg))
-    core = [r for r in rows if r[0] not in CORE_METHODS_EXCLUDE] or rows
-    return (
-        max((r[1] for r in core), default=0.0),
-        max((r[2] for r in core), default=0.0),
-        rows,
-    )
+def core_method_spread(solutions: Sequence[MethodSolution], X_ref: Array) -> MethodSpread:
+    """Spread of the valid methods about ``X_ref``, over the core methods (without ANDREFF and
+    LI, unless nothing else is valid)."""
+    named = [(s.method.value, s.X) for s in solutions if s.X is not None]
+    core = [(m, X) for m, X in named if m not in CORE_METHODS_EXCLUDE] or named
+    return method_spread(core, X_ref)
 
 
 def check_methods_agree(
@@ -319,12 +307,13 @@ def check_methods_agree(
 
     The limit is ``max(2 mm, 3 x mean consistency)`` and ``max(0.2 deg, 3 x mean consistency)``.
     """
-    max_mm, max_deg, rows = method_spread(solutions, X_ref)
+    spread = core_method_spread(solutions, X_ref)
+    max_mm, max_deg = spread.max_mm, spread.max_deg
     lim_mm = max(DISAGREE_MIN_MM, DISAGREE_FACTOR * consistency_mm)
     lim_deg = max(DISAGREE_MIN_DEG, DISAGREE_FACTOR * consistency_deg)
     if max_mm <= lim_mm and max_deg <= lim_deg:
         return []
-    worst = max((r for r in rows if r[0] not in CORE_METHODS_EXCLUDE), key=lambda r: r[1] / lim_mm)
+    worst = max(spread.per_method, key=lambda r: max(r[1] / lim_mm, r[2] / lim_deg))
     return [
         Diagnostic(
             Code.METHODS_DISAGREE,

@@ -9,6 +9,7 @@ predicted ``T_cam_target_i = X^-1 @ A_i^-1 @ Y`` and compares with the detected 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,10 +21,12 @@ from registry.core.handeye.model import Camera
 from registry.core.handeye.projection import Corners, project, transform_points
 
 __all__ = [
+    "MethodSpread",
     "Residuals",
     "angles_between",
     "batch_inv",
     "compute_residuals",
+    "method_spread",
     "predicted_cam_target",
     "project_mean_R",
     "reprojection_errors",
@@ -171,3 +174,25 @@ def compute_residuals(
         per_view_rms_px=per_view_rms,
     )
     return Y, res
+
+
+@dataclass(frozen=True)
+class MethodSpread:
+    """Distance of each method's X from a reference X: ``per_method`` rows of (method, mm,
+    deg), and their maxima."""
+
+    max_mm: float
+    max_deg: float
+    per_method: tuple[tuple[str, float, float], ...]
+
+
+def method_spread(named: Sequence[tuple[str, Array]], X_ref: Array) -> MethodSpread:
+    """Spread of the named solutions ``[(method, X (4, 4))]`` about ``X_ref`` (4, 4)."""
+    rows = []
+    for name, X in named:
+        d_mm = 1000.0 * float(np.linalg.norm(X[:3, 3] - X_ref[:3, 3]))
+        d_deg = float(np.degrees(angles_between(X[:3, :3], X_ref[:3, :3])[0]))
+        rows.append((name, d_mm, d_deg))
+    return MethodSpread(
+        max((r[1] for r in rows), default=0.0), max((r[2] for r in rows), default=0.0), tuple(rows)
+    )

@@ -8,7 +8,7 @@ from typing import Any
 from registry.core.frames import FramedTransform
 from registry.core.handeye.diagnostics import Code, Diagnostic, Severity
 from registry.core.handeye.model import Setup
-from registry.core.handeye.residuals import Residuals
+from registry.core.handeye.residuals import MethodSpread, Residuals
 from registry.errors import CalibrationError
 
 __all__ = [
@@ -78,7 +78,9 @@ class HandEyeResult:
     """Selected X with residuals, every method's result, rejected samples and diagnostics.
 
     ``transform`` is X (``T_flange_cam`` eye-in-hand, ``T_base_cam`` eye-to-hand); ``target``
-    the fixed target pose (``T_base_target`` / ``T_flange_target``). Error-level diagnostics mean
+    the fixed target pose (``T_base_target`` / ``T_flange_target``). ``method_spread``: distance
+    of each valid method from the selected X (maxima over the core methods, without ANDREFF and
+    LI, which are known to be 3-15x worse in translation). Error-level diagnostics mean
     the result must not be registered: check :attr:`ok` or call :meth:`raise_on_errors`.
     """
 
@@ -91,8 +93,7 @@ class HandEyeResult:
     rejected_samples: tuple[RejectedSample, ...]
     diagnostics: tuple[Diagnostic, ...]
     refinement: RefinementSummary | None
-    method_spread_mm: float
-    method_spread_deg: float
+    method_spread: MethodSpread
     views_used: tuple[int, ...]
 
     @property
@@ -124,7 +125,14 @@ class HandEyeResult:
             "target": self.target.to_dict(),
             "residuals": self.residuals.to_dict(),
             "methods": [m.to_dict() for m in self.methods],
-            "method_spread": {"max_mm": self.method_spread_mm, "max_deg": self.method_spread_deg},
+            "method_spread": {
+                "max_mm": self.method_spread.max_mm,
+                "max_deg": self.method_spread.max_deg,
+                "per_method": [
+                    {"method": m, "mm": mm, "deg": deg}
+                    for m, mm, deg in self.method_spread.per_method
+                ],
+            },
             "selected": {"method": self.selected.method, "reason": self.selected.reason},
             "rejected_samples": [
                 {"index": r.index, "reason": r.reason} for r in self.rejected_samples

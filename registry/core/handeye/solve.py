@@ -25,7 +25,7 @@ from registry.core.handeye.diagnostics import (
     check_methods_agree,
     check_rotation_diversity,
     check_units,
-    method_spread,
+    core_method_spread,
 )
 from registry.core.handeye.methods import MethodSolution, run_methods
 from registry.core.handeye.model import (
@@ -332,7 +332,7 @@ def solve_hand_eye(
                     "not synchronised with the images)",
                 )
             )
-    spread_mm, spread_deg, _ = method_spread(solutions, X)
+    spread = core_method_spread(solutions, X)
     diags += check_methods_agree(solutions, X, res.consistency_mean_mm, res.consistency_mean_deg)
     (xp, xc), (yp, yc) = setup.frames(hand)
     methods = tuple(
@@ -363,7 +363,6 @@ def solve_hand_eye(
         rejected_samples=tuple(sorted(rejected, key=lambda r: r.index)),
         diagnostics=tuple(diags),
         refinement=summary,
-        method_spread_mm=spread_mm,
-        method_spread_deg=spread_deg,
+        method_spread=spread,
         views_used=tuple(inliers),
     )
