@@ -24,12 +24,14 @@ __all__ = [
     "Code",
     "Diagnostic",
     "Reading",
+    "RotationDiversity",
     "Severity",
     "check_convention",
     "check_methods_agree",
     "check_rotation_diversity",
     "check_units",
     "core_method_spread",
+    "rotation_diversity",
 ]
 
 Array = NDArray[np.float64]
@@ -100,25 +102,37 @@ DISAGREE_MIN_DEG = 0.2
 DISAGREE_FACTOR = 3.0
 
 
-def rotation_diversity(A: Array) -> tuple[Array, float]:
-    """``(eigenvalues (3,) descending, normalised to sum 1; rotation range in degrees)``.
+@dataclass(frozen=True)
+class RotationDiversity:
+    """How well the robot rotations pin X down.
 
-    Eigenvalues of the scatter of relative-rotation axes of the robot side, each axis weighted by
-    its angle squared (so noise on near-zero rotations does not count); the range is the largest
-    relative rotation between any two views.
+    ``eigenvalues``: of the scatter of relative-rotation axes of the robot side, each axis
+    weighted by its angle squared (noise on near-zero rotations does not count), descending,
+    normalised to sum 1. ``ratio`` = second / first eigenvalue: 0 when all rotations share one
+    axis (the translation along it is then unobservable). ``range_deg``: the largest relative
+    rotation between any two views.
     """
+
+    eigenvalues: tuple[float, float, float]
+    ratio: float
+    range_deg: float
+
+
+def rotation_diversity(A: Array) -> RotationDiversity:
+    """:class:`RotationDiversity` of the robot side ``A`` (N, 4, 4)."""
     M, _ = relative_motions(A, A)
     rv = rotvecs(M)
     S = rv.T @ rv
     total = float(np.trace(S))
     ev = np.sort(np.linalg.eigvalsh(S))[::-1] / total if total > 0 else np.zeros(3)
-    return ev, float(np.degrees(np.linalg.norm(rv, axis=1).max(initial=0.0)))
-
-
-def check_rotation_diversity(A: Array) -> list[Diagnostic]:
-    """``rotation-diversity-low``: error when degenerate (one axis, or almost no rotation)."""
-    ev, range_deg = rotation_diversity(A)
     ratio = float(ev[1] / ev[0]) if ev[0] > 0 else 0.0
+    range_deg = float(np.degrees(np.linalg.norm(rv, axis=1).max(initial=0.0)))
+    return RotationDiversity((float(ev[0]), float(ev[1]), float(ev[2])), ratio, range_deg)
+
+
+def check_rotation_diversity(diversity: RotationDiversity) -> list[Diagnostic]:
+    """``rotation-diversity-low``: error when degenerate (one axis, or almost no rotation)."""
+    ev, ratio, range_deg = diversity.eigenvalues, diversity.ratio, diversity.range_deg
     detail = (
         f"rotation range {range_deg:.1f} deg, axis-scatter eigenvalues "
         f"{ev[0]:.3f}/{ev[1]:.3f}/{ev[2]:.3f}"
@@ -296,8 +310,7 @@ def core_method_spread(solutions: Sequence[MethodSolution], X_ref: Array) -> Met
     """Spread of the valid methods about ``X_ref``, over the core methods (without ANDREFF and
     LI, unless nothing else is valid)."""
     named = [(s.method.value, s.X) for s in solutions if s.X is not None]
-    core = [(m, X) for m, X in named if m not in CORE_METHODS_EXCLUDE] or named
-    return method_spread(core, X_ref)
+    return method_spread(named, X_ref, CORE_METHODS_EXCLUDE)
 
 
 def check_methods_agree(
@@ -313,7 +326,8 @@ def check_methods_agree(
     lim_deg = max(DISAGREE_MIN_DEG, DISAGREE_FACTOR * consistency_deg)
     if max_mm <= lim_mm and max_deg <= lim_deg:
         return []
-    worst = max(spread.per_method, key=lambda r: max(r[1] / lim_mm, r[2] / lim_deg))
+    core = [r for r in spread.per_method if r[0] not in CORE_METHODS_EXCLUDE] or spread.per_method
+    worst = max(core, key=lambda r: max(r[1] / lim_mm, r[2] / lim_deg))
     return [
         Diagnostic(
             Code.METHODS_DISAGREE,

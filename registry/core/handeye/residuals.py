@@ -186,13 +186,17 @@ class MethodSpread:
     per_method: tuple[tuple[str, float, float], ...]
 
 
-def method_spread(named: Sequence[tuple[str, Array]], X_ref: Array) -> MethodSpread:
-    """Spread of the named solutions ``[(method, X (4, 4))]`` about ``X_ref`` (4, 4)."""
+def method_spread(
+    named: Sequence[tuple[str, Array]], X_ref: Array, exclude_from_max: frozenset[str] = frozenset()
+) -> MethodSpread:
+    """Spread of the named solutions ``[(method, X (4, 4))]`` about ``X_ref`` (4, 4); the maxima
+    leave out ``exclude_from_max`` (unless nothing else is left)."""
     rows = []
     for name, X in named:
         d_mm = 1000.0 * float(np.linalg.norm(X[:3, 3] - X_ref[:3, 3]))
         d_deg = float(np.degrees(angles_between(X[:3, :3], X_ref[:3, :3])[0]))
         rows.append((name, d_mm, d_deg))
+    core = [r for r in rows if r[0] not in exclude_from_max] or rows
     return MethodSpread(
-        max((r[1] for r in rows), default=0.0), max((r[2] for r in rows), default=0.0), tuple(rows)
+        max((r[1] for r in core), default=0.0), max((r[2] for r in core), default=0.0), tuple(rows)
     )

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from registry.core.frames import FramedTransform
-from registry.core.handeye.diagnostics import Code, Diagnostic, Severity
+from registry.core.handeye.diagnostics import Code, Diagnostic, RotationDiversity, Severity
 from registry.core.handeye.model import Setup
 from registry.core.handeye.residuals import MethodSpread, Residuals
 from registry.errors import CalibrationError
@@ -80,7 +80,8 @@ class HandEyeResult:
     ``transform`` is X (``T_flange_cam`` eye-in-hand, ``T_base_cam`` eye-to-hand); ``target``
     the fixed target pose (``T_base_target`` / ``T_flange_target``). ``method_spread``: distance
     of each valid method from the selected X (maxima over the core methods, without ANDREFF and
-    LI, which are known to be 3-15x worse in translation). Error-level diagnostics mean
+    LI, which are known to be 3-15x worse in translation). ``diversity``: rotation diversity of
+    the views used (before outlier rejection). Error-level diagnostics mean
     the result must not be registered: check :attr:`ok` or call :meth:`raise_on_errors`.
     """
 
@@ -94,6 +95,7 @@ class HandEyeResult:
     diagnostics: tuple[Diagnostic, ...]
     refinement: RefinementSummary | None
     method_spread: MethodSpread
+    diversity: RotationDiversity
     views_used: tuple[int, ...]
 
     @property
@@ -139,5 +141,10 @@ class HandEyeResult:
             ],
             "diagnostics": [d.to_dict() for d in self.diagnostics],
             "refinement": None if ref is None else dict(ref.__dict__),
+            "rotation_diversity": {
+                "eigenvalues": list(self.diversity.eigenvalues),
+                "ratio": self.diversity.ratio,
+                "range_deg": self.diversity.range_deg,
+            },
             "views_used": list(self.views_used),
         }

@@ -20,12 +20,14 @@ from registry.core.handeye.diagnostics import (
     Code,
     Diagnostic,
     Reading,
+    RotationDiversity,
     Severity,
     check_convention,
     check_methods_agree,
     check_rotation_diversity,
     check_units,
     core_method_spread,
+    rotation_diversity,
 )
 from registry.core.handeye.methods import MethodSolution, run_methods
 from registry.core.handeye.model import (
@@ -122,9 +124,10 @@ def _data_checks(
     alternatives: Mapping[str, Array],
     setup: Setup,
     target_inverted: bool | None,
+    diversity: RotationDiversity,
 ) -> tuple[list[Diagnostic], bool]:
     """Diagnostics about the data itself; ``structural`` is True when rotations are unusable."""
-    diags = check_rotation_diversity(A)
+    diags = check_rotation_diversity(diversity)
     degenerate = any(d.severity is Severity.ERROR for d in diags)
     inv = Code.TRANSFORM_INVERTED
     if target_inverted:
@@ -236,7 +239,10 @@ def solve_hand_eye(
         alt_A[name] = robot_side(setup, alt)[used]
     used_obs = [o for o in (observations[i] for i in used) if o is not None]
     flipped = _target_inverted(B_all[used], used_obs, camera)
-    data_diags, structural = _data_checks(A_all[used], B_all[used], alt_A, setup, flipped)
+    diversity = rotation_diversity(A_all[used])
+    data_diags, structural = _data_checks(
+        A_all[used], B_all[used], alt_A, setup, flipped, diversity
+    )
     diags += data_diags
 
     inliers = list(used)
@@ -364,5 +370,6 @@ def solve_hand_eye(
         diagnostics=tuple(diags),
         refinement=summary,
         method_spread=spread,
+        diversity=diversity,
         views_used=tuple(inliers),
     )

@@ -64,6 +64,10 @@ def test_result_frames_and_json(
     assert data["selected"]["method"] == "refined" and "px" in data["selected"]["reason"]
     assert data["residuals"]["reprojection_rms_px"] < 0.5
     assert data["refinement"]["success"] is True
+    assert (
+        data["rotation_diversity"]["ratio"] > 0.1 and data["rotation_diversity"]["range_deg"] > 30
+    )
+    assert len(data["method_spread"]["per_method"]) == 7
     assert res.ok
     res.raise_on_errors()  # no error-level diagnostics: does not raise
 
