@@ -14,12 +14,16 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from registry.core.handeye import RobotNoise, Setup, solve_hand_eye
+from registry.core.handeye.methods import run_methods
 from registry.core.handeye.model import robot_side
 from registry.core.handeye.opencv_adapter import Method, solve_ax_xb
+from registry.core.handeye.projection import pack_corners
+from registry.core.handeye.refine import refine
 from tests.registry.core.handeye.scenes import make_scene, x_error
 
 NOISES = ((0.05, 0.01), (0.5, 0.1))
@@ -67,40 +71,65 @@ def accuracy(setup: Setup, sigma_mm: float, sigma_deg: float, seeds: int) -> Non
     )
 
 
+def _clock(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """Median wall and CPU seconds of ``fn`` (CPU time is robust to other load on the box)."""
+    wall, cpu = [], []
+    for _ in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        wall.append(time.perf_counter() - w0)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(wall)), float(np.median(cpu))
+
+
 def timing(repeats: int) -> None:
     sc = make_scene(np.random.default_rng(5), Setup.EYE_IN_HAND, 20)
     A = robot_side(Setup.EYE_IN_HAND, sc.T_base_flange)
     B = np.array([o.T_cam_target for o in sc.observations])
-    n_corners = sum(len(o.uv) for o in sc.observations if o.uv is not None)
-    t0 = time.perf_counter()
-    for _ in range(repeats * 20):
-        solve_ax_xb(A, B, Method.PARK)
-    base = (time.perf_counter() - t0) / (repeats * 20)
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        solve_hand_eye(
-            Setup.EYE_IN_HAND,
-            sc.T_base_flange,
-            sc.observations,
-            camera=sc.camera,
-            robot_noise=RobotNoise(0.05, 0.01),
-        )
-        times.append(time.perf_counter() - t0)
-    full = float(np.median(times))
-    print(f"\ntiming, 20 poses, {n_corners} corners, median of {repeats}:")
-    print(f"  baseline cv2.calibrateHandEye PARK: {base * 1e3:8.2f} ms (1.00)")
-    print(f"  solve_hand_eye (all):               {full * 1e3:8.2f} ms ({full / base:.0f}x)")
+    corners = pack_corners(sc.observations)
+    n_corners = len(corners.uv)
+    noise = RobotNoise(0.05, 0.01)
+    base_w, base_c = _clock(lambda: solve_ax_xb(A, B, Method.PARK), repeats * 10)
+    start = run_methods(A, B, sc.camera, corners)[1]
+    assert start.X is not None and start.Y is not None
+    X0, Y0 = start.X, start.Y
+    rows = [
+        ("7 OpenCV methods + residuals", lambda: run_methods(A, B, sc.camera, corners)),
+        (
+            "refinement (bundle adjustment)",
+            lambda: refine(sc.setup, sc.T_base_flange, X0, Y0, sc.camera, corners, noise, 0.15),
+        ),
+        (
+            "solve_hand_eye (all of it)",
+            lambda: solve_hand_eye(
+                Setup.EYE_IN_HAND,
+                sc.T_base_flange,
+                sc.observations,
+                camera=sc.camera,
+                robot_noise=noise,
+            ),
+        ),
+    ]
+    print(f"\ntiming, 20 poses, {n_corners} corners, median of {repeats} (wall / CPU):")
+    print(
+        f"  {'baseline: one cv2.calibrateHandEye PARK':<42} {base_w * 1e3:8.2f} ms "
+        f"{base_c * 1e3:8.2f} ms   1x"
+    )
+    for name, fn in rows:
+        w, c = _clock(fn, repeats)
+        print(f"  {name:<42} {w * 1e3:8.2f} ms {c * 1e3:8.2f} ms {c / base_c:5.0f}x")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seeds", type=int, default=30)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--timing-only", action="store_true")
     args = parser.parse_args()
-    for setup in Setup:
-        for sigma_mm, sigma_deg in NOISES:
-            accuracy(setup, sigma_mm, sigma_deg, args.seeds)
+    if not args.timing_only:
+        for setup in Setup:
+            for sigma_mm, sigma_deg in NOISES:
+                accuracy(setup, sigma_mm, sigma_deg, args.seeds)
     timing(args.repeats)
 
 
