@@ -242,10 +242,12 @@ def check_convention(
         return []
     n_alt = sum(1 for r in readings if r.code is Code.ROTATION_CONVENTION_MISMATCH)
     tried = f"; none of {n_alt} alternative readings fits either" if n_alt else ""
+    # Just above the limit with nothing that fits better may be noisy poses, not a convention.
+    severity = Severity.ERROR if rot > 2.0 * limit else Severity.WARNING
     return [
         Diagnostic(
             Code.ROTATION_CONVENTION_MISMATCH,
-            Severity.ERROR,
+            severity,
             f"robot rotations do not match the camera: rotational AX=XB residual {rot:.1f} deg "
             f"(expected < {limit:.0f}){tried}; check the Euler order, intrinsic/extrinsic, "
             "degrees/radians and the quaternion order of the pose format",

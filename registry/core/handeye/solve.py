@@ -90,6 +90,10 @@ def _weak_views(
     observations: Sequence[ViewObservation | None], min_corners: int
 ) -> tuple[list[int], list[RejectedSample], list[Diagnostic]]:
     used, rejected, diags = [], [], []
+    # A target with fewer corners than min_corners (a single marker has 4) is judged against
+    # the most corners any view saw, not against an impossible count.
+    counts = [o.n_corners for o in observations if o is not None and o.n_corners is not None]
+    min_corners = min(min_corners, max(counts, default=min_corners))
     for i, obs in enumerate(observations):
         n = None if obs is None else obs.n_corners
         if obs is None:
@@ -202,8 +206,8 @@ def solve_hand_eye(
     corner noise, estimated from the PnP residuals when None. ``alternatives``: other readings
     of the same raw robot poses (name -> list of T_base_flange, e.g. from
     :func:`~registry.core.handeye.readings.alternative_readings`), used to name a
-    rotation-convention mismatch. Views with fewer than ``min_corners`` corners are rejected as
-    weak; up to ``max_outliers`` (default ``max(2, N // 10)``) outlying samples are excluded.
+    rotation-convention mismatch. Views with fewer than ``min_corners`` corners (or than the
+    most any view has, for small targets) are rejected as weak; up to ``max_outliers`` (default ``max(2, N // 10)``) outlying samples are excluded.
 
     Raises :class:`InvalidInput` for malformed input and :class:`CalibrationError` when fewer
     than 3 views remain or every method fails. Error-level diagnostics do not raise: check

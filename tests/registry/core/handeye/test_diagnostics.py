@@ -125,8 +125,10 @@ def test_kuka_read_as_fanuc_names_the_right_reading(setup: Setup) -> None:
 def test_wrong_rotation_without_alternatives_is_still_an_error() -> None:
     sc = scene(Setup.EYE_IN_HAND)
     declared = _euler_readings(sc)["xyz-euler-XYZ-intrinsic-deg"]
-    msg = only(solve(sc, declared), Code.ROTATION_CONVENTION_MISMATCH)
+    res = solve(sc, declared)
+    msg = only(res, Code.ROTATION_CONVENTION_MISMATCH)
     assert "Euler order" in msg
+    assert not res.ok  # far above the limit: an error, not a warning
 
 
 @pytest.mark.parametrize("setup", list(Setup))

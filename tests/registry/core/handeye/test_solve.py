@@ -157,3 +157,22 @@ def test_fisheye_camera_model_is_handled_by_undistorting_the_corners() -> None:
     assert res.ok and res.selected.method == "refined"
     assert res.residuals.reprojection_rms_px is not None and res.residuals.reprojection_rms_px < 0.5
     assert res.transform.distance_to(FramedTransform("base", "cam", sc.X))[0] < 1e-3
+
+
+def test_small_targets_are_not_all_weak() -> None:
+    # A 2x2-corner target (like one marker's 4 corners) must not make every view "weak".
+    sc = make_scene(
+        np.random.default_rng(32),
+        Setup.EYE_IN_HAND,
+        12,
+        rows=2,
+        cols=2,
+        square_m=0.1,
+        robot_sigma_mm=0.05,
+        robot_sigma_deg=0.01,
+    )
+    res = solve_hand_eye(
+        Setup.EYE_IN_HAND, sc.T_base_flange, sc.observations, camera=sc.camera, robot_noise=NOISE
+    )
+    assert Code.WEAK_VIEW not in res.codes()
+    assert len(res.views_used) == 12
