@@ -207,7 +207,8 @@ def solve_hand_eye(
     of the same raw robot poses (name -> list of T_base_flange, e.g. from
     :func:`~registry.core.handeye.readings.alternative_readings`), used to name a
     rotation-convention mismatch. Views with fewer than ``min_corners`` corners (or than the
-    most any view has, for small targets) are rejected as weak; up to ``max_outliers`` (default ``max(2, N // 10)``) outlying samples are excluded.
+    most any view has, for small targets) are rejected as weak; up to ``max_outliers``
+    (default ``max(2, N // 10)``) outlying samples are excluded.
 
     Raises :class:`InvalidInput` for malformed input and :class:`CalibrationError` when fewer
     than 3 views remain or every method fails. Error-level diagnostics do not raise: check
