@@ -7,6 +7,7 @@ Entry point: :func:`solve_hand_eye`. X is ``T_flange_cam`` (eye-in-hand) or ``T_
 
 from registry.core.handeye.diagnostics import Code, Diagnostic, Severity
 from registry.core.handeye.model import Camera, RobotNoise, Setup, ViewObservation
+from registry.core.handeye.observe import observation_from_corners
 from registry.core.handeye.opencv_adapter import Method
 from registry.core.handeye.readings import alternative_readings
 from registry.core.handeye.refine import Loss
@@ -37,5 +38,6 @@ __all__ = [
     "Severity",
     "ViewObservation",
     "alternative_readings",
+    "observation_from_corners",
     "solve_hand_eye",
 ]

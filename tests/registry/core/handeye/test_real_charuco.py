@@ -10,12 +10,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
+from registry.core.camera import CameraModel
+from registry.core.detect import detect_target
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.handeye import Code, HandEyeResult, Setup, solve_hand_eye
+from registry.core.handeye.observe import observation_from_corners
 from registry.core.rotations import R_from_q_xyzw
+from registry.core.targets import parse_target_spec
+from registry.io.ros_industrial import read_ros_industrial_dataset
 from tests.registry.core.handeye.rosi_data import RosiSet, load
 
 DATASET = "industrial_calibration_test_set_charuco"
@@ -79,3 +85,22 @@ def test_every_method_solves_and_agrees_with_the_published_guess(result: HandEye
         assert d_m < 0.06 and np.degrees(d_rad) < 3.0, (m.method, d_m, np.degrees(d_rad))
     d_m, d_rad = result.transform.distance_to(guess)
     assert d_m < 0.02 and np.degrees(d_rad) < 2.0
+
+
+def test_end_to_end_with_the_project_reader_and_detector(shared_data: Path) -> None:
+    # The same acceptance through calwatch's own pieces: the ROS-I dataset reader, the target
+    # spec and detector of registry.core.detect, PnP from observation_from_corners.
+    ds = read_ros_industrial_dataset(shared_data / DATASET)
+    spec = parse_target_spec(ds.target_spec)
+    camera = CameraModel(ds.K, ds.distortion, (1600, 1200))
+    observations = []
+    for path in ds.images:
+        det = detect_target(cv2.imread(str(path), cv2.IMREAD_GRAYSCALE), spec)
+        observations.append(observation_from_corners(det.image_points, det.object_points, camera))
+    assert ds.eye_to_hand
+    res = solve_hand_eye(Setup.EYE_TO_HAND, list(ds.poses), observations, camera=camera)
+    assert res.ok and [r.index for r in res.rejected_samples] == [2, 15]
+    assert res.residuals.reprojection_rms_px is not None
+    assert res.residuals.reprojection_rms_px / 2.0 < 1.5
+    assert res.residuals.cam_target_vs_pnp_mean_mm < 6.0
+    assert res.residuals.cam_target_vs_pnp_mean_deg < 1.5

@@ -12,6 +12,7 @@ from registry.core.camera import CameraModel, DistortionModel
 from registry.core.frames import FramedTransform
 from registry.core.handeye import Code, RobotNoise, Setup, solve_hand_eye
 from registry.core.handeye.model import ViewObservation
+from registry.core.handeye.observe import observation_from_corners
 from registry.errors import CalibrationError, InvalidInput, InvalidTransform
 from tests.registry.core.handeye.scenes import make_scene
 
@@ -176,3 +177,18 @@ def test_small_targets_are_not_all_weak() -> None:
     )
     assert Code.WEAK_VIEW not in res.codes()
     assert len(res.views_used) == 12
+
+
+def test_observation_from_corners_recovers_the_pose() -> None:
+    sc = make_scene(np.random.default_rng(33), Setup.EYE_IN_HAND, 3, pixel_sigma_px=0.0)
+    cam = CameraModel(sc.camera.K, sc.camera.dist[:5], (1600, 1200))
+    o = sc.observations[0]
+    assert o.uv is not None and o.P_target is not None
+    obs = observation_from_corners(o.uv, o.P_target, cam)
+    assert obs is not None
+    T = FramedTransform("cam", "target", obs.T_cam_target)
+    d_m, d_rad = T.distance_to(FramedTransform("cam", "target", sc.B_true[0]))
+    assert d_m < 1e-6 and d_rad < 1e-6
+    assert observation_from_corners(o.uv[:3], o.P_target[:3], cam) is None
+    with pytest.raises(InvalidInput, match="5 image points but 4 object points"):
+        observation_from_corners(o.uv[:5], o.P_target[:4], cam)
