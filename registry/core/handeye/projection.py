@@ -24,7 +24,9 @@ def project(K: Array, dist12: Array, P_cam: Array) -> Array:
     ``dist12`` is (12,): k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4 (zeros where absent).
     """
     k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = dist12
-    z = P_cam[:, 2]
+    # Points at or behind the camera only arise from a wrong hypothesis (an inverted pose, a
+    # bad start); clamp depth so they give huge, finite residuals instead of a divide warning.
+    z = np.maximum(P_cam[:, 2], 1e-9)
     x = P_cam[:, 0] / z
     y = P_cam[:, 1] / z
     r2 = x * x + y * y

@@ -357,6 +357,15 @@ def solve_hand_eye(
     )
     order = {Severity.ERROR: 0, Severity.WARNING: 1, Severity.INFO: 2}
     diags.sort(key=lambda d: order[d.severity])
+    log.info(
+        "hand-eye %s: %s selected (%s), %d views used, %d rejected, %d diagnostics",
+        setup.value,
+        selection.method,
+        selection.reason,
+        len(inliers),
+        len(rejected),
+        len(diags),
+    )
     for d in diags:
         log.log(
             logging.WARNING if d.severity is not Severity.INFO else logging.INFO,

@@ -5,10 +5,13 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from registry.core.frames import T_from_R_t, inv_T
 from registry.core.handeye.model import Setup, robot_side
 from registry.core.handeye.opencv_adapter import Method, solve_ax_xb, solve_ax_xb_y
+from registry.core.rotations import R_from_rotvec
 from tests.registry.core.handeye.scenes import assert_close, make_scene
 
 
@@ -98,3 +101,29 @@ def test_adapter_refuses_the_wrong_entry_point() -> None:
         solve_ax_xb(A, A, Method.SHAH)
     with pytest.raises(ValueError, match="AX=XB"):
         solve_ax_xb_y(A, A, Method.TSAI)
+
+
+rotvec = st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3)
+offset = st.lists(st.floats(-0.5, 0.5), min_size=3, max_size=3)
+
+
+@settings(max_examples=25, deadline=None)
+@given(rotvec, offset, rotvec, offset, st.sampled_from(list(Setup)), st.integers(0, 2**31 - 1))
+def test_adapter_recovers_any_X_from_exact_data(
+    rx: list[float], tx: list[float], ry: list[float], ty: list[float], setup: Setup, seed: int
+) -> None:
+    X = T_from_R_t(R_from_rotvec(rx), tx)
+    Y = T_from_R_t(R_from_rotvec(ry), ty)
+    rng = np.random.default_rng(seed)
+    B = np.array(
+        [
+            T_from_R_t(
+                R_from_rotvec(rng.uniform(-1.0, 1.0, 3)),
+                rng.uniform(-0.3, 0.3, 3) + np.array([0.0, 0.0, 1.0]),
+            )
+            for _ in range(8)
+        ]
+    )
+    A = np.array([Y @ inv_T(b) @ inv_T(X) for b in B])
+    T_base_flange = A if setup is Setup.EYE_IN_HAND else np.array([inv_T(a) for a in A])
+    assert_close(solve_ax_xb(robot_side(setup, T_base_flange), B, Method.PARK), X, 1e-3, 1e-4)
