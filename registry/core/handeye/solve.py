@@ -19,13 +19,8 @@ from registry.core.frames import FramedTransform, check_T
 from registry.core.handeye.diagnostics import (
     Code,
     Diagnostic,
-    Reading,
-    RotationDiversity,
     Severity,
-    check_convention,
     check_methods_agree,
-    check_rotation_diversity,
-    check_units,
     core_method_spread,
     rotation_diversity,
 )
@@ -41,11 +36,7 @@ from registry.core.handeye.model import (
 from registry.core.handeye.outliers import find_outliers
 from registry.core.handeye.projection import pack_corners
 from registry.core.handeye.refine import Loss, estimate_pixel_sigma, refine
-from registry.core.handeye.residuals import (
-    batch_inv,
-    compute_residuals,
-    reprojection_errors,
-)
+from registry.core.handeye.residuals import compute_residuals
 from registry.core.handeye.result import (
     HandEyeResult,
     MethodResult,
@@ -53,6 +44,7 @@ from registry.core.handeye.result import (
     RejectedSample,
     Selection,
 )
+from registry.core.handeye.screen import screen_data, target_inverted_by_pixels, weak_views
 from registry.errors import CalibrationError, InvalidInput
 
 __all__ = ["solve_hand_eye"]
@@ -84,96 +76,6 @@ def _robot_arrays(robot_poses: Sequence[FramedTransform | ArrayLike]) -> tuple[A
     if len(hands) > 1:
         raise InvalidInput(f"robot poses mix child frames {sorted(hands)}: expected one")
     return np.array(mats).reshape(-1, 4, 4), hands.pop() if hands else "flange"
-
-
-def _weak_views(
-    observations: Sequence[ViewObservation | None], min_corners: int
-) -> tuple[list[int], list[RejectedSample], list[Diagnostic]]:
-    used, rejected, diags = [], [], []
-    # A target with fewer corners than min_corners (a single marker has 4) is judged against
-    # the most corners any view saw, not against an impossible count.
-    counts = [o.n_corners for o in observations if o is not None and o.n_corners is not None]
-    min_corners = min(min_corners, max(counts, default=min_corners))
-    for i, obs in enumerate(observations):
-        n = None if obs is None else obs.n_corners
-        if obs is None:
-            reason = "target not detected"
-        elif n is not None and n < min_corners:
-            reason = f"only {n} corners (< {min_corners})"
-        else:
-            used.append(i)
-            continue
-        rejected.append(RejectedSample(i, f"weak view: {reason}"))
-        diags.append(Diagnostic(Code.WEAK_VIEW, Severity.WARNING, f"view {i}: {reason}; excluded"))
-    return used, rejected, diags
-
-
-def _target_inverted(
-    B: Array, observations: Sequence[ViewObservation], camera: Camera | None
-) -> bool | None:
-    """Do the corner pixels say the target poses are inverted? ``None`` without pixels."""
-    with_px = [i for i, o in enumerate(observations) if o.uv is not None]
-    if camera is None or not with_px:
-        return None
-    corners = pack_corners([observations[i] for i in with_px])
-    B_px = B[with_px]
-    given = float(np.median(reprojection_errors(camera, B_px, corners)))
-    inverted = float(np.median(reprojection_errors(camera, batch_inv(B_px), corners)))
-    return bool(inverted < given)
-
-
-def _data_checks(
-    A: Array,
-    B: Array,
-    alternatives: Mapping[str, Array],
-    setup: Setup,
-    target_inverted: bool | None,
-    diversity: RotationDiversity,
-) -> tuple[list[Diagnostic], bool]:
-    """Diagnostics about the data itself; ``structural`` is True when rotations are unusable."""
-    diags = check_rotation_diversity(diversity)
-    degenerate = any(d.severity is Severity.ERROR for d in diags)
-    inv = Code.TRANSFORM_INVERTED
-    if target_inverted:
-        diags.append(
-            Diagnostic(
-                inv,
-                Severity.ERROR,
-                "target poses are inverted: the board corners reproject through T_cam_target^-1, "
-                "not T_cam_target (T_target_cam given as T_cam_target)",
-            )
-        )
-        return diags, True
-    other = "eye-in-hand" if setup is Setup.EYE_TO_HAND else "eye-to-hand"
-    readings = [
-        Reading(
-            f"robot poses look inverted (T_flange_base given as T_base_flange, or the setup is "
-            f"{other})",
-            inv,
-            batch_inv(A),
-            B,
-        )
-    ]
-    if target_inverted is None:
-        readings.append(
-            Reading(
-                "target poses look inverted (T_target_cam given as T_cam_target)",
-                inv,
-                A,
-                batch_inv(B),
-            )
-        )
-    readings += [
-        Reading(
-            f"robot poses fit when read as {name!r}", Code.ROTATION_CONVENTION_MISMATCH, A_alt, B
-        )
-        for name, A_alt in alternatives.items()
-    ]
-    conv = check_convention(A, B, readings, compare_scores=not degenerate)
-    structural = bool(conv)
-    diags += conv
-    diags += check_units(A, B, rotation_ok=not structural and not degenerate)
-    return diags, structural
 
 
 def _rank_key(s: MethodSolution) -> float:
@@ -229,7 +131,7 @@ def solve_hand_eye(
                 raise InvalidInput("corner pixels given without a camera (K, dist)")
     if camera is not None:
         camera, observations = as_pinhole(camera, list(observations))
-    used, rejected, diags = _weak_views(observations, min_corners)
+    used, rejected, diags = weak_views(observations, min_corners)
     if len(used) < MIN_VIEWS:
         raise CalibrationError(
             f"only {len(used)} usable views of {len(Tbf)}: hand-eye needs at least {MIN_VIEWS}"
@@ -243,11 +145,9 @@ def solve_hand_eye(
             raise InvalidInput(f"alternative {name!r} has {len(alt)} poses, expected {len(Tbf)}")
         alt_A[name] = robot_side(setup, alt)[used]
     used_obs = [o for o in (observations[i] for i in used) if o is not None]
-    flipped = _target_inverted(B_all[used], used_obs, camera)
+    flipped = target_inverted_by_pixels(B_all[used], used_obs, camera)
     diversity = rotation_diversity(A_all[used])
-    data_diags, structural = _data_checks(
-        A_all[used], B_all[used], alt_A, setup, flipped, diversity
-    )
+    data_diags, structural = screen_data(A_all[used], B_all[used], alt_A, setup, flipped, diversity)
     diags += data_diags
 
     inliers = list(used)
