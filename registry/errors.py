@@ -13,8 +13,14 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── InvalidTransform                     shape, NaN, non-orthonormal, reflection, last row
     │   ├── FrameMismatch                        composing T_a_b @ T_c_d with b != c
     │   ├── InvalidPoseFormat                    unknown or malformed robot pose format/values
-    │   └── InvalidTargetSpec                    target spec string that does not parse
+    │   ├── InvalidTargetSpec                    target spec string that does not parse
+    │   ├── CorruptFrame                         frame not a 2-D uint8 grey image (core.fiducial)
+    │   └── FrameSizeMismatch                    frame size != intrinsics size (core.fiducial)
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
+    │   ├── PoseNotFound                         PnP gave no usable fiducial pose (core.fiducial)
+    │   └── FiducialUnstable                     frames disagree (core.fiducial_measurement)
+    ├── FiducialNotFound (LookupError)           fiducial id not in the frame (core.fiducial)
+    │   └── DuplicateFiducial                    fiducial id seen more than once
     └── ... (registry, monitor and pick-log errors are added beside these in their modules)
 """
 

@@ -57,6 +57,7 @@ __all__ = [
     "minimum_detectable_drift",
     "noise_floor",
     "predict_check_cov",
+    "required_noncentrality",
     "threshold_warnings",
     "uncommissioned_check",
 ]
@@ -236,7 +237,7 @@ def _critical(false_alarm_rate: float) -> float:
 
 
 @functools.lru_cache(maxsize=64)
-def _required_noncentrality(false_alarm_rate: float, detection_probability: float) -> float:
+def required_noncentrality(false_alarm_rate: float, detection_probability: float) -> float:
     """Non-centrality at which the chi-square(3) test reaches ``detection_probability``."""
     c = _critical(false_alarm_rate)
 
@@ -252,7 +253,7 @@ def minimum_detectable_drift(
     """Smallest drift magnitude (worst axis, best axis) of a 3-D channel with covariance ``cov3``
     (3, 3) that the chi-square(3) test at ``false_alarm_rate / 2`` flags with probability
     ``detection_probability``. Units are those of ``sqrt(cov3)``."""
-    lam = _required_noncentrality(false_alarm_rate, detection_probability)
+    lam = required_noncentrality(false_alarm_rate, detection_probability)
     ev = np.clip(np.linalg.eigvalsh(cov3), 0.0, None)
     return float(np.sqrt(lam * ev[-1])), float(np.sqrt(lam * ev[0]))
 

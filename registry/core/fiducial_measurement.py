@@ -7,11 +7,14 @@ covariance is rejected (a misdetection or an IPPE flip), and the inliers are ave
 is reported, because its covariance is the one predicted below; the median only anchors the
 outlier test.
 
-Uncertainty, from the corner noise alone: the corner sigma (px, per image coordinate) is estimated
-from the reprojection residuals of every inlier corner against the combined pose (``2 M N - 6``
-degrees of freedom: the frame-to-frame scatter and the in-frame misfit together), and propagated
-through the PnP Jacobian, ``Cov_i = sigma^2 (J_i^T J_i)^-1``, to the covariance of the mean,
-``sum_i Cov_i / N^2``. This is the Cramér-Rao bound of the pose for Gaussian corner noise.
+Uncertainty, from the corner noise alone: the corner noise (px) is estimated from the residuals
+of the corners about their mean over the inlier frames (the frame-to-frame noise a drift sees,
+``M (N - 1)`` degrees of freedom per axis; with one frame, from the PnP reprojection residuals),
+in each corner's radial and tangential axes (sub-pixel corners of a square are ~1.6x less noisy
+along the diagonal), and propagated through the PnP Jacobian ``J_i`` of each frame with the
+sandwich ``Cov_i = A^-1 J_i^T S J_i A^-1``, ``A = J_i^T J_i`` (LM is an unweighted fit), to the
+covariance of the mean, ``sum_i Cov_i / N^2``. For Gaussian corner noise this is the
+Cramér-Rao bound of the pose (``tests/benchmarks/bench_fiducial.py`` compares the two).
 
 Perturbation convention of every 6x6 covariance here: ``(dtheta, dt)`` with
 ``R' = exp([dtheta]x) R`` and ``t' = t + dt``: rotation (rad) about the axes of the parent frame
@@ -61,6 +64,9 @@ Array = NDArray[np.float64]
 OUTLIER_PROBABILITY = 1e-4
 """A frame is rejected when its 6-dof Mahalanobis distance from the robust centre (with the
 centre's own noise allowed for by doubling the covariance) exceeds this chi-square tail."""
+UNSTABLE_RATIO = 100.0
+"""Frame-to-frame scatter of the poses, as a corner variance, beyond this multiple of the variance
+the in-frame residuals show (typically 0.4x for a single marker) means the frames disagree."""
 
 
 class FiducialUnstable(CalibrationError):
@@ -82,7 +88,8 @@ class FiducialMeasurement:
     ``T``: ``T_<parent>_fid`` (``cam`` after :func:`combine_frame_poses`, ``base`` after
     :func:`to_base_frame`). ``cov`` (6, 6): covariance of ``(dtheta rad, dt m)`` of ``T`` in the
     parent frame (module docstring). ``corner_sigma_px``: estimated corner noise per image
-    coordinate; ``dof``: its degrees of freedom. ``rms_px``: RMS reprojection error per corner of
+    coordinate (RMS of ``corner_sigma_rt_px``, the radial and tangential sigmas); ``dof``: its
+    degrees of freedom. ``rms_px``: RMS reprojection error per corner of
     the inlier frames against their own poses. ``inliers``: one flag per input frame.
     """
 
@@ -182,13 +189,27 @@ def combine_frame_poses(
         R_med = frames[int(np.argmin(angles.sum(axis=1)))].T_cam_fid.R
         rss = np.array([float(np.sum(f.residuals_px**2)) for f in frames])
         dof_frame = 2 * frames[0].P_fid.shape[0] - 6
-        # Robust corner variance: each frame's RSS / sigma^2 is chi-square(dof_frame).
-        var_robust = max(float(np.median(rss)) / chi2.median(max(dof_frame, 1)), 1e-8)
+        raw = np.array(
+            [
+                float(_delta(f.T_cam_fid, R_med, t_med) @ info @ _delta(f.T_cam_fid, R_med, t_med))
+                for f, info in zip(frames, infos, strict=True)
+            ]
+        )
+        # Corner variance (px^2), robustly, two ways: each frame's RSS / sigma^2 is
+        # chi-square(2M - 6), and each frame's distance from the centre, delta^T J^T J delta /
+        # sigma^2, is ~chi-square(6). The first cannot be inflated by frames that disagree, but
+        # is noisy and low for a single marker (its residuals see only 2 of the 8 noise
+        # directions); the larger of the two is used, so a frame is rejected only when it is far
+        # out under both. Frames scattered far beyond what the in-frame noise explains mean the
+        # camera or the fiducial moved during the check.
+        var_rss = max(float(np.median(rss)) / chi2.median(max(dof_frame, 1)), 1e-8)
+        var_scatter = float(np.median(raw)) / chi2.median(6)
         limit = chi2.isf(OUTLIER_PROBABILITY, 6)
-        for i, (f, info) in enumerate(zip(frames, infos, strict=True)):
-            delta = _delta(f.T_cam_fid, R_med, t_med)
-            d2 = float(delta @ info @ delta) / var_robust / 2.0
-            inliers[i] = d2 <= limit
+        if var_scatter > UNSTABLE_RATIO * var_rss:
+            raise FiducialUnstable(int(np.sum(raw / var_rss / 2.0 <= limit)), n)
+        var = max(var_rss, var_scatter)
+        # The factor 2 allows for the noise of the robust centre itself.
+        inliers = [bool(d2 / var / 2.0 <= limit) for d2 in raw]
     used = [f for f, ok in zip(frames, inliers, strict=True) if ok]
     if 2 * len(used) <= n and n >= 3:
         raise FiducialUnstable(len(used), n)
