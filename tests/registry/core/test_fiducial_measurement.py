@@ -167,3 +167,38 @@ def test_base_frame_mapping_rotates_covariance_and_composes_eye_in_hand() -> Non
     base_flange = FramedTransform("base", "flange", T_BASE_CAM @ inv_T(flange_cam.matrix))
     e = to_base_frame_eye_in_hand(m, base_flange, flange_cam)
     np.testing.assert_allclose(e.T.matrix, b.T.matrix, atol=1e-9)
+
+
+@pytest.mark.parametrize("board", [False, True])
+def test_covariance_matches_exact_gaussian_corner_noise(board: bool) -> None:
+    # Points with exactly known iid Gaussian noise (no detector): the propagated covariance must
+    # match the empirical spread of the N-frame mean, for a marker and for a board.
+    from registry.core.fiducial import estimate_board_pose
+
+    _, _, K, T = small_scene()
+    if board:
+        gx, gy = np.meshgrid(np.arange(5) * 0.02 - 0.04, np.arange(4) * 0.02 - 0.03)
+        P = np.c_[gx.ravel(), gy.ravel(), np.zeros(gx.size)]
+    else:
+        P = marker_object_points(0.1)
+    pc = (T[:3, :3] @ P.T + T[:3, 3:4]).T @ K.T
+    uv0 = pc[:, :2] / pc[:, 2:3]
+    prior = FramedTransform("cam", "fid", T)
+    rng = np.random.default_rng(21)
+    ts, covs = [], []
+    for _ in range(150):
+        frames = []
+        for _ in range(N_FRAMES):
+            uv = uv0 + rng.normal(0.0, 0.1, uv0.shape)
+            if board:
+                frames.append(estimate_board_pose(P, uv, K, DIST0, prior))
+            else:
+                frames.append(estimate_marker_pose(uv, 0.1, K, DIST0, prior))
+        m = combine_frame_poses(frames, K, DIST0, anisotropic=False)
+        ts.append(m.T.t)
+        covs.append(m.cov[3:, 3:])
+    C_emp, C_pred = np.cov(np.array(ts).T), np.mean(covs, axis=0)
+    w, V = np.linalg.eigh(C_pred)
+    for k in range(3):
+        ratio = np.sqrt(V[:, k] @ C_emp @ V[:, k] / w[k])
+        assert 0.8 < ratio < 1.2, f"axis {k}: empirical/predicted {ratio:.3f}"
