@@ -412,7 +412,6 @@ def test_unmigrated_and_newer_databases_are_refused(db_url: str, tmp_path: Path)
     from sqlalchemy import text
 
     from registry.db.engine import make_engine
-    from registry.db.migrate import head_revision
 
     engine = make_engine(db_url)
     with engine.begin() as conn:  # an existing database that was never migrated
