@@ -9,8 +9,9 @@ from typing import Any
 import click
 
 from cli.context import CliContext
-from cli.registry_opts import open_registry
+from cli.hand_eye_cmd import hand_eye
 from cli.render import emit, json_option, short_hash, table
+from cli.solved import register_solved
 from registry.calibrate.intrinsics import IntrinsicsRun, intrinsics_artefact, run_intrinsics
 from registry.core.distortion import DistortionModel
 from registry.core.targets import parse_target_spec
@@ -33,6 +34,9 @@ MODELS = {
 @click.group()
 def calibrate() -> None:
     """Solve a calibration from images (and robot poses) with measured residuals."""
+
+
+calibrate.add_command(hand_eye)
 
 
 def _progress(total: int, label: str, quiet: bool) -> Any:
@@ -155,30 +159,21 @@ def intrinsics(
         )
     out = _intrinsics_json(run)
     errors = [d for d in run.diagnostics if d["severity"] == "error"]
+    refused = None
     if report_path is not None:
         report = HtmlReport(f"calwatch intrinsics: camera {camera}, lens {lens}")
         report.paragraph(f"Target {spec.to_string()}; dataset {run.dataset_hash}", css="meta")
         add_intrinsics_section(report, run.solution)
         out["report"] = str(report.write(report_path))
-    if do_register:
-        if errors and not force:
-            pass  # refused below, after the result is shown
-        else:
-            with open_registry(obj, create_default=True) as reg:
-                result = reg.register(
-                    intrinsics_artefact(run, camera, lens),
-                    reason=reason or f"calibrated from {len(files)} images",
-                    activate=not no_activate,
-                    force=force,
-                    dataset_hash=run.dataset_hash,
-                )
-            v = result.version
-            out["registered"] = {
-                "version": v.version,
-                "content_hash": v.content_hash,
-                "status": v.status.value,
-                "activated": result.activated,
-            }
+    if do_register and (not errors or force):
+        out["registered"], refused = register_solved(
+            obj,
+            intrinsics_artefact(run, camera, lens),
+            reason=reason or f"calibrated from {len(files)} images",
+            no_activate=no_activate,
+            force=force,
+            dataset_hash=run.dataset_hash,
+        )
 
     def human() -> str:
         text = _intrinsics_text(run)
@@ -193,6 +188,8 @@ def intrinsics(
         return text
 
     emit(out, as_json, human)
+    if refused is not None:
+        raise refused
     if errors and not force:
         raise CalibrationRefused(
             [d["code"] for d in errors], "nothing registered" if do_register else "not trustworthy"

@@ -40,8 +40,7 @@ from registry.core.camera import CameraModel, DistortionModel
 from registry.core.poses import PoseFormat, Units
 from registry.core.targets import TargetSpec
 from registry.errors import InvalidInput
-from registry.io.calwatch_json import load_calwatch_json
-from registry.io.opencv_storage import read_opencv_storage
+from registry.io.intrinsics_file import load_intrinsics_file
 from registry.io.poses import format_pose_text
 
 __all__ = [
@@ -51,7 +50,6 @@ __all__ = [
     "dataset_settings",
     "generate_hand_eye_dataset",
     "generate_intrinsics_dataset",
-    "load_camera_file",
 ]
 
 log = logging.getLogger(__name__)
@@ -92,33 +90,6 @@ def dataset_settings() -> RenderSettings:
         shot_gain_e_per_dn=10.0,
         gradient=0.12,
         vignetting=0.18,
-    )
-
-
-def load_camera_file(path: Path) -> CameraModel:
-    """Intrinsics from a calwatch intrinsics JSON, an OpenCV FileStorage YAML/XML/JSON, or a
-    small JSON ``{"K": [[...]], "dist": [...], "image_size": [w, h], "model": "radtan"}``."""
-    text = path.read_text()
-    if path.suffix.lower() == ".json":
-        data = json.loads(text)
-        if isinstance(data, dict) and "K" in data:
-            return CameraModel.from_dict(data)
-        if isinstance(data, dict) and "camera_matrix" not in data:
-            payload: Any = load_calwatch_json(text, str(path)).artefact.payload
-        else:
-            payload = read_opencv_storage(text, str(path)).payload
-    else:
-        payload = read_opencv_storage(text, str(path)).payload
-    if getattr(payload, "kind", None) != "intrinsics":
-        raise InvalidInput(f"{path}: not an intrinsics calibration")
-    model = (
-        DistortionModel.FISHEYE if payload.distortion_model == "fisheye" else DistortionModel.RADTAN
-    )
-    return CameraModel(
-        np.asarray(payload.K, np.float64),
-        np.asarray(payload.distortion, np.float64),
-        (payload.image_width_px, payload.image_height_px),
-        model,
     )
 
 
@@ -305,6 +276,6 @@ def camera_from_options(preset: str | None, camera_file: Path | None, mount: Set
     if preset and camera_file:
         raise InvalidInput("give either --camera-preset or --camera, not both")
     if camera_file is not None:
-        cam = load_camera_file(camera_file)
+        cam = load_intrinsics_file(camera_file)
         return CameraInfo(f"SIM-{camera_file.stem}", "from-file", "file", mount, cam)
     return camera_preset(preset or "webcam-640", mount=mount)

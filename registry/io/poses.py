@@ -28,11 +28,16 @@ from registry.core.poses import (
     T_from_pose,
     Units,
     pose_from_T,
-    poses_from_rows,
 )
 from registry.errors import InvalidPoseFormat
 
-__all__ = ["column_names", "format_pose_text", "parse_pose_text", "read_pose_file"]
+__all__ = [
+    "column_names",
+    "format_pose_text",
+    "parse_pose_rows",
+    "parse_pose_text",
+    "read_pose_file",
+]
 
 _HEADER = re.compile(r"#\s*calwatch poses:\s*format=(\S+)\s+units=(\S+)")
 _SPLIT = re.compile(r"[,\s;]+")
@@ -70,15 +75,16 @@ def _is_number(token: str) -> bool:
     return True
 
 
-def parse_pose_text(
+def parse_pose_rows(
     text: str, fmt: PoseFormat, units: Units | str | None = None, *, source: str = "<text>"
-) -> list[NDArray[np.float64]]:
-    """``T_base_flange`` (4x4, metres) per pose row of ``text``; errors name ``source`` and line."""
+) -> list[tuple[int, list[float]]]:
+    """The raw pose rows of ``text`` with their line numbers (1-based; 0 for JSON rows), after
+    checking any header against the stated ``fmt`` and ``units``. Values are not interpreted."""
     stated = fmt.units_or(units)
     stripped = text.lstrip()
     if stripped.startswith(("{", "[")):
-        return _parse_json(stripped, fmt, stated, source)
-    poses: list[NDArray[np.float64]] = []
+        return [(0, row) for row in _json_rows(stripped, fmt, stated, source)]
+    rows: list[tuple[int, list[float]]] = []
     for lineno, raw in enumerate(text.splitlines(), start=1):
         header = _HEADER.match(raw.strip())
         if header:
@@ -88,16 +94,28 @@ def parse_pose_text(
         if not line:
             continue
         tokens = [t for t in _SPLIT.split(line) if t]
-        if not poses and not any(_is_number(t) for t in tokens):
+        if not rows and not any(_is_number(t) for t in tokens):
             continue  # a line of column names
         if not all(_is_number(t) for t in tokens):
             raise InvalidPoseFormat(f"{source}:{lineno}: not a row of numbers: {line!r}")
-        try:
-            poses.append(T_from_pose([float(t) for t in tokens], fmt, stated))
-        except InvalidPoseFormat as exc:
-            raise InvalidPoseFormat(f"{source}:{lineno}: {exc}") from exc
-    if not poses:
+        rows.append((lineno, [float(t) for t in tokens]))
+    if not rows:
         raise InvalidPoseFormat(f"{source}: no pose rows found")
+    return rows
+
+
+def parse_pose_text(
+    text: str, fmt: PoseFormat, units: Units | str | None = None, *, source: str = "<text>"
+) -> list[NDArray[np.float64]]:
+    """``T_base_flange`` (4x4, metres) per pose row of ``text``; errors name ``source`` and line."""
+    stated = fmt.units_or(units)
+    poses = []
+    for index, (lineno, row) in enumerate(parse_pose_rows(text, fmt, stated, source=source)):
+        try:
+            poses.append(T_from_pose(row, fmt, stated))
+        except InvalidPoseFormat as exc:
+            where = f"{source}:{lineno}" if lineno else f"{source}: pose {index}"
+            raise InvalidPoseFormat(f"{where}: {exc}") from exc
     return poses
 
 
@@ -109,9 +127,7 @@ def _check_header(name: str, units: str, fmt: PoseFormat, stated: Units, source:
         )
 
 
-def _parse_json(
-    text: str, fmt: PoseFormat, stated: Units, source: str
-) -> list[NDArray[np.float64]]:
+def _json_rows(text: str, fmt: PoseFormat, stated: Units, source: str) -> list[list[float]]:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -122,10 +138,14 @@ def _parse_json(
         data = data.get("poses")
     if not isinstance(data, list) or not data:
         raise InvalidPoseFormat(f"{source}: expected a non-empty list of pose rows under 'poses'")
-    try:
-        return poses_from_rows(data, fmt, stated)
-    except InvalidPoseFormat as exc:
-        raise InvalidPoseFormat(f"{source}: {exc}") from exc
+    rows = []
+    for i, row in enumerate(data):
+        if not isinstance(row, list) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in row
+        ):
+            raise InvalidPoseFormat(f"{source}: pose {i} is not a list of numbers: {row!r}")
+        rows.append([float(v) for v in row])
+    return rows
 
 
 def read_pose_file(

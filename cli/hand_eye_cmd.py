@@ -1,0 +1,270 @@
+"""``calwatch calibrate hand-eye``: X from robot poses and target images, or a ROS-I dataset."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from cli.context import CliContext
+from cli.registry_opts import open_registry
+from cli.render import emit, json_option, short_hash, table
+from cli.solved import register_solved
+from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
+from registry.calibrate.hand_eye import (
+    HandEyeInputs,
+    HandEyeRun,
+    hand_eye_artefact,
+    inputs_from_files,
+    inputs_from_ros_industrial,
+    run_hand_eye,
+)
+from registry.core.camera import CameraModel
+from registry.core.handeye import RobotNoise, Setup
+from registry.core.poses import PoseFormat
+from registry.core.targets import parse_target_spec
+from registry.errors import CalibrationRefused, InvalidInput
+from registry.io.intrinsics_file import camera_model_from_payload, load_intrinsics_file
+from registry.report.hand_eye import add_hand_eye_section
+from registry.report.html import HtmlReport
+from registry.store import Registry
+
+__all__ = ["hand_eye"]
+
+
+def _registered_intrinsics(
+    reg: Registry, camera: str, lens: str, which: str
+) -> tuple[CameraModel, int]:
+    key = StreamKey(kind=ArtefactKind.INTRINSICS, camera=camera, lens=lens)
+    if which == "active":
+        v = reg.active(key)
+        if v is None:
+            raise InvalidInput(
+                f"no active intrinsics for camera {camera} lens {lens}: register them first "
+                "(calwatch calibrate intrinsics --register) or pass --intrinsics FILE"
+            )
+    else:
+        v = reg.get(key, int(which))
+    assert isinstance(v.artefact.payload, IntrinsicsPayload)
+    return camera_model_from_payload(v.artefact.payload), v.version
+
+
+def _text(run: HandEyeRun) -> str:
+    r = run.result
+    res = r.residuals
+    t = r.transform.t * 1000
+    lines = [
+        f"hand-eye ({r.setup.value}) {r.transform.name} from {len(r.views_used)} of "
+        f"{len(run.inputs.poses)} poses",
+        f"  t = [{t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f}] mm; selected {r.selected.method}: "
+        f"{r.selected.reason}",
+        f"  consistency mean {res.consistency_mean_mm:.2f} mm / {res.consistency_mean_deg:.3f} deg"
+        f", max {res.consistency_max_mm:.2f} mm / {res.consistency_max_deg:.3f} deg; "
+        f"reprojection {res.reprojection_rms_px or float('nan'):.3f} px RMS",
+        f"  method spread {r.method_spread.max_mm:.2f} mm / {r.method_spread.max_deg:.3f} deg; "
+        f"rotation diversity {r.diversity.ratio:.3f} (range {r.diversity.range_deg:.0f} deg)",
+    ]
+    rows = []
+    for m in r.methods:
+        if m.residuals is None:
+            rows.append([m.method, "failed", "", "", m.failure or ""])
+        else:
+            mr = m.residuals
+            rpx = "-" if mr.reprojection_rms_px is None else f"{mr.reprojection_rms_px:.3f}"
+            rows.append(
+                [
+                    m.method,
+                    f"{mr.consistency_mean_mm:.2f}",
+                    f"{mr.consistency_mean_deg:.3f}",
+                    rpx,
+                    "",
+                ]
+            )
+    lines.append(table(["method", "mean mm", "mean deg", "rms px", "failure"], rows))
+    if r.diagnostics:
+        lines.append(
+            table(
+                ["severity", "code", "message"],
+                [[d.severity.value, d.code.value, d.message] for d in r.diagnostics],
+            )
+        )
+    return "\n".join(lines)
+
+
+@click.command("hand-eye")
+@click.option("--camera", default=None, help="Camera serial (needed to --register).")
+@click.option("--lens", default=None, help="Lens (needed to --register).")
+@click.option("--setup", type=click.Choice([s.value for s in Setup]), default=None)
+@click.option("--target", "target_text", default=None, help="Target spec.")
+@click.option("--images", default=None, help="Folder or glob of images, one per pose.")
+@click.option(
+    "--poses",
+    "poses_file",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    default=None,
+    help="Robot poses T_base_flange, one row per image.",
+)
+@click.option(
+    "--pose-format",
+    default=None,
+    help="matrix, franka, xyz-quat-wxyz, xyz-quat-xyzw, xyz-rotvec, "
+    "xyz-euler-<ORDER>-<intrinsic|extrinsic>-<deg|rad>, ur, kuka, abb, fanuc.",
+)
+@click.option(
+    "--units",
+    type=click.Choice(["m", "mm"]),
+    default=None,
+    help="Translation units of the poses (vendor presets have their own).",
+)
+@click.option(
+    "--dataset",
+    type=click.Path(exists=True, file_okay=False, path_type=Path),
+    default=None,
+    help="A ROS-Industrial industrial_calibration dataset folder.",
+)
+@click.option(
+    "--intrinsics",
+    "intrinsics_src",
+    default=None,
+    help="active | VERSION (registered) | FILE. Default: active, or the dataset's.",
+)
+@click.option("--robot-noise-mm", type=float, default=0.1, show_default=True)
+@click.option("--robot-noise-deg", type=float, default=0.02, show_default=True)
+@click.option("--robot", default="robot", show_default=True, help="Robot name (artefact).")
+@click.option("--cell", default="cell", show_default=True, help="Cell name (artefact).")
+@click.option("--workers", type=int, default=None, help="Detection processes (default: cores).")
+@click.option("--register", "do_register", is_flag=True, help="Store the result in the registry.")
+@click.option("--no-activate", is_flag=True)
+@click.option("--force", is_flag=True, help="Register despite error diagnostics (needs --reason).")
+@click.option("--reason", default=None)
+@click.option(
+    "--report",
+    "report_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write a self-contained HTML report here.",
+)
+@json_option
+@click.pass_obj
+def hand_eye(
+    obj: CliContext,
+    /,
+    camera: str | None,
+    lens: str | None,
+    setup: str | None,
+    target_text: str | None,
+    images: str | None,
+    poses_file: Path | None,
+    pose_format: str | None,
+    units: str | None,
+    dataset: Path | None,
+    intrinsics_src: str | None,
+    robot_noise_mm: float,
+    robot_noise_deg: float,
+    robot: str,
+    cell: str,
+    workers: int | None,
+    do_register: bool,
+    no_activate: bool,
+    force: bool,
+    reason: str | None,
+    report_path: Path | None,
+    as_json: bool,
+) -> None:
+    """Solve the hand-eye transform X with every OpenCV method, refine it, and diagnose it."""
+    if do_register and not (camera and lens):
+        raise InvalidInput("--register needs --camera and --lens")
+    if force and not (reason and reason.strip()):
+        raise InvalidInput("--force needs a --reason saying why the diagnostics are overridden")
+    intr_version: int | None = None
+    camera_model: CameraModel | None = None
+    src = intrinsics_src or (None if dataset else "active")
+    if src is not None and (src == "active" or src.isdigit()):
+        if not (camera and lens):
+            raise InvalidInput(f"--intrinsics {src} needs --camera and --lens")
+        with open_registry(obj) as reg:
+            camera_model, intr_version = _registered_intrinsics(reg, camera, lens, src)
+    elif src is not None:
+        camera_model = load_intrinsics_file(Path(src))
+    inputs: HandEyeInputs
+    if dataset is not None:
+        inputs = inputs_from_ros_industrial(dataset)
+        if camera_model is not None:
+            inputs = HandEyeInputs(**{**inputs.__dict__, "camera": camera_model})
+    else:
+        missing = [
+            n
+            for n, v in (
+                ("--setup", setup),
+                ("--target", target_text),
+                ("--images", images),
+                ("--poses", poses_file),
+                ("--pose-format", pose_format),
+            )
+            if v is None
+        ]
+        if missing:
+            raise InvalidInput(f"without --dataset, {', '.join(missing)} are required")
+        assert camera_model is not None and poses_file is not None and images is not None
+        inputs = inputs_from_files(
+            Setup(setup),
+            images,
+            poses_file,
+            PoseFormat.from_name(str(pose_format)),
+            units,
+            parse_target_spec(str(target_text)),
+            camera_model,
+        )
+    if do_register and intr_version is None:
+        raise InvalidInput(
+            "--register needs registered intrinsics (lineage): register them and pass "
+            "--intrinsics active or a version number"
+        )
+    noise = RobotNoise(robot_noise_mm, robot_noise_deg)
+    with click.progressbar(
+        length=len(inputs.images), label="detecting", file=sys.stderr, hidden=as_json
+    ) as bar:
+        run = run_hand_eye(inputs, robot_noise=noise, workers=workers, on_progress=bar.update)
+    r = run.result
+    out: dict[str, Any] = {**r.to_dict(), "dataset_hash": run.dataset_hash}
+    if report_path is not None:
+        report = HtmlReport(f"calwatch hand-eye: camera {camera or '-'}, lens {lens or '-'}")
+        report.paragraph(f"Target {inputs.spec.to_string()}; dataset {run.dataset_hash}", "meta")
+        add_hand_eye_section(report, run)
+        out["report"] = str(report.write(report_path))
+    refused = None
+    if do_register and (r.ok or force):
+        assert camera and lens and intr_version is not None
+        out["registered"], refused = register_solved(
+            obj,
+            hand_eye_artefact(
+                run, camera, lens, robot=robot, cell=cell, intrinsics_version=intr_version
+            ),
+            reason=reason or f"solved from {len(inputs.poses)} poses",
+            no_activate=no_activate,
+            force=force,
+            dataset_hash=run.dataset_hash,
+        )
+
+    def human() -> str:
+        text = _text(run)
+        if "registered" in out:
+            reg_ = out["registered"]
+            text += (
+                f"\nregistered hand-eye version {reg_['version']} "
+                f"{short_hash(reg_['content_hash'])} ({reg_['status']})"
+            )
+        if "report" in out:
+            text += f"\nreport: {out['report']}"
+        return text
+
+    emit(out, as_json, human)
+    if refused is not None:
+        raise refused
+    if not r.ok and not force:
+        raise CalibrationRefused(
+            [d.code.value for d in r.errors],
+            "nothing registered" if do_register else "not trustworthy",
+        )

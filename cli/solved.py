@@ -1,0 +1,50 @@
+"""Registering what a ``calibrate`` command solved, shared by intrinsics and hand-eye."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from cli.context import CliContext
+from cli.registry_opts import open_registry
+from registry.artefacts import Artefact
+from registry.errors import AcceptanceGateFailed
+
+__all__ = ["register_solved"]
+
+
+def register_solved(
+    obj: CliContext,
+    artefact: Artefact,
+    *,
+    reason: str,
+    no_activate: bool,
+    force: bool,
+    dataset_hash: str,
+) -> tuple[dict[str, Any], AcceptanceGateFailed | None]:
+    """Register ``artefact``; returns what to print and, when an acceptance gate stored it as
+    rejected, the error to raise after the output is shown (the user needs to see why)."""
+    with open_registry(obj, create_default=True) as reg:
+        result = reg.register(
+            artefact,
+            reason=reason,
+            activate=not no_activate,
+            force=force,
+            dataset_hash=dataset_hash,
+        )
+    v = result.version
+    shown = {
+        "version": v.version,
+        "content_hash": v.content_hash,
+        "status": v.status.value,
+        "activated": result.activated,
+        "gate_failures": list(result.report.failures),
+    }
+    refused = None
+    if not result.report.passed and not no_activate and not force:
+        refused = AcceptanceGateFailed(
+            str(artefact.key),
+            v.version,
+            list(result.report.failures),
+            "stored as rejected, not activated (activate --force --reason TEXT to use it)",
+        )
+    return shown, refused

@@ -1,0 +1,247 @@
+"""calibrate hand-eye as a user runs it: on the virtual cell (ground truth) and on ROS-I data."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from registry.artefacts import ArtefactKind, StreamKey
+from registry.core.frames import FramedTransform
+from registry.store import Registry
+from tests.cli.helpers import calwatch
+from tests.registry.dbs import snapshot
+
+CHARUCO = "charuco:5x7:0.04:0.02:DICT_6X6_250"
+
+
+@pytest.fixture(scope="module")
+def sim_sets(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("sim")
+    r = calwatch(
+        "sim",
+        "dataset",
+        "intrinsics",
+        "--target",
+        CHARUCO,
+        "--views",
+        "12",
+        "--out",
+        str(root / "intr"),
+        "--seed",
+        "5",
+    )
+    assert r.code == 0, r.err
+    r = calwatch(
+        "sim",
+        "dataset",
+        "hand-eye",
+        "--setup",
+        "eye-in-hand",
+        "--target",
+        CHARUCO,
+        "--poses",
+        "12",
+        "--pose-format",
+        "kuka",
+        "--units",
+        "mm",
+        "--robot-noise-mm",
+        "0.05",
+        "--robot-noise-deg",
+        "0.01",
+        "--out",
+        str(root / "he"),
+        "--seed",
+        "6",
+    )
+    assert r.code == 0, r.err
+    return root
+
+
+def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
+    sim_sets: Path, migrated_url: str
+) -> None:
+    intr = calwatch(
+        "--db",
+        migrated_url,
+        "calibrate",
+        "intrinsics",
+        "--camera",
+        "SIM",
+        "--lens",
+        "L",
+        "--target",
+        CHARUCO,
+        "--images",
+        str(sim_sets / "intr"),
+        "--register",
+        "--json",
+        "--workers",
+        "2",
+    )
+    assert intr.code == 0, intr.err
+    he = sim_sets / "he"
+    r = calwatch(
+        "--db",
+        migrated_url,
+        "calibrate",
+        "hand-eye",
+        "--camera",
+        "SIM",
+        "--lens",
+        "L",
+        "--setup",
+        "eye-in-hand",
+        "--target",
+        CHARUCO,
+        "--images",
+        str(he),
+        "--poses",
+        str(he / "poses.csv"),
+        "--pose-format",
+        "kuka",
+        "--units",
+        "mm",
+        "--robot-noise-mm",
+        "0.05",
+        "--robot-noise-deg",
+        "0.01",
+        "--register",
+        "--json",
+        "--workers",
+        "2",
+    )
+    assert r.code == 0, r.err
+    out = json.loads(r.out)
+    assert {m["method"] for m in out["methods"]} >= {
+        "tsai",
+        "park",
+        "horaud",
+        "andreff",
+        "daniilidis",
+        "shah",
+        "li",
+    }
+    assert out["registered"]["activated"]
+    truth = FramedTransform.from_dict(json.loads((he / "ground_truth.json").read_text())["X"])
+    X = FramedTransform.from_dict(out["transform"])
+    dt, dr = X.distance_to(truth)
+    assert dt < 1.5e-3 and np.degrees(dr) < 0.1
+    with Registry.open(migrated_url) as reg:
+        v = reg.active(StreamKey(kind=ArtefactKind.HAND_EYE, camera="SIM", lens="L"))
+        assert v is not None and v.artefact.lineage.intrinsics_version == 1
+        assert v.provenance.dataset_hash == out["dataset_hash"]
+
+
+def test_millimetres_declared_as_metres_are_refused(sim_sets: Path, tmp_path: Path) -> None:
+    he = sim_sets / "he"
+    gt = json.loads((he / "ground_truth.json").read_text())["camera"]
+    cam = tmp_path / "cam.json"
+    cam.write_text(
+        json.dumps({"K": gt["K"], "dist": gt["distortion"], "image_size": gt["image_size"]})
+    )
+    # The file's header says mm; strip it so the wrong declaration is not caught by the header.
+    rows = tmp_path / "poses.csv"
+    rows.write_text("\n".join((he / "poses.csv").read_text().splitlines()[1:]) + "\n")
+    r = calwatch(
+        "calibrate",
+        "hand-eye",
+        "--setup",
+        "eye-in-hand",
+        "--target",
+        CHARUCO,
+        "--images",
+        str(he),
+        "--poses",
+        str(rows),
+        "--pose-format",
+        "kuka",
+        "--units",
+        "m",
+        "--intrinsics",
+        str(cam),
+        "--json",
+        "--workers",
+        "2",
+    )
+    assert r.code == 1
+    codes = {d["code"]: d for d in json.loads(r.out)["diagnostics"]}
+    assert codes["units-mismatch"]["severity"] == "error"
+    assert "1000" in codes["units-mismatch"]["message"]
+    r = calwatch(
+        "calibrate",
+        "hand-eye",
+        "--setup",
+        "eye-in-hand",
+        "--target",
+        CHARUCO,
+        "--images",
+        str(he),
+        "--poses",
+        str(rows),
+        "--pose-format",
+        "fanuc",
+        "--units",
+        "mm",
+        "--intrinsics",
+        str(cam),
+        "--json",
+        "--workers",
+        "2",
+    )
+    assert r.code == 1
+    codes = {d["code"]: d for d in json.loads(r.out)["diagnostics"]}
+    assert "rotation-convention-mismatch" in codes
+    assert "kuka" in codes["rotation-convention-mismatch"]["message"]
+
+
+def test_ros_industrial_dataset_meets_the_published_acceptance(
+    shared_data: Path, tmp_path: Path
+) -> None:
+    report = tmp_path / "he.html"
+    r = calwatch(
+        "calibrate",
+        "hand-eye",
+        "--dataset",
+        str(shared_data / "industrial_calibration_test_set_charuco"),
+        "--report",
+        str(report),
+        "--json",
+        "--workers",
+        "2",
+    )
+    assert r.code == 0, r.err
+    out = json.loads(r.out)
+    res = out["residuals"]
+    # examples/extrinsic_hand_eye.cpp: RMS per point / 2 < 1.5 px; camera->target vs PnP
+    # < 6 mm and < 1.5 deg; views 2 and 15 (6-9 corners) rejected as weak.
+    assert res["reprojection_rms_px"] / 2 < 1.5
+    assert res["cam_target_vs_pnp_mean_mm"] < 6.0
+    assert res["cam_target_vs_pnp_mean_deg"] < 1.5
+    assert {s["index"] for s in out["rejected_samples"]} == {2, 15}
+    assert out["transform"]["parent"] == "base" and out["transform"]["child"] == "cam"
+    assert report.read_text().count("data:image/png;base64,") == 4
+
+
+def test_register_without_registered_intrinsics_writes_nothing(
+    shared_data: Path, migrated_url: str
+) -> None:
+    before = snapshot(migrated_url)
+    r = calwatch(
+        "--db",
+        migrated_url,
+        "calibrate",
+        "hand-eye",
+        "--dataset",
+        str(shared_data / "industrial_calibration_test_set_charuco"),
+        "--camera",
+        "C",
+        "--lens",
+        "L",
+        "--register",
+    )
+    assert r.code == 1 and "--register needs registered intrinsics (lineage)" in r.err
+    assert snapshot(migrated_url) == before
