@@ -21,6 +21,7 @@ __all__ = ["cli", "main"]
 # Imported lazily only to keep the list in one place; every entry must exist.
 COMMANDS: list[str] = [
     "cli.calibrate_cmd:calibrate",
+    "cli.budget_cmd:budget",
     "cli.sim_cmd:sim",
     "cli.db_cmd:db",
     "cli.register_cmd:register",
