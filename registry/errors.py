@@ -26,6 +26,7 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── AlreadyActive                        activating the version that is already active
     │   └── AcceptanceGateFailed                 residuals over a gate; carries the gate(s)
     ├── SchemaMismatch (RuntimeError)            DB unmigrated or newer than the code
+    ├── DatabaseUnavailable (ConnectionError)    cannot connect / the database refused (locked)
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
     │   └── CalibrationRefused                   error diagnostics: nothing registered w/o --force
     └── ... (monitor and pick-log errors are added beside these in their modules)
@@ -40,6 +41,7 @@ __all__ = [
     "CalibrationError",
     "CalibrationRefused",
     "CalwatchError",
+    "DatabaseUnavailable",
     "FrameMismatch",
     "HandEyeFrameMismatch",
     "InvalidArtefact",
@@ -226,3 +228,12 @@ class SchemaMismatch(CalwatchError, RuntimeError):
             state = f"is at schema revision {current}, newer than this calwatch ({expected})"
             fix = "upgrade calwatch; do not run `calwatch db upgrade` with this version"
         super().__init__(f"database {url} {state}: {fix}")
+
+
+class DatabaseUnavailable(CalwatchError, ConnectionError):
+    """The registry database cannot be reached or refused the operation (nothing was written)."""
+
+    def __init__(self, url: str, problem: str) -> None:
+        self.url = url
+        self.problem = problem
+        super().__init__(f"cannot use database {url}: {problem}")

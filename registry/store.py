@@ -28,7 +28,7 @@ from registry.artefacts import (
     canonical_json,
 )
 from registry.db import queries as q
-from registry.db.engine import WRITE_OPTION, make_engine
+from registry.db.engine import WRITE_OPTION, make_engine, unavailable
 from registry.db.migrate import check_schema
 from registry.db.tables import events, streams, versions
 from registry.errors import (
@@ -95,14 +95,14 @@ class Registry:
 
     @contextmanager
     def _write(self) -> Iterator[Connection]:
-        with self.engine.connect() as conn:
+        with unavailable(self.engine), self.engine.connect() as conn:
             conn.execution_options(**{WRITE_OPTION: True})
             with conn.begin():
                 yield conn
 
     @contextmanager
     def _read(self) -> Iterator[Connection]:
-        with self.engine.connect() as conn, conn.begin():
+        with unavailable(self.engine), self.engine.connect() as conn, conn.begin():
             yield conn
 
     # ------------------------------------------------------------ writes

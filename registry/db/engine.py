@@ -11,16 +11,25 @@ from __future__ import annotations
 
 import logging
 import sqlite3
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import Connection, make_url
-from sqlalchemy.exc import ArgumentError
+from sqlalchemy.exc import ArgumentError, InterfaceError, OperationalError
 
-from registry.errors import InvalidInput
+from registry.errors import DatabaseUnavailable, InvalidInput
 
-__all__ = ["BUSY_TIMEOUT_S", "WRITE_OPTION", "is_sqlite", "make_engine", "redact_url"]
+__all__ = [
+    "BUSY_TIMEOUT_S",
+    "WRITE_OPTION",
+    "is_sqlite",
+    "make_engine",
+    "redact_url",
+    "unavailable",
+]
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +50,17 @@ def redact_url(url: str) -> str:
         return make_url(url).render_as_string(hide_password=True)
     except ArgumentError:
         return url
+
+
+@contextmanager
+def unavailable(engine: Engine) -> Iterator[None]:
+    """Turn the driver's connection/lock failures into one-line :class:`DatabaseUnavailable`."""
+    try:
+        yield
+    except (OperationalError, InterfaceError) as exc:
+        lines = str(exc.orig or exc).strip().splitlines()
+        problem = lines[0] if lines else type(exc).__name__
+        raise DatabaseUnavailable(redact_url(str(engine.url)), problem) from exc
 
 
 def make_engine(url: str, *, create_dirs: bool = False) -> Engine:

@@ -16,7 +16,7 @@ from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
 from sqlalchemy import Engine
 
-from registry.db.engine import WRITE_OPTION, redact_url
+from registry.db.engine import WRITE_OPTION, redact_url, unavailable
 from registry.errors import SchemaMismatch
 
 __all__ = [
@@ -55,13 +55,16 @@ def head_revision() -> str:
 
 def current_revision(engine: Engine) -> str | None:
     """The database's revision (``None`` when it was never migrated)."""
-    with engine.connect() as conn:
+    with unavailable(engine), engine.connect() as conn:
         return MigrationContext.configure(conn).get_current_revision()
 
 
 def _run(engine: Engine, fn: str, *args: object) -> None:
+    current = current_revision(engine)
+    if current is not None and not is_known_revision(current):
+        raise SchemaMismatch(redact_url(str(engine.url)), current, head_revision(), known=False)
     cfg = _config()
-    with engine.connect() as conn:
+    with unavailable(engine), engine.connect() as conn:
         conn.execution_options(**{WRITE_OPTION: True})
         cfg.attributes["connection"] = conn
         getattr(command, fn)(cfg, *args)

@@ -431,6 +431,8 @@ def test_unmigrated_and_newer_databases_are_refused(db_url: str, tmp_path: Path)
     r = calwatch("--db", db_url, "register", "intrinsics", *KEYF, str(src))
     assert r.code == 1 and "revision 0042, newer than this calwatch" in r.err
     assert "newer than this calwatch" in ok("--db", db_url, "db", "current")
+    r = calwatch("--db", db_url, "db", "upgrade")
+    assert r.code == 1 and "do not run `calwatch db upgrade` with this version" in r.err
     assert snapshot(engine) == before
     engine.dispose()
 
@@ -610,3 +612,17 @@ def test_diff_hand_eye_in_mm_and_deg(migrated_url: str, tmp_path: Path) -> None:
     assert "Δt        1.500 mm" in text and "at 0.5 m on the optical axis: 1.500 mm" in text
     r = calwatch(*db, "diff", "hand-eye", *KEYF, "1", "5")
     assert r.code == 1 and "has no version 5" in r.err
+
+
+def test_unreachable_database_is_one_line_with_the_password_hidden() -> None:
+    import socket
+
+    with socket.socket() as sock:  # a port nobody listens on
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    url = f"postgresql+psycopg://calwatch:s3cret@127.0.0.1:{port}/registry"
+    for args in (["status"], ["db", "upgrade"], ["db", "current"]):
+        r = calwatch("--db", url, *args)
+        assert r.code == 1, r
+        assert r.err.startswith("calwatch: error: cannot use database ")
+        assert "s3cret" not in r.err and "***" in r.err and r.err.count("\n") == 1
