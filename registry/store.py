@@ -276,12 +276,11 @@ class Registry:
     def active_at(self, key: StreamKey, t_ns: int | None) -> ArtefactVersion | None:
         """The version active at ``t_ns`` (int ns UTC; ``None`` = now), from the events."""
         with self._read() as conn:
-            sid = q.stream_id(conn, key)
-            number = q.active_version(conn, sid, t_ns)
-            if number is None:
+            row = q.active_row(conn, key, t_ns)
+            if row is None:
+                q.stream_id(conn, key)  # StreamNotFound, or nothing was active then
                 return None
-            current = number if t_ns is None else q.active_version(conn, sid, None)
-            return self._version(conn, sid, key, number, current)
+            return q.version_from_row(row, row.active_now)
 
     def active_set_at(self, camera: str, t_ns: int | None = None) -> list[ArtefactVersion]:
         """Every stream of ``camera`` with the version active at ``t_ns`` (streams without one

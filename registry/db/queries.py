@@ -23,6 +23,7 @@ from registry.errors import StreamNotFound, VersionNotFound
 from registry.history import Action, Event
 
 __all__ = [
+    "active_row",
     "active_version",
     "ensure_stream",
     "event_rows",
@@ -64,6 +65,24 @@ _LAST_EVENT = select(func.max(events.c.at_ns)).where(events.c.stream_id == bindp
 _VERSION = select(versions).where(
     versions.c.stream_id == bindparam("sid"), versions.c.version == bindparam("n")
 )
+# active_at in one round trip: the stream, the event at t, the version row and the active version
+# now, as scalar subqueries (the forensic and metrics hot path).
+_SID = _STREAM_ID.scalar_subquery()
+_LAST_TO = (
+    select(events.c.to_version)
+    .where(events.c.stream_id == _SID)
+    .order_by(events.c.at_ns.desc(), events.c.id.desc())
+    .limit(1)
+)
+_TO_NOW = _LAST_TO.scalar_subquery()
+_TO_AT = _LAST_TO.where(events.c.at_ns <= bindparam("t")).scalar_subquery()
+_ACTIVE_ROW_AT = select(versions, _TO_NOW.label("active_now")).where(
+    versions.c.stream_id == _SID, versions.c.version == _TO_AT
+)
+_ACTIVE_ROW_NOW = select(versions, _TO_NOW.label("active_now")).where(
+    versions.c.stream_id == _SID, versions.c.version == _TO_NOW
+)
+
 _EVENTS = (
     select(events)
     .where(events.c.stream_id == bindparam("sid"))
@@ -112,6 +131,15 @@ def ensure_stream(conn: Connection, key: StreamKey, now_ns: int) -> int:
     ins = pg_insert if conn.dialect.name == "postgresql" else sqlite_insert
     conn.execute(ins(streams).values(**key_values(key), created_ns=now_ns).on_conflict_do_nothing())
     return stream_id(conn, key, lock=True)
+
+
+def active_row(conn: Connection, key: StreamKey, t_ns: int | None) -> Row[Any] | None:
+    """The version row active at ``t_ns`` (``None`` = now) plus ``active_now``, in one query;
+    ``None`` when nothing was active then (the caller tells a missing stream apart)."""
+    params: dict[str, Any] = {f"k_{c}": v for c, v in key_values(key).items()}
+    if t_ns is None:
+        return conn.execute(_ACTIVE_ROW_NOW, params).one_or_none()
+    return conn.execute(_ACTIVE_ROW_AT, {**params, "t": t_ns}).one_or_none()
 
 
 def latest_version(conn: Connection, sid: int) -> int:

@@ -32,9 +32,9 @@ from tests.registry.dbs import PG_URL, pg_available
 T0 = 1_767_225_600 * 10**9
 
 
-def populate(engine: Engine, n: int) -> tuple[int, int]:
+def populate(engine: Engine, n: int, camera: str = f.CAMERA) -> tuple[int, int]:
     """One intrinsics stream with ``n`` versions; returns the time span of its events (ns)."""
-    key = f.key("intrinsics")
+    key = f.key("intrinsics", camera=camera)
     with engine.begin() as conn:
         sid = conn.execute(
             streams.insert().values(
@@ -46,7 +46,7 @@ def populate(engine: Engine, n: int) -> tuple[int, int]:
         stack: list[int] = []
         t = T0
         for i in range(1, n + 1):
-            art = f.intrinsics(fx=1000.0 + i * 1e-3)
+            art = f.intrinsics(fx=1000.0 + i * 1e-3, camera=camera)
             t += 60 * 10**9
             vrows.append(
                 {
@@ -96,8 +96,10 @@ def run(name: str, engine: Engine, n_versions: int, n_lookups: int) -> None:
     lo, hi = populate(engine, n_versions)
     lo += 60 * 10**9  # the first event
     fill_s = time.perf_counter() - t_start
+    small_lo, small_hi = populate(engine, 100, camera="small")
     reg = Registry(engine)
     key = f.key("intrinsics")
+    small = f.key("intrinsics", camera="small")
     rng = random.Random(7)
 
     def select1() -> None:
@@ -108,16 +110,21 @@ def run(name: str, engine: Engine, n_versions: int, n_lookups: int) -> None:
         v = reg.active_at(key, rng.randrange(lo, hi))
         assert v is not None
 
-    for fn in (select1, lookup):  # warm the pool and the caches
+    def lookup_small() -> None:
+        assert reg.active_at(small, rng.randrange(small_lo + 60 * 10**9, small_hi)) is not None
+
+    for fn in (select1, lookup, lookup_small):  # warm the pool and the caches
         timed(fn, 50)
     base = timed(select1, n_lookups)
     got = timed(lookup, n_lookups)
+    few = timed(lookup_small, n_lookups)
     mb, ml = statistics.median(base), statistics.median(got)
     print(
         f"{name:10} {n_versions} versions (filled in {fill_s:.1f} s): "
         f"active_at median {ml:.0f} us, p99 {p99(got):.0f} us | "
         f"SELECT 1 median {mb:.0f} us, p99 {p99(base):.0f} us | "
-        f"ratio median {ml / mb:.1f}x, p99 {p99(got) / p99(base):.1f}x"
+        f"ratio median {ml / mb:.1f}x, p99 {p99(got) / p99(base):.1f}x | "
+        f"10,000 vs 100 versions: median {ml / statistics.median(few):.2f}x"
     )
 
 
