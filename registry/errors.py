@@ -14,6 +14,8 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── FrameMismatch                        composing T_a_b @ T_c_d with b != c
     │   ├── InvalidPoseFormat                    unknown or malformed robot pose format/values
     │   ├── InvalidTargetSpec                    target spec string that does not parse
+    │   ├── CorruptFrame                         frame not a 2-D uint8 grey image (core.fiducial)
+    │   ├── FrameSizeMismatch                    frame size != intrinsics size (core.fiducial)
     │   ├── InvalidArtefact                      payload/residuals/lineage that do not fit the kind
     │   │   ├── MissingResiduals                 an artefact without the residuals of its kind
     │   │   └── HandEyeFrameMismatch             transform frames that do not fit the setup
@@ -21,13 +23,17 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     ├── ArtefactNotFound (LookupError)           nothing stored under that name
     │   ├── StreamNotFound                       no stream (kind, camera, lens, part, gripper)
     │   └── VersionNotFound                      no such version in an existing stream
+    ├── FiducialNotFound (LookupError)           fiducial id not in the frame (core.fiducial)
+    │   └── DuplicateFiducial                    fiducial id seen more than once
     ├── RegistryRefused (RuntimeError)           a registry operation refused by its rules
     │   ├── NothingToRollBack                    rollback with no earlier active version
     │   ├── AlreadyActive                        activating the version that is already active
     │   └── AcceptanceGateFailed                 residuals over a gate; carries the gate(s)
     ├── SchemaMismatch (RuntimeError)            DB unmigrated or newer than the code
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
-    │   └── CalibrationRefused                   error diagnostics: nothing registered w/o --force
+    │   ├── CalibrationRefused                   error diagnostics: nothing registered w/o --force
+    │   ├── PoseNotFound                         PnP gave no usable fiducial pose (core.fiducial)
+    │   └── FiducialUnstable                     frames disagree (core.fiducial_measurement)
     ├── CameraUnavailable (ConnectionError)      monitor.sources: a frame source cannot deliver
     └── ... (monitor and pick-log errors are added beside these in their modules)
 """

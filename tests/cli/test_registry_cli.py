@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from cli.render import format_ns
+from registry.db.migrate import head_revision
 from registry.io.calwatch_json import dump_artefact
 from tests.cli.helpers import calwatch
 from tests.registry import factories as f
@@ -411,6 +412,7 @@ def test_unmigrated_and_newer_databases_are_refused(db_url: str, tmp_path: Path)
     from sqlalchemy import text
 
     from registry.db.engine import make_engine
+    from registry.db.migrate import head_revision
 
     engine = make_engine(db_url)
     with engine.begin() as conn:  # an existing database that was never migrated
@@ -421,8 +423,9 @@ def test_unmigrated_and_newer_databases_are_refused(db_url: str, tmp_path: Path)
         r = calwatch("--db", db_url, *args)
         assert r.code == 1 and "is not migrated" in r.err and "calwatch db upgrade" in r.err
     assert "needs `calwatch db upgrade`" in ok("--db", db_url, "db", "current")
-    assert "upgraded empty -> 0001" in ok("--db", db_url, "db", "upgrade")
-    assert "already at 0001" in ok("--db", db_url, "db", "upgrade")
+    head = head_revision()
+    assert f"upgraded empty -> {head}" in ok("--db", db_url, "db", "upgrade")
+    assert f"already at {head}" in ok("--db", db_url, "db", "upgrade")
     with engine.begin() as conn:
         conn.execute(text("UPDATE alembic_version SET version_num = '0042'"))
     before = snapshot(engine)
@@ -475,3 +478,136 @@ def test_python_m_cli_subprocess(tmp_path: Path) -> None:
     )
     assert bad.returncode == 1
     assert bad.stderr.startswith("calwatch: error: nothing to roll back")
+
+
+def test_grasp_and_fiducial_reference_streams(migrated_url: str, tmp_path: Path) -> None:
+    db = ["--db", migrated_url]
+    key = ["--camera", f.CAMERA, "--lens", f.LENS]
+    ok(
+        *db,
+        "register",
+        "intrinsics",
+        *key,
+        _file(tmp_path, "i.json", dump_artefact(f.intrinsics())),
+    )
+    ok(*db, "register", "hand-eye", *key, _file(tmp_path, "h.json", dump_artefact(f.hand_eye())))
+    ref = _file(tmp_path, "r.json", dump_artefact(f.fiducial_reference(1, 1)))
+    ok(*db, "register", "fiducial-reference", *key, ref)
+    line = _file(tmp_path, "g.tf", "0 0 0.02 0 0 0 1 obj grasp\n")
+    grasp = [*key, "--part", "bracket-a"]
+    r = calwatch(*db, "register", "grasp", *grasp, "--format", "tf", line, "--coverage", "0.5")
+    assert r.code == 1 and "--coverage is a intrinsics residual, not grasp" in r.err
+    ok(*db, "register", "grasp", *grasp, "--format", "tf", line, "--source", "pick-test",
+       "--error-mm", "0.8", "--trials", "20")  # fmt: skip
+    assert (
+        ok(*db, "export", "grasp", *grasp, "--format", "tf")
+        == "0.0 0.0 0.02 0.0 0.0 0.0 1.0 obj grasp\n"
+    )
+    r = calwatch(*db, "show", "grasp", *key)
+    assert r.code == 1 and "a grasp stream needs a part" in r.err
+    status = {s["key"]["kind"]: s for s in json.loads(ok(*db, "status", "--json"))}
+    assert set(status) == {"intrinsics", "hand-eye", "fiducial-reference", "grasp"}
+    assert all(s["stale"] is None for s in status.values())
+    ok(
+        *db,
+        "register",
+        "intrinsics",
+        *key,
+        _file(tmp_path, "i2.json", dump_artefact(f.intrinsics(1201.0))),
+    )
+    status = {s["key"]["kind"]: s for s in json.loads(ok(*db, "status", "--json"))}
+    assert status["fiducial-reference"]["stale"] == "solved with intrinsics v1, active is v2"
+    d = json.loads(ok(*db, "diff", "intrinsics", *key, "1", "2", "--json"))
+    assert d["d_fx_px"] == pytest.approx(1.0)
+
+
+def test_opencv_json_export_reimports(migrated_url: str, tmp_path: Path) -> None:
+    db = ["--db", migrated_url]
+    key = ["--camera", f.CAMERA, "--lens", f.LENS]
+    ok(
+        *db,
+        "register",
+        "intrinsics",
+        *key,
+        _file(tmp_path, "i.json", dump_artefact(f.intrinsics())),
+    )
+    ok(*db, "export", "intrinsics", *key, "--format", "opencv-json", "-o", str(tmp_path / "o.json"))
+    assert (
+        json.loads((tmp_path / "o.json").read_text())["camera_matrix"]["type_id"] == "opencv-matrix"
+    )
+    ok(*db, "register", "intrinsics", *key, "--format", "opencv", str(tmp_path / "o.json"),
+       "--coverage", "0.7")  # fmt: skip
+    a, b = json.loads(ok(*db, "list", "--json"))
+    assert a["artefact"]["payload"] == b["artefact"]["payload"]
+    assert (
+        a["artefact"]["residuals"] == b["artefact"]["residuals"]
+    )  # rms, per-view, views from file
+
+
+def test_force_needs_a_reason_and_per_view_lists_parse(migrated_url: str, tmp_path: Path) -> None:
+    db = ["--db", migrated_url]
+    ci = _file(tmp_path, "c.yaml", _camera_info())
+    base = ["register", "intrinsics", *KEYF, "--format", "camera-info", ci, "--views-used", "3",
+            "--coverage", "0.5"]  # fmt: skip
+    r = calwatch(*db, *base, "--rms-px", "0.9", "--force")
+    assert r.code == 1 and "--force needs a --reason" in r.err
+    assert snapshot(migrated_url) == (0, 0, 0)
+    ok(*db, *base, "--rms-px", "0.2", "--per-view-px", "0.1, 0.2,0.3")
+    shown = json.loads(ok(*db, "show", "intrinsics", *KEYF, "--json"))
+    assert shown["version"]["artefact"]["residuals"]["per_view_px"] == [0.1, 0.2, 0.3]
+    r = calwatch(*db, *base, "--rms-px", "-1")
+    assert r.code == 1 and "rms_px: Input should be greater than or equal to 0" in r.err
+
+
+def test_hand_eye_from_a_vendor_pose_row(migrated_url: str, tmp_path: Path) -> None:
+    """KUKA preset: mm + A, B, C deg about Z, Y', X''. A = 90 deg turns x_cam onto +y_flange."""
+    db = ["--db", migrated_url]
+    ok(
+        *db,
+        "register",
+        "intrinsics",
+        *KEYF,
+        _file(tmp_path, "i.json", dump_artefact(f.intrinsics())),
+    )
+    row = _file(tmp_path, "x.txt", "# calwatch poses: format=kuka units=mm\n12.5 -40 100 90 0 0\n")
+    opts = ["--format", "pose", "--setup", "eye-in-hand", "--robot", "kr10", "--cell", "c",
+            *HE_RESIDUALS]  # fmt: skip
+    he = ["register", "hand-eye", *KEYF, row, *opts]
+    r = calwatch(*db, *he)
+    assert r.code == 1 and "needs --pose-format" in r.err
+    ok(*db, *he, "--pose-format", "kuka")
+    T = json.loads(ok(*db, "show", "hand-eye", *KEYF, "--json"))["version"]["artefact"]
+    M = T["payload"]["transform"]["matrix"]
+    assert (
+        T["payload"]["transform"]["parent"] == "flange" and T["lineage"]["intrinsics_version"] == 1
+    )
+    assert [M[0][3], M[1][3], M[2][3]] == pytest.approx([0.0125, -0.040, 0.100])
+    assert [M[0][0], M[1][0], M[2][0]] == pytest.approx([0.0, 1.0, 0.0], abs=1e-12)
+    bad = _file(tmp_path, "y.txt", "1 2 3 4 5 6\n7 8 9 10 11 12\n")
+    before = snapshot(migrated_url)
+    r = calwatch(*db, "register", "hand-eye", *KEYF, bad, *opts, "--pose-format", "kuka")
+    assert r.code == 1 and "expected one pose row, found 2" in r.err
+    assert snapshot(migrated_url) == before
+
+
+def test_diff_hand_eye_in_mm_and_deg(migrated_url: str, tmp_path: Path) -> None:
+    db = ["--db", migrated_url]
+    ok(
+        *db,
+        "register",
+        "intrinsics",
+        *KEYF,
+        _file(tmp_path, "i.json", dump_artefact(f.intrinsics())),
+    )
+    for n, tx in ((1, 0.05), (2, 0.0515)):
+        ok(*db, "register", "hand-eye", *KEYF,
+           _file(tmp_path, f"h{n}.json", dump_artefact(f.hand_eye(tx=tx))))  # fmt: skip
+    d = json.loads(ok(*db, "diff", "hand-eye", *KEYF, "1", "2", "--json"))
+    assert d["frames"] == "T_flange_cam"
+    assert d["translation_mm"] == pytest.approx(1.5) and d["rotation_deg"] == pytest.approx(0.0)
+    assert d["d_translation_mm"] == pytest.approx([1.5, 0.0, 0.0])
+    assert d["displacement_at_working_distance_mm"] == pytest.approx(1.5)  # pure translation
+    text = ok(*db, "diff", "hand-eye", *KEYF, "1", "2")
+    assert "Δt        1.500 mm" in text and "at 0.5 m on the optical axis: 1.500 mm" in text
+    r = calwatch(*db, "diff", "hand-eye", *KEYF, "1", "5")
+    assert r.code == 1 and "has no version 5" in r.err

@@ -11,6 +11,22 @@ from registry.db.engine import make_engine
 from registry.errors import SchemaMismatch
 
 
+def test_every_revision_upgrades_and_downgrades_step_by_step(db_url: str) -> None:
+    """Each migration on its own, up and down, so a downgrade bug cannot hide behind 'base'."""
+    revisions = migrate.revisions()
+    assert revisions[0] == "0001" and revisions[-1] == migrate.head_revision()
+    engine = make_engine(db_url)
+    try:
+        for rev in revisions:
+            migrate.upgrade(engine, rev)
+            assert migrate.current_revision(engine) == rev
+        for rev in [*revisions[-2::-1], None]:
+            migrate.downgrade(engine, "-1")
+            assert migrate.current_revision(engine) == rev
+    finally:
+        engine.dispose()
+
+
 def test_upgrade_check_downgrade(db_url: str) -> None:
     engine = make_engine(db_url)
     try:
@@ -54,3 +70,44 @@ def test_sqlite_ddl_is_transactional(tmp_path: object) -> None:
         assert "half" not in inspect(engine).get_table_names()
     finally:
         engine.dispose()
+
+
+def test_versions_and_events_cannot_be_updated_or_deleted(engine: object) -> None:
+    from sqlalchemy.exc import DatabaseError
+
+    from registry.store import Registry
+    from tests.registry import factories as f
+
+    reg = Registry(engine)  # type: ignore[arg-type]
+    reg.register(f.intrinsics())
+    for sql in (
+        "UPDATE versions SET reason = 'rewritten'",
+        "DELETE FROM versions",
+        "UPDATE events SET to_version = 7",
+        "DELETE FROM events",
+    ):
+        with (
+            pytest.raises(DatabaseError, match="never updated or deleted"),
+            engine.begin() as conn,  # type: ignore[attr-defined]
+        ):
+            conn.execute(text(sql))
+    assert reg.get(f.key("intrinsics")).provenance.reason == "registered"
+
+
+def _migrate(url: str) -> str:
+    engine = make_engine(url)
+    try:
+        migrate.upgrade(engine)
+        return str(migrate.current_revision(engine))
+    finally:
+        engine.dispose()
+
+
+def test_two_processes_migrating_at_once(db_url: str) -> None:
+    """PostgreSQL's advisory lock / SQLite's BEGIN IMMEDIATE: the second migrator waits, then
+    finds the schema at head instead of failing on 'table already exists'."""
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(2) as pool:
+        revisions = pool.map(_migrate, [db_url, db_url])
+    assert revisions == [migrate.head_revision()] * 2
