@@ -259,3 +259,19 @@ def test_existing_output_refused(tmp_path: Path) -> None:
     )
     assert r.code == 1 and "exists and is not empty" in r.err
     assert [p.name for p in (tmp_path / "full").iterdir()] == ["keep.txt"]
+
+
+def test_camera_from_opencv_file(tmp_path: Path, shared_data: Path) -> None:
+    yml = shared_data / "opencv_samples_chessboard_9x6" / "left_intrinsics.yml"
+    out = tmp_path / "o"
+    r = calwatch(
+        "sim", "dataset", "intrinsics", "--target", "chessboard:9x6:0.025", "--views", "3",
+        "--out", str(out), "--camera", str(yml),
+    )  # fmt: skip
+    assert r.code == 0, r.err
+    gt = json.loads((out / "ground_truth.json").read_text())
+    assert gt["camera"]["K"][0][0] == pytest.approx(535.915733961632)
+    assert gt["camera"]["distortion"][0] == pytest.approx(-0.26637261, abs=1e-7)
+    r = calwatch("sim", "dataset", "intrinsics", "--target", CHARUCO, "--views", "3",
+                 "--out", str(tmp_path / "x"), "--camera", str(yml), "--camera-preset", "webcam-640")  # fmt: skip
+    assert r.code == 1 and "not both" in r.err
