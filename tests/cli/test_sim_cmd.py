@@ -272,6 +272,8 @@ def test_camera_from_opencv_file(tmp_path: Path, shared_data: Path) -> None:
     gt = json.loads((out / "ground_truth.json").read_text())
     assert gt["camera"]["K"][0][0] == pytest.approx(535.915733961632)
     assert gt["camera"]["distortion"][0] == pytest.approx(-0.26637261, abs=1e-7)
-    r = calwatch("sim", "dataset", "intrinsics", "--target", CHARUCO, "--views", "3",
-                 "--out", str(tmp_path / "x"), "--camera", str(yml), "--camera-preset", "webcam-640")  # fmt: skip
+    r = calwatch(
+        "sim", "dataset", "intrinsics", "--target", CHARUCO, "--views", "3",
+        "--out", str(tmp_path / "x"), "--camera", str(yml), "--camera-preset", "webcam-640",
+    )  # fmt: skip
     assert r.code == 1 and "not both" in r.err

@@ -15,7 +15,7 @@ from monitor.sim.render import (
     render_scene,
 )
 from monitor.sim.textures import make_plate_texture, make_texture
-from registry.core.camera import CameraModel
+from registry.core.camera import CameraModel, DistortionModel
 from registry.core.detect import detect_target
 from registry.core.frames import FramedTransform
 from registry.core.targets import parse_target_spec
@@ -148,3 +148,26 @@ def test_raymap_is_exact_inverse() -> None:
     uv = cam.distort_normalized(np.column_stack([rays.x.ravel(), rays.y.ravel()]))
     u, v = np.meshgrid(np.arange(64.0), np.arange(48.0))
     assert np.abs(uv - np.column_stack([u.ravel(), v.ravel()])).max() < 1e-8
+
+
+@pytest.mark.parametrize(
+    "cam",
+    [
+        CameraModel(PINHOLE.K, np.array([-0.35, 0.15, 0.001, -0.0008, -0.03]), (640, 480)),
+        CameraModel(
+            np.array([[400.0, 0, 321.2], [0, 401.0, 238.9], [0, 0, 1]]),
+            np.array([0.08, -0.02, 0.005, -0.001]),
+            (640, 480),
+            DistortionModel.FISHEYE,
+        ),
+    ],
+)
+def test_raymap_spline_grid_matches_exact(cam: CameraModel) -> None:
+    """Large images interpolate an exact 4 px grid with bicubic splines: < 1e-4 px error."""
+    exact = RayMap.for_camera(cam, step_px=1)
+    grid = RayMap.for_camera(cam, step_px=4)
+    err_px = max(
+        float(np.abs(grid.x - exact.x).max()) * cam.fx,
+        float(np.abs(grid.y - exact.y).max()) * cam.fy,
+    )
+    assert err_px < 1e-4

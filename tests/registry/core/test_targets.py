@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from registry.core.targets import (
     ArucoGridSpec,
@@ -109,3 +111,21 @@ def test_marker_bits_have_black_border() -> None:
     b = marker_bits("DICT_6X6_250", 3)
     assert b.shape == (8, 8)
     assert b[0].sum() == 0 and b[:, -1].sum() == 0 and b[1:-1, 1:-1].sum() > 0
+
+
+@given(
+    cols=st.integers(2, 30),
+    rows=st.integers(2, 30),
+    square=st.floats(1e-3, 0.5, allow_nan=False),
+    ratio=st.floats(0.2, 0.9),
+    legacy=st.booleans(),
+)
+def test_spec_round_trip_property(
+    cols: int, rows: int, square: float, ratio: float, legacy: bool
+) -> None:
+    for spec in (
+        ChessboardSpec(cols, rows, square),
+        CharucoSpec(cols, rows, square, square * ratio, "DICT_6X6_1000", legacy),
+        ArucoGridSpec("DICT_6X6_1000", cols, rows, square, square * ratio, 3),
+    ):
+        assert parse_target_spec(spec.to_string()) == spec
