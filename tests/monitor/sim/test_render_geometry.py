@@ -110,3 +110,16 @@ def test_view_through_distorted_corner_is_really_distorted() -> None:
     xy = CAM.undistort_points(uv)
     pinhole = xy * [K[0, 0], K[1, 1]] + [K[0, 2], K[1, 2]]
     assert np.linalg.norm(pinhole - uv, axis=1).min() > 15.0
+
+
+def test_chessboard_order_is_stable_under_any_in_plane_turn(rays: dict[str, RayMap]) -> None:
+    """An odd x even square board keeps corner 0 at the same physical corner at 0..315 deg."""
+    spec = parse_target_spec("chessboard:8x5:0.02")  # 9x6 squares
+    tex = make_texture(spec)
+    for turn_deg in range(0, 360, 45):
+        T = view(CAM, spec, (0.25, -0.15, np.radians(turn_deg)), 0.34, (320, 240))
+        img = render_scene(CAM, [Placement(tex, T)], rays=rays["radtan"])
+        det = detect_target(img, spec)
+        assert det.n == spec.n_corners, turn_deg
+        truth = CAM.project_target(det.object_points, T)
+        assert np.abs(det.image_points - truth).max() < 0.1, turn_deg
