@@ -49,6 +49,7 @@ def main() -> None:
     t_rays = time.perf_counter() - t0
 
     runs = []
+    cpu0 = time.process_time()
     for _ in range(3):
         tm = RenderTimings()
         img = render_scene(
@@ -56,6 +57,7 @@ def main() -> None:
         )
         runs.append(tm)
     best = min(runs, key=lambda t: t.total)
+    cpu = (time.process_time() - cpu0) / 3
 
     m1, m2 = cv2.initUndistortRectifyMap(
         cam.K, cam.dist, np.eye(3), cam.K, cam.image_size, cv2.CV_32FC1
@@ -74,6 +76,7 @@ def main() -> None:
     )
     print(f"ray map (once per camera)  {t_rays:7.3f} s   {t_rays / t_remap:8.1f} x remap")
     print(f"render total (best of 3)   {best.total:7.3f} s   {best.total / t_remap:8.1f} x remap")
+    print(f"render CPU time (mean)     {cpu:7.3f} s   (wall time depends on the machine's load)")
     print(f"  mapping                  {best.mapping:7.3f} s")
     print(f"  sampling                 {best.sampling:7.3f} s")
     print(f"  blur/light/noise/uint8   {best.finishing:7.3f} s")
