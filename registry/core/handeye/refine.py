@@ -10,8 +10,11 @@ Minimises, with ``scipy.optimize.least_squares``,
 
 Trusting the robot exactly makes X worse once the robot has noise (PITFALLS); the prior lets each
 pose move within its stated noise. The Jacobian is sparse (a view's corners depend on X, Y and
-that view's correction only): ``jac_sparsity`` lets finite differences cost 18 evaluations
-whatever the number of views.
+that view's correction only): by default it is computed analytically (chain rule through a twist
+of each view's ``T_cam_target``) into that sparse pattern; ``analytic_jacobian=False`` uses
+finite differences with ``jac_sparsity`` instead (18 evaluations per Jacobian whatever the
+number of views; 2-4x slower, kept to check the analytic one). The trust-region steps are solved
+with LSMR on the sparse matrix.
 """
 
 from __future__ import annotations
