@@ -13,7 +13,9 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── InvalidTransform                     shape, NaN, non-orthonormal, reflection, last row
     │   ├── FrameMismatch                        composing T_a_b @ T_c_d with b != c
     │   ├── InvalidPoseFormat                    unknown or malformed robot pose format/values
-    │   └── InvalidTargetSpec                    target spec string that does not parse
+    │   ├── InvalidTargetSpec                    target spec string that does not parse
+    │   ├── CorruptFrame                         frame not a 2-D uint8 grey image (core.fiducial)
+    │   ├── FrameSizeMismatch                    frame size != intrinsics size (core.fiducial)
     │   ├── InvalidArtefact                      payload/residuals/lineage that do not fit the kind
     │   │   ├── MissingResiduals                 an artefact without the residuals of its kind
     │   │   └── HandEyeFrameMismatch             transform frames that do not fit the setup
@@ -21,12 +23,18 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     ├── ArtefactNotFound (LookupError)           nothing stored under that name
     │   ├── StreamNotFound                       no stream (kind, camera, lens, part, gripper)
     │   └── VersionNotFound                      no such version in an existing stream
+    ├── FiducialNotFound (LookupError)           fiducial id not in the frame (core.fiducial)
+    │   └── DuplicateFiducial                    fiducial id seen more than once
     ├── RegistryRefused (RuntimeError)           a registry operation refused by its rules
     │   ├── NothingToRollBack                    rollback with no earlier active version
     │   ├── AlreadyActive                        activating the version that is already active
     │   └── AcceptanceGateFailed                 residuals over a gate; carries the gate(s)
     ├── SchemaMismatch (RuntimeError)            DB unmigrated or newer than the code
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
+    │   ├── CalibrationRefused                   error diagnostics: nothing registered w/o --force
+    │   ├── PoseNotFound                         PnP gave no usable fiducial pose (core.fiducial)
+    │   └── FiducialUnstable                     frames disagree (core.fiducial_measurement)
+    ├── CameraUnavailable (ConnectionError)      monitor.sources: a frame source cannot deliver
     └── ... (monitor and pick-log errors are added beside these in their modules)
 """
 
@@ -37,6 +45,7 @@ __all__ = [
     "AlreadyActive",
     "ArtefactNotFound",
     "CalibrationError",
+    "CalibrationRefused",
     "CalwatchError",
     "FrameMismatch",
     "HandEyeFrameMismatch",
@@ -101,6 +110,17 @@ class InvalidTargetSpec(InvalidInput):
 
 class CalibrationError(CalwatchError, RuntimeError):
     """A calibration solve failed or cannot give a trustworthy answer."""
+
+
+class CalibrationRefused(CalibrationError):
+    """A solve finished with error diagnostics; it is shown but not trusted or registered."""
+
+    def __init__(self, codes: list[str], consequence: str) -> None:
+        self.codes = codes
+        super().__init__(
+            f"calibration has error diagnostics ({', '.join(codes)}): {consequence}; "
+            "fix the data, or pass --force with --reason to register it anyway"
+        )
 
 
 class InvalidArtefact(InvalidInput):
