@@ -18,15 +18,45 @@ from collections.abc import Callable
 
 import numpy as np
 
-from registry.core.handeye import RobotNoise, Setup, solve_hand_eye
+from registry.core.handeye import HandEyeResult, RobotNoise, Setup, solve_hand_eye
 from registry.core.handeye.methods import run_methods
 from registry.core.handeye.model import robot_side
 from registry.core.handeye.opencv_adapter import Method, solve_ax_xb
 from registry.core.handeye.projection import pack_corners
 from registry.core.handeye.refine import refine
-from tests.registry.core.handeye.scenes import make_scene, x_error
+from tests.registry.core.handeye.scenes import Array, make_scene, x_error
 
 NOISES = ((0.05, 0.01), (0.5, 0.1))
+
+
+def print_table(title: str, errs: dict[str, list[tuple[float, float]]]) -> None:
+    """Median errors per method, the best method (hindsight) and calwatch's ratio to it."""
+    med = {k: np.median(np.array(v), axis=0) for k, v in errs.items()}
+    methods = [m.value for m in Method if m.value in med]
+    best_t = min(methods, key=lambda m: med[m][0])
+    best_r = min(methods, key=lambda m: med[m][1])
+    print(f"\n{title}")
+    print(f"  {'method':<12} {'median mm':>10} {'median deg':>11} {'n':>4}")
+    for name in [*methods, "calwatch"]:
+        t, r = med[name]
+        print(f"  {name:<12} {t:10.4f} {r:11.5f} {len(errs[name]):4d}")
+    cw_t, cw_r = med["calwatch"]
+    print(
+        f"  best method: translation {best_t} {med[best_t][0]:.4f} mm, rotation {best_r} "
+        f"{med[best_r][1]:.5f} deg"
+    )
+    print(
+        f"  calwatch / best: translation {cw_t / med[best_t][0]:.2f}, "
+        f"rotation {cw_r / med[best_r][1]:.2f}"
+    )
+
+
+def collect(errs: dict[str, list[tuple[float, float]]], res: HandEyeResult, X: Array) -> None:
+    """Add each method's and calwatch's (mm, deg) error against the true ``X`` to ``errs``."""
+    for m in res.methods:
+        if m.transform is not None:
+            errs.setdefault(m.method, []).append(x_error(m.transform.matrix, X))
+    errs.setdefault("calwatch", []).append(x_error(res.transform.matrix, X))
 
 
 def accuracy(setup: Setup, sigma_mm: float, sigma_deg: float, seeds: int) -> None:
@@ -47,28 +77,8 @@ def accuracy(setup: Setup, sigma_mm: float, sigma_deg: float, seeds: int) -> Non
             camera=sc.camera,
             robot_noise=RobotNoise(sigma_mm, sigma_deg),
         )
-        for m in res.methods:
-            if m.transform is not None:
-                errs.setdefault(m.method, []).append(x_error(m.transform.matrix, sc.X))
-        errs.setdefault("calwatch", []).append(x_error(res.transform.matrix, sc.X))
-    med = {k: np.median(np.array(v), axis=0) for k, v in errs.items()}
-    methods = [m.value for m in Method if m.value in med]
-    best_t = min(methods, key=lambda m: med[m][0])
-    best_r = min(methods, key=lambda m: med[m][1])
-    print(f"\n{setup.value}, robot noise {sigma_mm} mm / {sigma_deg} deg, {seeds} seeds")
-    print(f"  {'method':<12} {'median mm':>10} {'median deg':>11} {'n':>4}")
-    for name in [*methods, "calwatch"]:
-        t, r = med[name]
-        print(f"  {name:<12} {t:10.4f} {r:11.5f} {len(errs[name]):4d}")
-    cw_t, cw_r = med["calwatch"]
-    print(
-        f"  best method: translation {best_t} {med[best_t][0]:.4f} mm, rotation {best_r} "
-        f"{med[best_r][1]:.5f} deg"
-    )
-    print(
-        f"  calwatch / best: translation {cw_t / med[best_t][0]:.2f}, "
-        f"rotation {cw_r / med[best_r][1]:.2f}"
-    )
+        collect(errs, res, sc.X)
+    print_table(f"{setup.value}, robot noise {sigma_mm} mm / {sigma_deg} deg, {seeds} seeds", errs)
 
 
 def _clock(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
