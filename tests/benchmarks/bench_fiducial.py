@@ -41,7 +41,7 @@ from registry.core.fiducial_check import Intrinsics, measure_in_base
 from registry.core.fiducial_measurement import FiducialMeasurement, pose_jacobian
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.rotations import R_from_rotvec
-from tests.synthetic_marker import add_noise, make_K, nudge_camera, render_marker, true_corners
+from tests.synthetic_marker import add_noise, make_K, nudge_camera, render_marker
 
 SIZE = (2448, 2048)
 F_PX = 8.0 / 0.00345
@@ -61,21 +61,55 @@ DIST0 = np.zeros(5)
 
 
 class Scene:
-    """A fixed 700 x 700 crop around the marker and its intrinsics."""
+    """A fixed 700 x 700 crop around the marker and its intrinsics.
 
-    def __init__(self) -> None:
-        self.K = make_K(F_PX, SIZE)
-        x0, y0, x1, y1 = roi_around(true_corners(FID, self.K, T_CAM_FID), SIZE, 230)
+    ``renderer``: ``warp`` (the homography warp of ``tests/synthetic_marker.py``, pinhole) or
+    ``cell`` (the virtual cell's ray-traced renderer with its 5 MP preset: f = 2464 px, radial
+    distortion, vignetting, textured background); sensor noise is added per frame either way.
+    """
+
+    def __init__(self, renderer: str = "warp") -> None:
+        self.renderer = renderer
+        if renderer == "cell":
+            from monitor.sim.presets import CAMERA_PRESETS
+
+            cam = CAMERA_PRESETS["industrial-5mp"][2]
+            self.camera = cam
+            self.K, self.dist = np.asarray(cam.K, np.float64), np.asarray(cam.dist, np.float64)
+        else:
+            self.K, self.dist = make_K(F_PX, SIZE), DIST0
+        rvec, _ = cv2.Rodrigues(T_CAM_FID[:3, :3])
+        uv, _ = cv2.projectPoints(
+            marker_object_points(FID.side_m), rvec, T_CAM_FID[:3, 3], self.K, self.dist
+        )
+        x0, y0, x1, y1 = roi_around(uv.reshape(-1, 2), SIZE, 230)
         self.box = (x0, y0, x1, y1)
         self.K_crop = self.K.copy()
         self.K_crop[0, 2] -= x0
         self.K_crop[1, 2] -= y0
-        self.intr = Intrinsics(self.K_crop, DIST0, (x1 - x0, y1 - y0))
+        self.intr = Intrinsics(self.K_crop, self.dist, (x1 - x0, y1 - y0))
+
+    def full_frame(self, T_cam_fid: np.ndarray) -> np.ndarray:
+        """Noise-free float32 frame (H, W) of the whole sensor."""
+        if self.renderer == "cell":
+            from monitor.sim.render import Placement, RenderSettings, make_background, render_scene
+            from monitor.sim.textures import make_texture
+            from registry.core.targets import parse_target_spec
+
+            spec = parse_target_spec(f"aruco:{FID.dictionary}:{FID.marker_id}:{FID.side_m}")
+            settings = RenderSettings(blur_sigma_px=BLUR, vignetting=0.15)
+            img = render_scene(
+                self.camera,
+                [Placement(make_texture(spec), FramedTransform("cam", "fid", T_cam_fid))],
+                settings=settings,
+                background=make_background(SIZE, np.random.default_rng(12345)),
+            )
+            return img.astype(np.float32)
+        return render_marker(FID, self.K, T_cam_fid, SIZE, blur_sigma_px=BLUR)
 
     def clean(self, T_cam_fid: np.ndarray) -> np.ndarray:
-        full = render_marker(FID, self.K, T_cam_fid, SIZE, blur_sigma_px=BLUR)
         x0, y0, x1, y1 = self.box
-        return np.ascontiguousarray(full[y0:y1, x0:x1])
+        return np.ascontiguousarray(self.full_frame(T_cam_fid)[y0:y1, x0:x1])
 
     def measure(
         self, clean: np.ndarray, n: int, rng: np.random.Generator, prior: FiducialMeasurement | None
@@ -109,7 +143,8 @@ def corner_noise(scene: Scene, clean: np.ndarray, frames: int = 300) -> np.ndarr
 def crb_cov(scene: Scene, C_corner: np.ndarray, n: int) -> np.ndarray:
     """Cramér-Rao bound (6, 6) of (dtheta, dt) in cam for n frames with corner covariances."""
     T = FramedTransform("cam", "fid", T_CAM_FID)
-    J = pose_jacobian(T, marker_object_points(FID.side_m), scene.K_crop, DIST0).reshape(4, 2, 6)
+    J = pose_jacobian(T, marker_object_points(FID.side_m), scene.K_crop, scene.dist)
+    J = J.reshape(4, 2, 6)
     info = sum(J[j].T @ np.linalg.inv(C_corner[j]) @ J[j] for j in range(4))
     return np.linalg.inv(info) / n
 
@@ -132,9 +167,8 @@ def significance_rate(results: list[tuple]) -> float:
 
 
 def timing(scene: Scene, repeats: int) -> None:
-    K = scene.K
-    intr_full = Intrinsics(K, DIST0, SIZE)
-    clean = render_marker(FID, K, T_CAM_FID, SIZE, blur_sigma_px=BLUR)
+    intr_full = Intrinsics(scene.K, scene.dist, SIZE)
+    clean = scene.full_frame(T_CAM_FID)
     rng = np.random.default_rng(5)
     frames = [add_noise(clean, rng) for _ in range(N_FRAMES)]
     ref = measure_in_base(frames, FID, intr_full, BASE_CAM)
@@ -176,12 +210,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--nudge-checks", type=int, default=500)
     ap.add_argument("--sweep-checks", type=int, default=100)
     ap.add_argument("--quick", action="store_true", help="200 / 100 / 40 checks, for a smoke run")
+    ap.add_argument("--renderer", choices=["warp", "cell"], default="warp")
     a = ap.parse_args(argv)
     if a.quick:
         a.checks, a.nudge_checks, a.sweep_checks = 200, 100, 40
-    scene = Scene()
+    scene = Scene(a.renderer)
     print(
-        f"scene: {SIZE[0]}x{SIZE[1]} px, f={F_PX:.0f} px (8 mm, 3.45 um), 100 mm marker at "
+        f"renderer {a.renderer}: {SIZE[0]}x{SIZE[1]} px, f={scene.K[0, 0]:.0f} px, "
+        f"dist {np.round(scene.dist, 4).tolist()}, 100 mm marker at "
         f"{T_CAM_FID[2, 3]:.2f} m, N={N_FRAMES}, reference N={N_REF}, blur {BLUR} px"
     )
     timing(scene, 5)
@@ -190,6 +226,13 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(1)
     n_refs = max(1, math.ceil(max(a.checks, a.nudge_checks) / REF_EVERY))
     refs = [scene.measure(clean0, N_REF, rng, None) for _ in range(n_refs)]
+    truth = BASE_CAM.matrix @ T_CAM_FID
+    err_mm = np.array([(r.T.t - truth[:3, 3]) @ BASE_CAM.R for r in refs]).mean(axis=0) * 1e3
+    print(
+        f"absolute error of the {N_REF}-frame reference vs ground truth, camera axes: "
+        f"x {err_mm[0]:+.3f} y {err_mm[1]:+.3f} z {err_mm[2]:+.3f} mm "
+        "(SUBPIX bias; cancels in drift)"
+    )
 
     static = run_checks(scene, clean0, refs, a.checks, 2)
     fa = detection_rate(static)
@@ -204,6 +247,10 @@ def main(argv: list[str] | None = None) -> int:
     emp_r = float(np.sqrt(Vr[:, 2] @ np.cov(drifts[:, :3].T) @ Vr[:, 2]))
     floor = noise_floor(cov_pred, TH)
     print(f"\nfalse alarms (verdict != ok, no drift): {fa * 100:.2f} % of {len(static)} checks")
+    print(
+        f"significant without drift (the chi-square test alone, alpha {TH.false_alarm_rate:g}): "
+        f"{significance_rate(static) * 100:.2f} %"
+    )
     print(
         "drift noise (check - reference), 1 sigma: translation worst axis "
         f"{emp_worst * 1e3:.4f} mm empirical vs {math.sqrt(w[2]) * 1e3:.4f} mm predicted "
