@@ -51,6 +51,7 @@ __all__ = [
     "ThresholdWarning",
     "Verdict",
     "commissioning_problem",
+    "configuration_check",
     "evaluate_check",
     "failed_check",
     "measure_drift",
@@ -288,6 +289,16 @@ def threshold_warnings(thresholds: DriftThresholds, floor: NoiseFloor) -> list[T
         if value < r_deg:
             out.append(ThresholdWarning(name, value, r_deg, "deg"))
     return out
+
+
+def configuration_check(
+    reference: FiducialMeasurement, n_frames: int, thresholds: DriftThresholds
+) -> tuple[NoiseFloor, list[ThresholdWarning]]:
+    """The noise floor a check of ``n_frames`` against ``reference`` will have, and the
+    thresholds below it: what the monitor reports (log line, metric) when it is configured or
+    commissioned, before any check can false-alarm."""
+    floor = noise_floor(predict_check_cov(reference, n_frames), thresholds)
+    return floor, threshold_warnings(thresholds, floor)
 
 
 def _level(significant: bool, magnitude: float, warn: float, alarm: float) -> Verdict:

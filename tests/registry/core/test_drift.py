@@ -126,6 +126,17 @@ def test_threshold_below_noise_floor_is_reported() -> None:
     assert threshold_warnings(quiet, floor) == []
 
 
+def test_configuration_check_predicts_the_floor_from_the_reference() -> None:
+    from registry.core.drift import configuration_check
+
+    floor, warnings = configuration_check(meas(n=10), 5, TH)
+    assert floor == noise_floor(np.diag(np.r_[SIG_R, SIG_T] ** 2) * 3, TH)
+    assert [w.threshold for w in warnings][:2] == ["warn_mm", "alarm_mm"]
+    more_frames, fewer = configuration_check(meas(n=10), 200, TH)
+    assert more_frames.translation_worst_m < floor.translation_worst_m
+    assert len(fewer) < len(warnings)
+
+
 def test_threshold_model_validates() -> None:
     with pytest.raises(ValidationError, match=r"warn_mm 2\.0 must be below alarm_mm 1\.0"):
         DriftThresholds(warn_mm=2.0, alarm_mm=1.0)
