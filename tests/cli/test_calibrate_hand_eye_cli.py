@@ -134,8 +134,20 @@ def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
         v = reg.active(StreamKey(kind=ArtefactKind.HAND_EYE, camera="SIM", lens="L"))
         assert v is not None and v.artefact.lineage.intrinsics_version == 1
         assert v.provenance.dataset_hash == out["dataset_hash"]
-    b = calwatch("--db", migrated_url, "budget", "--camera", "SIM", "--lens", "L",
-                 "--distance-m", "0.5", "--robot-repeatability-mm", "0.05", "--json")
+    b = calwatch(
+        "--db",
+        migrated_url,
+        "budget",
+        "--camera",
+        "SIM",
+        "--lens",
+        "L",
+        "--distance-m",
+        "0.5",
+        "--robot-repeatability-mm",
+        "0.05",
+        "--json",
+    )
     assert b.code == 0, b.err
     budget = json.loads(b.out)
     assert budget["hand_eye_version"] == 1 and budget["intrinsics_version"] == 1
