@@ -19,7 +19,9 @@ __all__ = ["cli", "main"]
 
 # "module:attribute" of each top-level command, in the order `calwatch --help` lists them.
 # Imported lazily only to keep the list in one place; every entry must exist.
-COMMANDS: list[str] = []
+COMMANDS: list[str] = [
+    "cli.review_cmd:review",
+]
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

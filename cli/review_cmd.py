@@ -1,0 +1,101 @@
+"""``calwatch review``: forensic review of the pick log (file-level tools: verify, repair).
+
+The DB-backed commands (list, show, export, replay, timeline) need the registry's pick index.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import click
+
+from monitor.picklog import CorruptMcapFile, repair_file, verify_file
+from registry.errors import CalwatchError
+
+__all__ = ["review"]
+
+_ACTIVE = ".mcap.active"
+
+
+@click.group()
+def review() -> None:
+    """Review pick-log MCAP files (verify, repair)."""
+
+
+@review.command("verify")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="One JSON object per file on stdout.")
+def verify_cmd(files: tuple[Path, ...], as_json: bool) -> None:
+    """Check FILES: readable, every message decodes, counts match the statistics, picks complete."""
+    failed = 0
+    for path in files:
+        try:
+            report = verify_file(path)
+        except CorruptMcapFile as exc:
+            failed += 1
+            _emit(
+                as_json,
+                {"path": str(path), "ok": False, "problems": [exc.problem]},
+                f"{path}: FAILED: {exc.problem}",
+            )
+            continue
+        failed += not report.ok
+        if report.ok:
+            text = (
+                f"{path}: ok: {report.picks} picks, {report.messages} messages, "
+                f"{report.chunks} chunks"
+            )
+        else:
+            text = f"{path}: FAILED: " + "; ".join(report.problems)
+        _emit(as_json, report.to_dict(), text)
+    if failed:
+        raise _Failed(f"{failed} of {len(files)} files failed verification")
+
+
+@review.command("repair")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--keep-name", is_flag=True, help=f"Do not rename '*{_ACTIVE}' to '*.mcap'.")
+@click.option("--json", "as_json", is_flag=True, help="One JSON object per file on stdout.")
+def repair_cmd(files: tuple[Path, ...], keep_name: bool, as_json: bool) -> None:
+    """Repair unfinished or torn FILES in place: drop the torn tail, append a fresh summary."""
+    failed = 0
+    for path in files:
+        try:
+            report = repair_file(path)
+        except CalwatchError as exc:
+            failed += 1
+            _emit(
+                as_json,
+                {"path": str(path), "repaired": False, "error": str(exc)},
+                f"{path}: NOT REPAIRED: {exc}",
+            )
+            continue
+        out = report.to_dict()
+        final = path
+        target = path.with_name(path.name.removesuffix(_ACTIVE) + ".mcap")
+        if path.name.endswith(_ACTIVE) and not keep_name and not target.exists():
+            os.replace(path, target)
+            final = target
+        out["path"] = str(final)
+        if report.repaired:
+            text = (
+                f"{path}: repaired ({report.problem}): kept {report.chunks} chunks, "
+                f"{report.messages} messages, dropped {report.dropped_bytes} bytes"
+            )
+        else:
+            text = f"{path}: complete already, nothing to repair"
+        if final != path:
+            text += f" -> {final}"
+        _emit(as_json, out, text)
+    if failed:
+        raise _Failed(f"{failed} of {len(files)} files could not be repaired")
+
+
+class _Failed(CalwatchError):
+    """Some files failed; each was reported on its own line already."""
+
+
+def _emit(as_json: bool, obj: dict[str, object], text: str) -> None:
+    click.echo(json.dumps(obj, sort_keys=True) if as_json else text)

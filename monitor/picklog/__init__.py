@@ -1,0 +1,61 @@
+"""The pick log: every pick's inputs to crash-safe, Foxglove-native MCAP, and file-level review.
+
+``PickLogger`` (in-process API) -> encoder pool -> ``PickLogWriter`` (one chunk per pick,
+``*.mcap.active`` until finished) ; ``repair_file`` / ``verify_file`` / ``read_picks`` for review.
+"""
+
+from monitor.picklog.calibration import CalibrationSet, DistortionModel, HandEyeSetup
+from monitor.picklog.encoder import EncoderKind, FrameEncoder, FrameFormat, encode_frame
+from monitor.picklog.errors import (
+    CorruptMcapFile,
+    InvalidPick,
+    PickLogClosed,
+    PickLogError,
+    PickLogWriteError,
+)
+from monitor.picklog.logger import PickIndexEntry, PickLogger
+from monitor.picklog.metrics import DropReason, PickLogMetrics
+from monitor.picklog.reader import StoredPick, read_picks
+from monitor.picklog.record import FrameInfo, Pick, PickOutcome, PickRecord
+from monitor.picklog.repair import RepairReport, repair_file, repair_leftovers
+from monitor.picklog.retention import Retention, apply_retention
+from monitor.picklog.schemas import Topics
+from monitor.picklog.verify import VerifyReport, verify_file
+from monitor.picklog.writer import FileHeader, PickFile, PickLogWriter, Rotation
+
+__all__ = [
+    "CalibrationSet",
+    "CorruptMcapFile",
+    "DistortionModel",
+    "DropReason",
+    "EncoderKind",
+    "FileHeader",
+    "FrameEncoder",
+    "FrameFormat",
+    "FrameInfo",
+    "HandEyeSetup",
+    "InvalidPick",
+    "Pick",
+    "PickFile",
+    "PickIndexEntry",
+    "PickLogClosed",
+    "PickLogError",
+    "PickLogMetrics",
+    "PickLogWriteError",
+    "PickLogWriter",
+    "PickLogger",
+    "PickOutcome",
+    "PickRecord",
+    "RepairReport",
+    "Retention",
+    "Rotation",
+    "StoredPick",
+    "Topics",
+    "VerifyReport",
+    "apply_retention",
+    "encode_frame",
+    "read_picks",
+    "repair_file",
+    "repair_leftovers",
+    "verify_file",
+]

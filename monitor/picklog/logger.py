@@ -1,0 +1,395 @@
+"""``PickLogger``: the in-process API that vision apps (and the daemon's HTTP ingest) log through.
+
+``log(pick)`` validates, computes the base-frame poses through the camera's calibration set and
+enqueues; it never waits for encoding or disk. One writer thread drains the queue in order, hands
+frames to the encoder pool a few picks ahead, and writes each pick as one chunk. Overload drops
+the *frame* of new picks first (metadata is kept) once ``max_queued_frames`` are pending, and whole
+picks only when ``max_queued_picks`` records wait; every drop is counted. Write errors (disk full,
+unwritable directory) are logged, counted and exported, the pick is dropped, and the writer tries
+a new file after ``retry_interval_s``: the pick cycle never hangs on the log.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterable
+from concurrent.futures import Future
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+from prometheus_client import CollectorRegistry
+
+from monitor.picklog.calibration import CalibrationSet, DistortionModel
+from monitor.picklog.encoder import EncodedFrame, EncoderKind, FrameEncoder, FrameFormat
+from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError
+from monitor.picklog.metrics import DropReason, PickLogMetrics
+from monitor.picklog.record import FrameInfo, Pick, PickRecord
+from monitor.picklog.repair import repair_leftovers
+from monitor.picklog.retention import Retention, apply_retention
+from monitor.picklog.schemas import (
+    Topics,
+    frame_transform_message,
+    image_annotations_message,
+    image_message,
+    pose_in_frame_message,
+)
+from monitor.picklog.writer import FileHeader, PickLogWriter, Rotation, software_versions
+from registry.core.frames import FramedTransform
+from registry.errors import InvalidInput
+
+__all__ = ["PickIndexEntry", "PickLogger"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PickIndexEntry:
+    """Where a written pick is: what the registry's pick index stores (DB-backed review)."""
+
+    pick_id: str
+    camera_serial: str
+    time_ns: int
+    outcome: str
+    inliers: int
+    path: Path  # the finished (``.mcap``) name of the file
+    sequence: int  # the MCAP message ``sequence`` of the pick's messages in that file
+
+
+@dataclass
+class _Item:
+    pick: Pick
+    cal: CalibrationSet
+    T_base_cam: FramedTransform
+    T_base_obj: FramedTransform
+    T_base_grasp: FramedTransform | None
+    frame_dropped: bool
+
+
+class PickLogger:
+    """Log picks to MCAP files in ``directory``; a context manager that drains and finishes.
+
+    ``calibrations``: one :class:`CalibrationSet` per camera (by serial). ``registry``: the
+    Prometheus registry to export metrics on. ``clock``: ns since the Unix epoch. ``index_sink``
+    receives a :class:`PickIndexEntry` for each written pick (from the writer thread).
+    Raises :class:`PickLogWriteError` at once when ``directory`` cannot be written.
+    """
+
+    def __init__(
+        self,
+        directory: str | Path,
+        calibrations: Iterable[CalibrationSet],
+        *,
+        registry: CollectorRegistry,
+        cell: str = "cell",
+        frame_format: FrameFormat = FrameFormat.PNG,
+        encoder_kind: EncoderKind = EncoderKind.THREAD,
+        encoder_workers: int | None = None,
+        jpeg_quality: int = 95,
+        max_queued_frames: int = 8,
+        max_queued_picks: int = 4096,
+        rotation: Rotation | None = None,
+        fsync_interval_s: float = 0.2,
+        retry_interval_s: float = 1.0,
+        retention: Retention | None = None,
+        prefix: str = "picks",
+        clock: Callable[[], int] = time.time_ns,
+        index_sink: Callable[[PickIndexEntry], None] | None = None,
+    ) -> None:
+        self.directory = Path(directory)
+        self.metrics = PickLogMetrics(registry)
+        self._cals = self._check_cals(calibrations)
+        self._clock = clock
+        self._max_frames = max_queued_frames
+        self._max_picks = max_queued_picks
+        self._retry_ns = int(retry_interval_s * 1e9)
+        self._retention = retention
+        self._index_sink = index_sink
+        self._check_directory()
+        self.repaired = repair_leftovers(self.directory)
+        self._writer = PickLogWriter(
+            self.directory,
+            FileHeader(cell, dict(self._cals), software_versions()),
+            prefix=prefix,
+            rotation=rotation,
+            fsync_interval_s=fsync_interval_s,
+            clock=clock,
+        )
+        self._cell = cell
+        self._fsync_s = fsync_interval_s
+        self._encoder = FrameEncoder(frame_format, encoder_kind, encoder_workers, jpeg_quality)
+        self._cond = threading.Condition()
+        self._queue: deque[_Item | FileHeader] = deque()
+        self._frames_pending = 0
+        self._closing = False
+        self._closed = False
+        self._failed_at_ns: int | None = None
+        self.last_error: PickLogWriteError | None = None
+        self._thread = threading.Thread(target=self._run, name="picklog-writer", daemon=True)
+        self._thread.start()
+
+    @staticmethod
+    def _check_cals(calibrations: Iterable[CalibrationSet]) -> dict[str, CalibrationSet]:
+        cals: dict[str, CalibrationSet] = {}
+        for cal in calibrations:
+            if cal.camera_serial in cals:
+                raise InvalidInput(f"two calibration sets for camera {cal.camera_serial!r}")
+            cals[cal.camera_serial] = cal
+        if not cals:
+            raise InvalidInput("the pick logger needs the calibration set of at least one camera")
+        return cals
+
+    def _check_directory(self) -> None:
+        d = self.directory
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+            probe = d / f".picklog-probe-{threading.get_ident()}"
+            probe.write_bytes(b"")
+            probe.unlink()
+        except OSError as exc:
+            self.metrics.write_errors.inc()
+            self.metrics.writable.set(0)
+            raise PickLogWriteError(str(d), exc.strerror or str(exc)) from exc
+
+    # -- the caller's side ------------------------------------------------------------------
+
+    def log(self, pick: Pick) -> None:
+        """Enqueue ``pick``; returns at once. Raises :class:`InvalidPick` for a pick that can never
+        be logged (unknown camera, eye-in-hand without ``T_base_flange``) and
+        :class:`PickLogClosed` after :meth:`close`."""
+        cal = self._cals.get(pick.camera_serial)
+        if cal is None:
+            raise InvalidPick(
+                pick.pick_id,
+                f"no calibration set for camera {pick.camera_serial!r} "
+                f"(known: {', '.join(sorted(self._cals))})",
+            )
+        try:
+            T_base_cam = cal.T_base_cam(pick.T_base_flange)
+        except InvalidInput as exc:
+            raise InvalidPick(pick.pick_id, str(exc)) from exc
+        T_base_obj = T_base_cam @ pick.T_cam_obj
+        T_base_grasp = None if cal.T_obj_grasp is None else T_base_obj @ cal.T_obj_grasp
+        with self._cond:
+            if self._closing:
+                raise PickLogClosed()
+            if len(self._queue) >= self._max_picks:
+                self.metrics.picks_dropped.labels(pick.camera_serial, DropReason.OVERLOAD).inc()
+                if pick.frame is not None:
+                    self.metrics.frames_dropped.labels(
+                        pick.camera_serial, DropReason.OVERLOAD
+                    ).inc()
+                return
+            drop = pick.frame is not None and self._frames_pending >= self._max_frames
+            if pick.frame is not None and not drop:
+                self._frames_pending += 1
+            self._queue.append(_Item(pick, cal, T_base_cam, T_base_obj, T_base_grasp, drop))
+            self.metrics.queue_depth.set(len(self._queue))
+            self._cond.notify()
+        if drop:
+            self.metrics.frames_dropped.labels(pick.camera_serial, DropReason.OVERLOAD).inc()
+
+    def set_calibrations(self, calibrations: Iterable[CalibrationSet]) -> None:
+        """A calibration changed (activation, rollback): picks logged from now on use it, and the
+        next pick starts a new file whose header records it."""
+        cals = self._check_cals(calibrations)
+        with self._cond:
+            self._cals = cals
+            self._queue.append(FileHeader(self._cell, dict(cals), software_versions()))
+            self._cond.notify()
+
+    @property
+    def queue_depth(self) -> int:
+        with self._cond:
+            return len(self._queue)
+
+    def close(self, timeout_s: float | None = None) -> None:
+        """Drain the queue, finish the open file and stop. Idempotent."""
+        with self._cond:
+            if self._closed:
+                return
+            self._closing = True
+            self._cond.notify_all()
+        self._thread.join(timeout_s)
+        self._encoder.close()
+        try:
+            self._writer.close()
+        except PickLogWriteError as exc:
+            self._on_write_error(exc)
+        self._closed = True
+
+    def __enter__(self) -> PickLogger:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- the writer thread ------------------------------------------------------------------
+
+    def _run(self) -> None:
+        inflight: deque[tuple[_Item | FileHeader, Future[EncodedFrame] | None]] = deque()
+        lookahead = self._encoder.workers + 1
+        while True:
+            with self._cond:
+                while not self._queue and not inflight and not self._closing:
+                    self._cond.wait(self._fsync_s)
+                    if not self._queue:
+                        break
+                while self._queue and len(inflight) < lookahead:
+                    item = self._queue.popleft()
+                    fut = None
+                    frame = item.pick.frame if isinstance(item, _Item) else None
+                    if isinstance(item, _Item) and frame is not None and not item.frame_dropped:
+                        fut = self._encoder.submit(frame)
+                    inflight.append((item, fut))
+                self.metrics.queue_depth.set(len(self._queue))
+                done = self._closing and not self._queue and not inflight
+            if inflight:
+                self._write_one(*inflight.popleft())
+            else:
+                self._tick()
+            if done:
+                return
+
+    def _tick(self) -> None:
+        try:
+            self._writer.maybe_sync()
+        except PickLogWriteError as exc:
+            self._on_write_error(exc)
+
+    def _write_one(self, item: _Item | FileHeader, fut: Future[EncodedFrame] | None) -> None:
+        if isinstance(item, FileHeader):
+            self._writer.set_header(item)
+            return
+        pick = item.pick
+        serial = pick.camera_serial
+        encoded: EncodedFrame | None = None
+        if fut is not None:
+            try:
+                encoded = fut.result()
+            except (ValueError, cv2.error) as exc:
+                log.error("pick %s: frame not encoded: %s", pick.pick_id, exc)
+                self.metrics.frames_dropped.labels(serial, DropReason.ENCODE_ERROR).inc()
+            finally:
+                with self._cond:
+                    self._frames_pending -= 1
+        now = self._clock()
+        if self._failed_at_ns is not None and now - self._failed_at_ns < self._retry_ns:
+            self._count_lost(pick, encoded)
+            return
+        messages = self._messages(item, encoded)
+        try:
+            path, seq = self._writer.write_pick(pick.time_ns, messages)
+        except PickLogWriteError as exc:
+            self._on_write_error(exc)
+            self._count_lost(pick, encoded)
+            return
+        if self._failed_at_ns is not None:
+            log.warning("pick log: writing again after an error")
+            self._failed_at_ns = None
+            self.metrics.writable.set(1)
+        self.metrics.picks_logged.labels(serial).inc()
+        if self._writer.finished:
+            self._after_rotation()
+        if self._index_sink is not None:
+            self._index_sink(
+                PickIndexEntry(
+                    pick.pick_id, serial, pick.time_ns, pick.outcome.value, pick.inliers, path, seq
+                )
+            )
+
+    def _count_lost(self, pick: Pick, encoded: EncodedFrame | None) -> None:
+        self.metrics.picks_dropped.labels(pick.camera_serial, DropReason.WRITE_ERROR).inc()
+        if encoded is not None:
+            self.metrics.frames_dropped.labels(pick.camera_serial, DropReason.WRITE_ERROR).inc()
+
+    def _on_write_error(self, exc: PickLogWriteError) -> None:
+        self.metrics.write_errors.inc()
+        self.metrics.writable.set(0)
+        if self._failed_at_ns is None:
+            log.error(
+                "pick log: %s; dropping picks, retrying every %.1f s", exc, self._retry_ns / 1e9
+            )
+        self._failed_at_ns = self._clock()
+        self.last_error = exc
+
+    def _after_rotation(self) -> None:
+        self._writer.finished.clear()
+        if self._retention is not None:
+            apply_retention(self.directory, self._retention, self._clock())
+
+    def _messages(self, item: _Item, encoded: EncodedFrame | None) -> list[tuple[str, bytes]]:
+        pick, cal = item.pick, item.cal
+        serial = pick.camera_serial
+        t = pick.time_ns
+        topics = [Topics.RECORD, Topics.T_CAM_OBJ, Topics.T_BASE_OBJ]
+        if item.T_base_grasp is not None:
+            topics.append(Topics.T_BASE_GRASP)
+        tfs = [item.T_base_cam, pick.T_cam_obj]
+        if pick.T_base_flange is not None:
+            tfs = [pick.T_base_flange, cal.hand_eye, pick.T_cam_obj]
+        if cal.T_obj_grasp is not None:
+            tfs.append(cal.T_obj_grasp)
+        topics += [Topics.TF] * len(tfs) + [Topics.annotations(serial)]
+        if encoded is not None:
+            topics.append(Topics.image(serial))
+            info = FrameInfo(
+                encoding=encoded.fmt.value, width_px=encoded.width_px, height_px=encoded.height_px
+            )
+        else:
+            info = FrameInfo(encoding=None, dropped=pick.frame is not None)
+        record = PickRecord(
+            pick_id=pick.pick_id,
+            time_ns=t,
+            camera_serial=serial,
+            outcome=pick.outcome,
+            uv_px=[(float(u), float(v)) for u, v in pick.uv_px],
+            P_obj=None if pick.P_obj is None else [tuple(map(float, p)) for p in pick.P_obj],
+            inliers=pick.inliers,
+            reprojection_rms_px=None
+            if np.isnan(pick.reprojection_rms_px)
+            else float(pick.reprojection_rms_px),
+            T_cam_obj=pick.T_cam_obj,
+            T_base_flange=pick.T_base_flange,
+            T_base_cam=item.T_base_cam,
+            T_base_obj=item.T_base_obj,
+            T_base_grasp=item.T_base_grasp,
+            calibration_versions=dict(cal.versions),
+            frame=info,
+            topics=topics,
+            application=dict(pick.application),
+        )
+        msgs: list[tuple[str, bytes]] = [
+            (Topics.RECORD, record.model_dump_json().encode()),
+            (Topics.T_CAM_OBJ, pose_in_frame_message(pick.T_cam_obj, t, serial)),
+            (Topics.T_BASE_OBJ, pose_in_frame_message(item.T_base_obj, t, serial)),
+        ]
+        if item.T_base_grasp is not None:
+            msgs.append((Topics.T_BASE_GRASP, pose_in_frame_message(item.T_base_grasp, t, serial)))
+        msgs += [(Topics.TF, frame_transform_message(T, t, serial)) for T in tfs]
+        msgs.append(
+            (Topics.annotations(serial), image_annotations_message(record, _reproject(pick, cal)))
+        )
+        if encoded is not None:
+            msgs.append(
+                (Topics.image(serial), image_message(encoded.data, encoded.fmt.value, t, serial))
+            )
+        return msgs
+
+
+def _reproject(pick: Pick, cal: CalibrationSet) -> list[tuple[float, float]]:
+    """Model points projected under the recorded pose and intrinsics, pixels (N, 2)."""
+    if pick.P_obj is None or len(pick.P_obj) == 0:
+        return []
+    rvec, _ = cv2.Rodrigues(pick.T_cam_obj.R)
+    tvec = pick.T_cam_obj.t.reshape(3, 1)
+    P = pick.P_obj.reshape(-1, 1, 3)
+    if cal.model is DistortionModel.FISHEYE:
+        uv, _ = cv2.fisheye.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
+    else:
+        uv, _ = cv2.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
+    return [(float(u), float(v)) for u, v in uv.reshape(-1, 2)]
