@@ -8,6 +8,7 @@ magic) falls back to the stream reader with ``log_time_order=False`` and stops a
 from __future__ import annotations
 
 import json
+import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -63,7 +64,7 @@ def _messages(
             yield from NonSeekingReader(f).iter_messages(
                 log_time_order=False, starting_at=start_ns, ending_before=end_ns
             )
-        except (McapError, ValueError, EOFError):
+        except (McapError, ValueError, EOFError, struct.error):
             return  # the torn tail of an unfinished file: what came before is complete
 
 

@@ -1,0 +1,305 @@
+"""PickLogger end to end on real files: records, poses through the calibration, drops, metrics,
+rotation, calibration change, index entries."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from concurrent.futures import Future
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from prometheus_client import CollectorRegistry
+
+from monitor.picklog import (
+    EncoderKind,
+    FrameFormat,
+    InvalidPick,
+    PickIndexEntry,
+    PickLogClosed,
+    PickLogger,
+    Rotation,
+    Topics,
+    read_picks,
+    verify_file,
+)
+from monitor.picklog.encoder import EncodedFrame, FrameEncoder
+from registry.core.frames import FramedTransform
+from tests.monitor.picklog import synth
+
+
+def metric(reg: CollectorRegistry, name: str, **labels: str) -> float:
+    value = reg.get_sample_value(name, labels)
+    return 0.0 if value is None else value
+
+
+def files(d: Path, pattern: str = "*.mcap") -> list[Path]:
+    return sorted(d.glob(pattern))
+
+
+def test_round_trip_records_poses_and_frames(tmp_path: Path) -> None:
+    reg = CollectorRegistry()
+    rng = np.random.default_rng(1)
+    cal = synth.calibration()
+    picks = [synth.pick(i, rng) for i in range(12)]
+    with PickLogger(tmp_path, [cal], registry=reg, max_queued_frames=100) as lg:
+        for p in picks:
+            lg.log(p)
+    (f,) = files(tmp_path)
+    assert not files(tmp_path, "*.active")
+    report = verify_file(f)
+    assert report.ok, report.problems
+    assert report.picks == 12
+    stored = list(read_picks(f))
+    assert [s.record.pick_id for s in stored] == [p.pick_id for p in picks]
+    for s, p in zip(stored, picks, strict=True):
+        assert s.complete
+        r = s.record
+        # base-frame pose computed independently: p_base = R_bc (R_co p + t_co) + t_bc
+        X = cal.hand_eye.matrix
+        expected = X @ p.T_cam_obj.matrix
+        np.testing.assert_allclose(r.T_base_obj.matrix, expected, atol=1e-12)
+        assert r.T_base_grasp is not None
+        np.testing.assert_allclose(
+            r.T_base_grasp.t, expected[:3, :3] @ [0, 0, 0.02] + expected[:3, 3]
+        )
+        assert r.calibration_versions == {"intrinsics": 3, "hand-eye": 2, "grasp": 1}
+        assert r.outcome == p.outcome
+        np.testing.assert_allclose(np.array(r.uv_px), p.uv_px)
+        # the frame decodes back to the exact pixels (PNG is lossless)
+        from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+
+        img = CompressedImage.FromString(s.raw[Topics.image("cam0")][0])
+        assert img.format == "png"
+        assert p.frame is not None
+        decoded = cv2.imdecode(np.frombuffer(img.data, np.uint8), cv2.IMREAD_UNCHANGED)
+        np.testing.assert_array_equal(decoded, p.frame)
+    assert metric(reg, "calwatch_picks_logged_total", camera="cam0") == 12
+    assert metric(reg, "calwatch_pick_log_queue_depth") == 0
+
+
+def test_header_metadata_attachment_and_camera_calibration(tmp_path: Path) -> None:
+    rng = np.random.default_rng(2)
+    with PickLogger(tmp_path, [synth.calibration()], registry=CollectorRegistry(), cell="c7") as lg:
+        lg.log(synth.pick(0, rng))
+    (f,) = files(tmp_path)
+    with open(f, "rb") as fh:
+        reader = make_reader(fh)
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        atts = list(reader.iter_attachments())
+        cal_msgs = [m for _, c, m in reader.iter_messages(topics=[Topics.calibration("cam0")])]
+    assert meta["calwatch"]["cell"] == "c7"
+    assert meta["calwatch"]["cameras"] == "cam0"
+    assert meta["calwatch"]["version.opencv"] == cv2.__version__
+    assert meta["calibration/cam0"]["hand-eye.version"] == "2"
+    (att,) = atts
+    assert att.name == "calibration/cam0.json"
+    body = json.loads(att.data)
+    assert body["setup"] == "eye-to-hand"
+    np.testing.assert_allclose(body["K"], synth.calibration().K)
+    from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
+
+    (m,) = cal_msgs
+    cc = CameraCalibration.FromString(m.data)
+    assert (cc.width, cc.height, cc.distortion_model) == (synth.W, synth.H, "plumb_bob")
+    np.testing.assert_allclose(np.array(cc.K).reshape(3, 3), synth.calibration().K)
+    assert cc.frame_id == "cam-cam0"
+
+
+def test_eye_in_hand_needs_the_robot_pose(tmp_path: Path) -> None:
+    rng = np.random.default_rng(3)
+    cal = synth.calibration(eye_in_hand=True)
+    with PickLogger(tmp_path, [cal], registry=CollectorRegistry()) as lg:
+        with pytest.raises(InvalidPick, match="eye-in-hand: the pick needs T_base_flange"):
+            lg.log(synth.pick(0, rng, eye_in_hand=False))
+        p = synth.pick(1, rng, eye_in_hand=True)
+        lg.log(p)
+    (s,) = list(read_picks(files(tmp_path)[0]))
+    assert p.T_base_flange is not None
+    expected = p.T_base_flange.matrix @ cal.hand_eye.matrix @ p.T_cam_obj.matrix
+    np.testing.assert_allclose(s.record.T_base_obj.matrix, expected, atol=1e-12)
+    assert s.record.topics.count(Topics.TF) == 4  # base->flange, flange->cam, cam->obj, obj->grasp
+
+
+def test_unknown_camera_and_closed_logger(tmp_path: Path) -> None:
+    rng = np.random.default_rng(4)
+    lg = PickLogger(tmp_path, [synth.calibration()], registry=CollectorRegistry())
+    with pytest.raises(InvalidPick, match=r"no calibration set for camera 'cam9' \(known: cam0\)"):
+        lg.log(synth.pick(0, rng, serial="cam9"))
+    lg.close()
+    lg.close()  # idempotent
+    with pytest.raises(PickLogClosed):
+        lg.log(synth.pick(1, rng))
+
+
+def test_invalid_pick_arrays_are_refused() -> None:
+    rng = np.random.default_rng(5)
+    p = synth.pick(0, rng)
+    import dataclasses
+
+    with pytest.raises(InvalidPick, match=r"uv_px has shape \(4, 3\), expected \(N, 2\)"):
+        dataclasses.replace(p, uv_px=np.zeros((4, 3)))
+    with pytest.raises(InvalidPick, match=r"P_obj has shape \(3, 3\), expected \(4, 3\)"):
+        dataclasses.replace(p, P_obj=np.zeros((3, 3)))
+    with pytest.raises(InvalidPick, match="frame must be a uint8 or uint16"):
+        dataclasses.replace(p, frame=np.zeros((4, 4), np.float32))
+    with pytest.raises(InvalidPick, match="expected T_cam_obj, got T_obj_cam"):
+        dataclasses.replace(p, T_cam_obj=p.T_cam_obj.inverse())
+
+
+class _GatedEncoder(FrameEncoder):
+    """A thread encoder that holds every frame until the test opens the gate."""
+
+    def __init__(self, gate: threading.Event) -> None:
+        super().__init__(FrameFormat.PNG, EncoderKind.THREAD, 1)
+        self.gate = gate
+
+    def submit(self, frame: np.ndarray) -> Future[EncodedFrame]:
+        gate = self.gate
+
+        def run() -> EncodedFrame:
+            gate.wait(10)
+            from monitor.picklog.encoder import encode_frame
+
+            return encode_frame(frame, FrameFormat.PNG)
+
+        return self._pool.submit(run)
+
+
+def test_overload_drops_frames_first_keeps_metadata_and_counts(tmp_path: Path) -> None:
+    reg = CollectorRegistry()
+    rng = np.random.default_rng(6)
+    gate = threading.Event()
+    lg = PickLogger(
+        tmp_path, [synth.calibration()], registry=reg, max_queued_frames=3, max_queued_picks=20
+    )
+    lg._encoder.close()
+    lg._encoder = _GatedEncoder(gate)  # the encoder is stuck: frames pile up
+    latencies = []
+    for i in range(30):
+        t = time.perf_counter()
+        lg.log(synth.pick(i, rng))
+        latencies.append(time.perf_counter() - t)
+    assert max(latencies) < 0.05  # never blocks, even with the encoder stuck
+    assert metric(reg, "calwatch_pick_frames_dropped_total", camera="cam0", reason="overload") >= 27
+    dropped_picks = metric(reg, "calwatch_picks_dropped_total", camera="cam0", reason="overload")
+    assert dropped_picks >= 30 - 20 - 3  # queue of 20 records plus what the writer holds
+    gate.set()
+    lg.close()
+    logged = metric(reg, "calwatch_picks_logged_total", camera="cam0")
+    assert logged + dropped_picks == 30
+    stored = list(read_picks(files(tmp_path)[0]))
+    assert len(stored) == logged
+    with_frame = [s for s in stored if s.record.frame.encoding == "png"]
+    assert len(with_frame) == 3
+    dropped = [s for s in stored if s.record.frame.dropped]
+    assert dropped and all(Topics.image("cam0") not in s.topics for s in dropped)
+    assert all(s.complete for s in stored)
+
+
+class _Clock:
+    def __init__(self, t: int) -> None:
+        self.t = t
+
+    def __call__(self) -> int:
+        return self.t
+
+
+def test_rotation_by_duration_and_size_at_pick_boundaries(tmp_path: Path) -> None:
+    rng = np.random.default_rng(7)
+    clock = _Clock(synth.T0_NS)
+    rot = Rotation(max_bytes=10**9, max_duration_s=10.0)
+    with PickLogger(
+        tmp_path / "d",
+        [synth.calibration()],
+        registry=CollectorRegistry(),
+        rotation=rot,
+        clock=clock,
+    ) as lg:
+        for i in range(6):
+            lg.log(synth.pick(i, rng, with_frame=False))
+            time.sleep(0.05)
+            clock.t += 4_000_000_000  # 4 s per pick: a new file every 3 picks
+    fs = files(tmp_path / "d")
+    assert [len(list(read_picks(f))) for f in fs] == [3, 3]
+    rot = Rotation(max_bytes=60_000, max_duration_s=1e9)
+    with PickLogger(
+        tmp_path / "s",
+        [synth.calibration()],
+        registry=CollectorRegistry(),
+        rotation=rot,
+        max_queued_frames=100,
+    ) as lg:
+        for i in range(10):
+            lg.log(synth.pick(i, rng))
+    fs = files(tmp_path / "s")
+    assert len(fs) > 2
+    assert sum(len(list(read_picks(f))) for f in fs) == 10
+    assert all(verify_file(f).ok for f in fs)
+
+
+def test_calibration_change_starts_a_new_file_that_records_it(tmp_path: Path) -> None:
+    rng = np.random.default_rng(8)
+    entries: list[PickIndexEntry] = []
+    cal = synth.calibration()
+    with PickLogger(tmp_path, [cal], registry=CollectorRegistry(), index_sink=entries.append) as lg:
+        lg.log(synth.pick(0, rng))
+        new = type(cal)(
+            **{
+                **cal.__dict__,
+                "versions": {"intrinsics": 4, "hand-eye": 3},
+                "hand_eye": FramedTransform.identity("base", "cam"),
+            }
+        )
+        lg.set_calibrations([new])
+        lg.log(synth.pick(1, rng))
+    f1, f2 = files(tmp_path)
+    (r1,) = [s.record for s in read_picks(f1)]
+    (r2,) = [s.record for s in read_picks(f2)]
+    assert r1.calibration_versions["hand-eye"] == 2
+    assert r2.calibration_versions == {"intrinsics": 4, "hand-eye": 3}
+    np.testing.assert_allclose(r2.T_base_obj.matrix, r2.T_cam_obj.matrix, atol=1e-12)
+    assert [(e.pick_id, e.path, e.sequence) for e in entries] == [
+        ("p000000", f1, 1),
+        ("p000001", f2, 1),
+    ]
+
+
+def test_jpeg_and_process_pool_encoder(tmp_path: Path) -> None:
+    rng = np.random.default_rng(9)
+    with PickLogger(
+        tmp_path,
+        [synth.calibration()],
+        registry=CollectorRegistry(),
+        frame_format=FrameFormat.JPEG,
+        encoder_kind=EncoderKind.PROCESS,
+        encoder_workers=1,
+        max_queued_frames=10,
+    ) as lg:
+        picks = [synth.pick(i, rng) for i in range(3)]
+        for p in picks:
+            lg.log(p)
+    stored = list(read_picks(files(tmp_path)[0]))
+    from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+
+    for s, p in zip(stored, picks, strict=True):
+        img = CompressedImage.FromString(s.raw[Topics.image("cam0")][0])
+        assert img.format == "jpeg"
+        decoded = cv2.imdecode(np.frombuffer(img.data, np.uint8), cv2.IMREAD_UNCHANGED)
+        assert p.frame is not None
+        assert np.abs(decoded.astype(int) - p.frame).mean() < 3.0  # lossy but close
+
+
+def test_time_window_reads_use_half_open_bounds(tmp_path: Path) -> None:
+    rng = np.random.default_rng(10)
+    with PickLogger(tmp_path, [synth.calibration()], registry=CollectorRegistry()) as lg:
+        for i in range(10):
+            lg.log(synth.pick(i, rng, with_frame=False))
+    (f,) = files(tmp_path)
+    t = [synth.T0_NS + i * 10_000_000 for i in range(10)]
+    got = [s.record.pick_id for s in read_picks(f, t[3], t[6])]
+    assert got == ["p000003", "p000004", "p000005"]
