@@ -32,7 +32,8 @@ def main() -> None:
         p = synth.pick(seed * 1_000_000 + i, rng, with_frame=False)
         p = dataclasses.replace(p, frame=frames[i % len(frames)])
         logger.log(p)
-        print(p.pick_id, time.monotonic_ns(), flush=True)
+        sys.stdout.write(f"{p.pick_id} {time.monotonic_ns()}\n")
+        sys.stdout.flush()
         i += 1
         time.sleep(0.002)
 

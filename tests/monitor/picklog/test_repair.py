@@ -82,7 +82,7 @@ def test_torn_message_indexes_are_rebuilt(finished: Path, tmp_path: Path, node_r
 def test_unfinished_file_is_readable_before_repair_by_stream_readers(
     finished: Path, tmp_path: Path, node_reader: Any
 ) -> None:
-    _, end, idx_end = chunk_ends(finished)[5]
+    _, _, idx_end = chunk_ends(finished)[5]
     f = cut_copy(finished, tmp_path / "open.mcap.active", idx_end + 30)
     assert [s.record.pick_id for s in read_picks(f)] == [f"p{i:06d}" for i in range(5)]
     out = node_reader("stream", f)
