@@ -74,6 +74,10 @@ class FrameEncoder:
             self._pool = ProcessPoolExecutor(
                 self.workers, mp_context=multiprocessing.get_context("spawn")
             )
+            # start the workers now (spawn + import cv2 take ~1 s), not on the first pick
+            tiny = np.zeros((1, 1), np.uint8)
+            for f in [self._pool.submit(encode_frame, tiny, fmt) for _ in range(self.workers)]:
+                f.result()
         else:
             self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="picklog-encode")
 

@@ -3,8 +3,10 @@
 ``log(pick)`` validates, computes the base-frame poses through the camera's calibration set and
 enqueues; it never waits for encoding or disk. One writer thread drains the queue in order, hands
 frames to the encoder pool a few picks ahead, and writes each pick as one chunk. Overload drops
-the *frame* of new picks first (metadata is kept) once ``max_queued_frames`` are pending, and whole
-picks only when ``max_queued_picks`` records wait; every drop is counted. Write errors (disk full,
+the *frame* of new picks first (metadata is kept) once ``max_queued_frames`` are pending, writes a
+pick without its frame when the frame is not encoded ``max_frame_wait_s`` after ``log()`` (so
+metadata reaches the file, and the fsync, within a bounded time), and drops whole picks only when
+``max_queued_picks`` records wait; every drop is counted. Write errors (disk full,
 unwritable directory) are logged, counted and exported, the pick is dropped, and the writer tries
 a new file after ``retry_interval_s``: the pick cycle never hangs on the log.
 """
@@ -68,6 +70,7 @@ class _Item:
     T_base_obj: FramedTransform
     T_base_grasp: FramedTransform | None
     frame_dropped: bool
+    enqueued_s: float  # time.monotonic() at log()
 
 
 class PickLogger:
@@ -92,6 +95,7 @@ class PickLogger:
         jpeg_quality: int = 95,
         max_queued_frames: int = 8,
         max_queued_picks: int = 4096,
+        max_frame_wait_s: float | None = 0.1,
         rotation: Rotation | None = None,
         fsync_interval_s: float = 0.2,
         retry_interval_s: float = 1.0,
@@ -106,6 +110,7 @@ class PickLogger:
         self._clock = clock
         self._max_frames = max_queued_frames
         self._max_picks = max_queued_picks
+        self._max_frame_wait_s = max_frame_wait_s
         self._retry_ns = int(retry_interval_s * 1e9)
         self._retention = retention
         self._index_sink = index_sink
@@ -187,7 +192,9 @@ class PickLogger:
             drop = pick.frame is not None and self._frames_pending >= self._max_frames
             if pick.frame is not None and not drop:
                 self._frames_pending += 1
-            self._queue.append(_Item(pick, cal, T_base_cam, T_base_obj, T_base_grasp, drop))
+            self._queue.append(
+                _Item(pick, cal, T_base_cam, T_base_obj, T_base_grasp, drop, time.monotonic())
+            )
             self.metrics.queue_depth.set(len(self._queue))
             self._cond.notify()
         if drop:
@@ -269,14 +276,18 @@ class PickLogger:
         serial = pick.camera_serial
         encoded: EncodedFrame | None = None
         if fut is not None:
+            wait = None
+            if self._max_frame_wait_s is not None:
+                wait = max(0.0, item.enqueued_s + self._max_frame_wait_s - time.monotonic())
             try:
-                encoded = fut.result()
+                encoded = fut.result(wait)
+            except TimeoutError:
+                # the metadata's deadline: write the pick now, without its frame
+                self.metrics.frames_dropped.labels(serial, DropReason.LATE).inc()
             except (ValueError, cv2.error) as exc:
                 log.error("pick %s: frame not encoded: %s", pick.pick_id, exc)
                 self.metrics.frames_dropped.labels(serial, DropReason.ENCODE_ERROR).inc()
-            finally:
-                with self._cond:
-                    self._frames_pending -= 1
+            fut.add_done_callback(self._release_frame)
         now = self._clock()
         if self._failed_at_ns is not None and now - self._failed_at_ns < self._retry_ns:
             self._count_lost(pick, encoded)
@@ -301,6 +312,10 @@ class PickLogger:
                     pick.pick_id, serial, pick.time_ns, pick.outcome.value, pick.inliers, path, seq
                 )
             )
+
+    def _release_frame(self, _: Future[EncodedFrame]) -> None:
+        with self._cond:
+            self._frames_pending -= 1
 
     def _count_lost(self, pick: Pick, encoded: EncodedFrame | None) -> None:
         self.metrics.picks_dropped.labels(pick.camera_serial, DropReason.WRITE_ERROR).inc()

@@ -16,6 +16,7 @@ class DropReason(StrEnum):
     OVERLOAD = "overload"  # frame: too many frames queued; pick: queue full
     WRITE_ERROR = "write_error"  # the file or directory could not be written
     ENCODE_ERROR = "encode_error"  # the encoder rejected the frame
+    LATE = "late"  # frame: not encoded within max_frame_wait_s of log()
 
 
 class PickLogMetrics:

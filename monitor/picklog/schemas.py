@@ -13,10 +13,12 @@ per camera, so several cameras can share a file).
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
@@ -31,11 +33,11 @@ from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.writer import Writer
 from mcap_protobuf.schema import build_file_descriptor_set
+from numpy.typing import NDArray
 
 from monitor.picklog.calibration import CalibrationSet
 from monitor.picklog.record import PickRecord
 from registry.core.frames import FramedTransform
-from registry.core.rotations import q_xyzw_from_R
 
 __all__ = [
     "PICK_RECORD_SCHEMA_NAME",
@@ -135,8 +137,33 @@ def _stamp(time_ns: int) -> Timestamp:
     return Timestamp(seconds=time_ns // 1_000_000_000, nanos=time_ns % 1_000_000_000)
 
 
+def _q_xyzw(R: NDArray[np.float64]) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w), w >= 0, of rotation ``R`` (3, 3) by Shepperd's method.
+
+    Here rather than :func:`registry.core.rotations.q_xyzw_from_R` because SciPy's
+    ``Rotation.from_matrix`` costs ~0.3 ms a call and a pick converts six poses."""
+    m = R.tolist()
+    tr = m[0][0] + m[1][1] + m[2][2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = ((m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s, s / 4)
+    elif m[0][0] >= m[1][1] and m[0][0] >= m[2][2]:
+        s = 2.0 * math.sqrt(1.0 + m[0][0] - m[1][1] - m[2][2])
+        q = (s / 4, (m[0][1] + m[1][0]) / s, (m[0][2] + m[2][0]) / s, (m[2][1] - m[1][2]) / s)
+    elif m[1][1] >= m[2][2]:
+        s = 2.0 * math.sqrt(1.0 + m[1][1] - m[0][0] - m[2][2])
+        q = ((m[0][1] + m[1][0]) / s, s / 4, (m[1][2] + m[2][1]) / s, (m[0][2] - m[2][0]) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2][2] - m[0][0] - m[1][1])
+        q = ((m[0][2] + m[2][0]) / s, (m[1][2] + m[2][1]) / s, s / 4, (m[1][0] - m[0][1]) / s)
+    n = math.sqrt(sum(v * v for v in q))
+    sign = -1.0 if q[3] < 0 else 1.0
+    x, y, z, w = (sign * v / n for v in q)
+    return x, y, z, w
+
+
 def _pose(T: FramedTransform) -> Pose:
-    x, y, z, w = q_xyzw_from_R(T.R)
+    x, y, z, w = _q_xyzw(T.R)
     tx, ty, tz = (float(v) for v in T.t)
     return Pose(
         position=Vector3(x=tx, y=ty, z=tz),

@@ -14,6 +14,7 @@ by size and duration at pick boundaries and fsyncs on a short timer.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata as md
 import json
 import logging
@@ -117,6 +118,8 @@ class PickFile:
             fsync_dir(path.parent)
         except BaseException:
             self.abandon()
+            with contextlib.suppress(OSError):
+                path.unlink()  # holds no pick yet: leave no empty leftover behind
             raise
 
     def _write_header(self, header: FileHeader, now_ns: int) -> None:

@@ -24,7 +24,11 @@ def main() -> None:
     rng = np.random.default_rng(seed)
     frames = [synth.frame(rng) for _ in range(8)]
     logger = PickLogger(
-        directory, [synth.calibration()], registry=CollectorRegistry(), fsync_interval_s=fsync_s
+        directory,
+        [synth.calibration()],
+        registry=CollectorRegistry(),
+        fsync_interval_s=fsync_s,
+        max_frame_wait_s=fsync_s / 2,
     )
     print("ready", flush=True)
     i = 0

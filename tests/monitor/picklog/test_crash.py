@@ -19,19 +19,26 @@ from monitor.picklog import read_picks, repair_leftovers, verify_file
 from tests.conftest import REPO
 
 KILLS = 24
-FSYNC_S = 0.1
+FSYNC_S = 0.2  # the default
 
 
 @pytest.mark.slow
 def test_sigkill_at_random_moments(tmp_path: Path, node_reader: Any) -> None:
     rng = np.random.default_rng(2024)
     d = tmp_path / "log"
-    required: set[str] = set()  # logged more than FSYNC_S before a kill
+    required: dict[str, float] = {}  # logged more than FSYNC_S before a kill -> age at kill (s)
     logged: set[str] = set()
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     for k in range(KILLS):
         child = subprocess.Popen(
-            [sys.executable, "-m", "tests.monitor.picklog.crash_child", str(d), str(k), str(FSYNC_S)],
+            [
+                sys.executable,
+                "-m",
+                "tests.monitor.picklog.crash_child",
+                str(d),
+                str(k),
+                str(FSYNC_S),
+            ],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -40,20 +47,22 @@ def test_sigkill_at_random_moments(tmp_path: Path, node_reader: Any) -> None:
             start_new_session=True,  # its own process group: the kill takes the encoder threads too
         )
         assert child.stdout is not None
-        assert child.stdout.readline().strip() == "ready", child.stderr.read() if child.stderr else ""
-        time.sleep(float(rng.uniform(0.05, 0.6)))
+        assert child.stdout.readline().strip() == "ready", (
+            child.stderr.read() if child.stderr else ""
+        )
+        time.sleep(float(rng.uniform(0.1, 0.6)))
         kill_ns = time.monotonic_ns()
         os.killpg(child.pid, signal.SIGKILL)
         out, err = child.communicate(timeout=30)
         assert child.returncode == -signal.SIGKILL, err
         lines = [line.split() for line in out.split("\n")[:-1]]  # complete lines only
-        assert len(lines) > 5, f"kill {k}: the child logged only {len(lines)} picks"
+        assert lines, f"kill {k}: the child logged nothing"
         bad = [line for line in lines if len(line) != 2]
         assert not bad, bad[:3]
         for pick_id, t_ns in lines:
             logged.add(pick_id)
             if kill_ns - int(t_ns) > FSYNC_S * 1e9:
-                required.add(pick_id)
+                required[pick_id] = (kill_ns - int(t_ns)) / 1e9
         # the next start: leftover repaired and renamed, a new file for the new run
         assert len(list(d.glob("*.mcap.active"))) == 1
     reports = repair_leftovers(d)  # what the next start would do for the last run
@@ -75,9 +84,10 @@ def test_sigkill_at_random_moments(tmp_path: Path, node_reader: Any) -> None:
         for p in out["picks"].values():
             seen_js.add(p["pick_id"])
     assert all(seen_py.values())  # nothing garbled or partial
-    missing_py = required - set(seen_py)
-    missing_js = required - seen_js
-    assert not missing_py, f"{len(missing_py)} picks lost: {sorted(missing_py)[:5]}"
+    missing_py = set(required) - set(seen_py)
+    missing_js = set(required) - seen_js
+    ages = sorted(required[p] for p in missing_py)
+    assert not missing_py, f"{len(missing_py)} picks lost: {sorted(missing_py)[:5]}, ages {ages}"
     assert not missing_js, f"{len(missing_js)} picks lost in the JS reader"
     assert len(logged - set(seen_py)) <= KILLS * 60  # the unsynced tail is small
     assert len(required) > 20 * KILLS

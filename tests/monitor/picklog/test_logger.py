@@ -175,7 +175,12 @@ def test_overload_drops_frames_first_keeps_metadata_and_counts(tmp_path: Path) -
     rng = np.random.default_rng(6)
     gate = threading.Event()
     lg = PickLogger(
-        tmp_path, [synth.calibration()], registry=reg, max_queued_frames=3, max_queued_picks=20
+        tmp_path,
+        [synth.calibration()],
+        registry=reg,
+        max_queued_frames=3,
+        max_queued_picks=20,
+        max_frame_wait_s=None,
     )
     lg._encoder.close()
     lg._encoder = _GatedEncoder(gate)  # the encoder is stuck: frames pile up
@@ -278,6 +283,7 @@ def test_jpeg_and_process_pool_encoder(tmp_path: Path) -> None:
         frame_format=FrameFormat.JPEG,
         encoder_kind=EncoderKind.PROCESS,
         encoder_workers=1,
+        max_frame_wait_s=2.0,
         max_queued_frames=10,
     ) as lg:
         picks = [synth.pick(i, rng) for i in range(3)]
@@ -303,3 +309,25 @@ def test_time_window_reads_use_half_open_bounds(tmp_path: Path) -> None:
     t = [synth.T0_NS + i * 10_000_000 for i in range(10)]
     got = [s.record.pick_id for s in read_picks(f, t[3], t[6])]
     assert got == ["p000003", "p000004", "p000005"]
+
+
+def test_late_frames_are_dropped_so_metadata_meets_its_deadline(tmp_path: Path) -> None:
+    reg = CollectorRegistry()
+    rng = np.random.default_rng(14)
+    gate = threading.Event()
+    lg = PickLogger(tmp_path, [synth.calibration()], registry=reg, max_frame_wait_s=0.05)
+    lg._encoder.close()
+    lg._encoder = _GatedEncoder(gate)
+    written: list[float] = []
+    lg._index_sink = lambda e: written.append(time.monotonic())
+    t0 = time.monotonic()
+    lg.log(synth.pick(0, rng))
+    deadline = time.monotonic() + 5
+    while not written and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert written and written[0] - t0 < 0.5  # did not wait for the stuck encoder
+    gate.set()
+    lg.close()
+    assert metric(reg, "calwatch_pick_frames_dropped_total", camera="cam0", reason="late") == 1
+    (s,) = list(read_picks(files(tmp_path)[0]))
+    assert s.record.frame.dropped and s.complete
