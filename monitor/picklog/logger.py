@@ -80,6 +80,12 @@ class PickLogger:
     Prometheus registry to export metrics on. ``clock``: ns since the Unix epoch. ``index_sink``
     receives a :class:`PickIndexEntry` for each written pick (from the writer thread).
     Raises :class:`PickLogWriteError` at once when ``directory`` cannot be written.
+
+    Durability: a pick reaches the file (the page cache: safe against a process crash) within
+    ``max_frame_wait_s`` of ``log()`` unless the writer is overloaded beyond its queue, and the
+    disk (safe against power loss) within a further ``fsync_interval_s``. Keep
+    ``max_frame_wait_s`` below ``fsync_interval_s`` so that every pick logged more than one fsync
+    interval before a crash is complete after repair; ``None`` waits for every frame.
     """
 
     def __init__(
@@ -95,9 +101,9 @@ class PickLogger:
         jpeg_quality: int = 95,
         max_queued_frames: int = 8,
         max_queued_picks: int = 4096,
-        max_frame_wait_s: float | None = 0.1,
+        max_frame_wait_s: float | None = 0.4,
         rotation: Rotation | None = None,
-        fsync_interval_s: float = 0.2,
+        fsync_interval_s: float = 0.5,
         retry_interval_s: float = 1.0,
         retention: Retention | None = None,
         prefix: str = "picks",
@@ -264,7 +270,7 @@ class PickLogger:
 
     def _tick(self) -> None:
         try:
-            self._writer.maybe_sync()
+            self._writer.check_sync()
         except PickLogWriteError as exc:
             self._on_write_error(exc)
 

@@ -20,6 +20,7 @@ import json
 import logging
 import os
 import platform
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -105,6 +106,8 @@ class PickFile:
         self.path = path
         self.opened_ns = now_ns
         self.picks = 0
+        self._lock = threading.Lock()  # the syncer thread fsyncs while the writer writes
+        self._closed = False
         self._stream: BinaryIO = open(path, "xb")  # noqa: SIM115 (closed by finish/abandon)
         try:
             self._writer = Writer(
@@ -177,14 +180,23 @@ class PickFile:
         return self.picks
 
     def sync(self) -> None:
+        """Flush Python's buffer and fsync (writer thread)."""
         self._stream.flush()
         os.fsync(self._stream.fileno())
+
+    def fsync(self) -> None:
+        """fsync what the writer has flushed so far (any thread); no-op once closed."""
+        with self._lock:
+            if not self._closed:
+                os.fsync(self._stream.fileno())
 
     def finish(self) -> Path:
         """Write the summary, fsync, rename to ``.mcap`` and return the final path."""
         self._writer.finish()  # type: ignore[no-untyped-call]
         self.sync()
-        self._stream.close()
+        with self._lock:
+            self._closed = True
+            self._stream.close()
         final = self.path.with_name(self.path.name.removesuffix(ACTIVE_SUFFIX) + FINISHED_SUFFIX)
         os.replace(self.path, final)
         fsync_dir(self.path.parent)
@@ -192,16 +204,20 @@ class PickFile:
 
     def abandon(self) -> None:
         """Close without a summary (after a write error); start-up repair finishes it."""
-        try:
-            self._stream.close()
-        except OSError as exc:
-            log.debug("closing abandoned %s: %s", self.path, exc)
+        with self._lock:
+            self._closed = True
+            try:
+                self._stream.close()
+            except OSError as exc:
+                log.debug("closing abandoned %s: %s", self.path, exc)
 
 
 class PickLogWriter:
     """Files in ``directory``, rotated at pick boundaries; fsync every ``fsync_interval_s``.
 
-    ``clock`` returns ns since the Unix epoch. Raises :class:`PickLogWriteError` for IO errors.
+    The fsync runs on its own thread so the writer never waits for the disk between picks; an
+    fsync error is raised by the next :meth:`write_pick` or :meth:`check_sync`. ``clock``
+    returns ns since the Unix epoch. Raises :class:`PickLogWriteError` for IO errors.
     """
 
     def __init__(
@@ -223,9 +239,27 @@ class PickLogWriter:
         self.finished: list[Path] = []
         self._file: PickFile | None = None
         self._dirty = False
-        self._last_sync_ns = 0
         self._counter = 0
         self._rotate_next = False
+        self._state = threading.Lock()
+        self._sync_error: tuple[Path, OSError] | None = None
+        self._stop = threading.Event()
+        self._syncer = threading.Thread(
+            target=self._sync_loop, args=(fsync_interval_s,), name="picklog-fsync", daemon=True
+        )
+        self._syncer.start()
+
+    def _sync_loop(self, interval_s: float) -> None:
+        while not self._stop.wait(interval_s):
+            with self._state:
+                f, dirty, self._dirty = self._file, self._dirty, False
+            if f is None or not dirty:
+                continue
+            try:
+                f.fsync()
+            except OSError as exc:
+                with self._state:
+                    self._sync_error = (f.path, exc)
 
     @property
     def current(self) -> PickFile | None:
@@ -248,12 +282,13 @@ class PickLogWriter:
     def _open(self, now_ns: int) -> PickFile:
         path = self._new_path(now_ns)
         try:
-            self._file = PickFile(path, self.header, now_ns)
+            f = PickFile(path, self.header, now_ns)
         except OSError as exc:
             raise PickLogWriteError(str(path), exc.strerror or str(exc)) from exc
         log.info("pick log: opened %s", path)
-        self._last_sync_ns = now_ns
-        return self._file
+        with self._state:
+            self._file = f
+        return f
 
     def _needs_rotation(self, f: PickFile, now_ns: int) -> bool:
         if self._rotate_next or f.size_bytes >= self.rotation.max_bytes:
@@ -262,6 +297,7 @@ class PickLogWriter:
 
     def write_pick(self, time_ns: int, messages: Sequence[tuple[str, bytes]]) -> tuple[Path, int]:
         """Write one pick; return (the file's final path, sequence number in it)."""
+        self.check_sync()
         now = self.clock()
         f = self._file
         if f is not None and f.picks > 0 and self._needs_rotation(f, now):
@@ -275,36 +311,37 @@ class PickLogWriter:
         except OSError as exc:
             self._fail(f)
             raise PickLogWriteError(str(f.path), exc.strerror or str(exc)) from exc
-        self._dirty = True
-        self.maybe_sync(now)
+        with self._state:
+            self._dirty = True
         final = f.path.with_name(f.path.name.removesuffix(ACTIVE_SUFFIX) + FINISHED_SUFFIX)
         return final, seq
 
     def _fail(self, f: PickFile) -> None:
         f.abandon()
-        self._file = None
-        self._dirty = False
+        with self._state:
+            self._file = None
+            self._dirty = False
 
-    def maybe_sync(self, now_ns: int | None = None) -> None:
-        """fsync the open file if it has unsynced picks and the interval has passed."""
-        now = self.clock() if now_ns is None else now_ns
-        f = self._file
-        if f is None or not self._dirty or now - self._last_sync_ns < self.fsync_interval_ns:
+    def check_sync(self) -> None:
+        """Raise :class:`PickLogWriteError` if the background fsync failed (file abandoned)."""
+        with self._state:
+            err, self._sync_error = self._sync_error, None
+        if err is None:
             return
-        try:
-            f.sync()
-        except OSError as exc:
+        path, exc = err
+        f = self._file
+        if f is not None and f.path == path:
             self._fail(f)
-            raise PickLogWriteError(str(f.path), exc.strerror or str(exc)) from exc
-        self._dirty = False
-        self._last_sync_ns = now
+        raise PickLogWriteError(str(path), f"fsync failed: {exc.strerror or exc}") from exc
 
     def rotate(self) -> Path | None:
         """Finish the open file (summary, fsync, rename); the next pick opens a new one."""
         f = self._file
         if f is None:
             return None
-        self._file = None
+        with self._state:
+            self._file = None
+            self._dirty = False
         try:
             final = f.finish()
         except OSError as exc:
@@ -315,4 +352,7 @@ class PickLogWriter:
         return final
 
     def close(self) -> Path | None:
+        """Stop the fsync thread and finish the open file."""
+        self._stop.set()
+        self._syncer.join()
         return self.rotate()
