@@ -212,7 +212,8 @@ class PickLogger:
         cals = self._check_cals(calibrations)
         with self._cond:
             self._cals = cals
-            self._queue.append(FileHeader(self._cell, dict(cals), software_versions()))
+            software = self._writer.header.software
+            self._queue.append(FileHeader(self._cell, dict(cals), software))
             self._cond.notify()
 
     @property
@@ -220,14 +221,14 @@ class PickLogger:
         with self._cond:
             return len(self._queue)
 
-    def close(self, timeout_s: float | None = None) -> None:
+    def close(self) -> None:
         """Drain the queue, finish the open file and stop. Idempotent."""
         with self._cond:
             if self._closed:
                 return
             self._closing = True
             self._cond.notify_all()
-        self._thread.join(timeout_s)
+        self._thread.join()
         self._encoder.close()
         try:
             self._writer.close()
@@ -262,7 +263,12 @@ class PickLogger:
                 self.metrics.queue_depth.set(len(self._queue))
                 done = self._closing and not self._queue and not inflight
             if inflight:
-                self._write_one(*inflight.popleft())
+                item, fut = inflight.popleft()
+                try:
+                    self._write_one(item, fut)
+                except Exception:  # last resort: the writer thread must outlive any one pick
+                    log.exception("pick log: unexpected error writing a pick; pick dropped")
+                    self.metrics.write_errors.inc()
             else:
                 self._tick()
             if done:
@@ -313,11 +319,13 @@ class PickLogger:
         if self._writer.finished:
             self._after_rotation()
         if self._index_sink is not None:
-            self._index_sink(
-                PickIndexEntry(
-                    pick.pick_id, serial, pick.time_ns, pick.outcome.value, pick.inliers, path, seq
-                )
+            entry = PickIndexEntry(
+                pick.pick_id, serial, pick.time_ns, pick.outcome.value, pick.inliers, path, seq
             )
+            try:
+                self._index_sink(entry)
+            except Exception:  # the index is rebuilt from the files; the pick is written
+                log.exception("pick log: index sink failed for pick %s", pick.pick_id)
 
     def _release_frame(self, _: Future[EncodedFrame]) -> None:
         with self._cond:

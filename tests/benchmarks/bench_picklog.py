@@ -145,7 +145,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=16, help="frames per throughput measurement")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved baseline/logger rounds")
-    ap.add_argument("--seconds", type=float, default=6.0, help="duration of the latency run")
+    ap.add_argument("--seconds", type=float, default=10.0, help="duration of the latency run")
     args = ap.parse_args()
     n = args.frames
     frames = make_frames(6)

@@ -6,7 +6,7 @@
 // front to back, for unfinished or repaired files), decodes every message with the file's own
 // schemas (protobuf via protobufjs from the FileDescriptorSet in the schema record; JSON for
 // jsonschema channels) and prints one JSON object: counts per topic, the statistics record, the
-// pick ids seen and, per pick sequence number, the topics present. Exit 1 with {"error": ...} on
+// pick ids seen and, per pick sequence number, the topics present and those its record announces. Exit 1 with {"error": ...} on
 // any read or decode failure.
 "use strict";
 
@@ -61,10 +61,12 @@ class Tally {
     }
     if (msg.sequence > 0) {
       const key = String(msg.sequence);
-      const entry = this.picks[key] || (this.picks[key] = { pick_id: null, topics: [] });
+      const entry =
+        this.picks[key] || (this.picks[key] = { pick_id: null, topics: [], expected_topics: null });
       entry.topics.push(channel.topic);
       if (channel.messageEncoding === "json" && obj && typeof obj.pick_id === "string") {
         entry.pick_id = obj.pick_id;
+        entry.expected_topics = obj.topics;
       }
     }
   }

@@ -82,6 +82,7 @@ def test_sigkill_at_random_moments(tmp_path: Path, node_reader: Any) -> None:
         assert out["returncode"] == 0, out
         assert out["messages"] == out["statistics"]["message_count"]
         for p in out["picks"].values():
+            assert sorted(p["topics"]) == sorted(p["expected_topics"]), p  # complete, in JS too
             seen_js.add(p["pick_id"])
     assert all(seen_py.values())  # nothing garbled or partial
     missing_py = set(required) - set(seen_py)

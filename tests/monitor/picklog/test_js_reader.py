@@ -44,6 +44,7 @@ def test_finished_file_in_both_js_readers(tmp_path: Path, node_reader: Any) -> N
         assert out["attachments"] == 2 and out["metadata"] == 3
         picks = out["picks"]
         assert sorted(p["pick_id"] for p in picks.values()) == [f"p{i:06d}" for i in range(9)]
+        assert all(sorted(p["topics"]) == sorted(p["expected_topics"]) for p in picks.values())
     assert out["done"] is True
     with_frame_cam1 = [i for i in range(9) if i % 2 == 1 and i % 4 != 3]
     assert out["counts"][Topics.image("cam1")] == len(with_frame_cam1)

@@ -331,3 +331,39 @@ def test_late_frames_are_dropped_so_metadata_meets_its_deadline(tmp_path: Path) 
     assert metric(reg, "calwatch_pick_frames_dropped_total", camera="cam0", reason="late") == 1
     (s,) = list(read_picks(files(tmp_path)[0]))
     assert s.record.frame.dropped and s.complete
+
+
+def test_retention_runs_after_each_rotation(tmp_path: Path) -> None:
+    from monitor.picklog import Retention
+
+    rng = np.random.default_rng(15)
+    with PickLogger(
+        tmp_path,
+        [synth.calibration()],
+        registry=CollectorRegistry(),
+        rotation=Rotation(max_bytes=30_000, max_duration_s=1e9),
+        retention=Retention(max_age_s=None, max_total_bytes=150_000),
+        max_queued_frames=100,
+        max_frame_wait_s=None,
+    ) as lg:
+        for i in range(40):
+            lg.log(synth.pick(i, rng))
+    fs = files(tmp_path)
+    ids = [s.record.pick_id for f in fs for s in read_picks(f)]
+    assert sum(f.stat().st_size for f in fs[:-1]) <= 150_000  # the last file came after it ran
+    assert ids == [f"p{i:06d}" for i in range(40 - len(ids), 40)]  # the newest picks are kept
+    assert len(ids) < 40
+
+
+def test_a_failing_index_sink_does_not_stop_the_log(tmp_path: Path) -> None:
+    rng = np.random.default_rng(16)
+
+    def sink(entry: PickIndexEntry) -> None:
+        raise RuntimeError("index database unreachable")
+
+    with PickLogger(
+        tmp_path, [synth.calibration()], registry=CollectorRegistry(), index_sink=sink
+    ) as lg:
+        for i in range(3):
+            lg.log(synth.pick(i, rng, with_frame=False))
+    assert len(list(read_picks(files(tmp_path)[0]))) == 3
