@@ -172,39 +172,59 @@ class PickLogger:
         """Enqueue ``pick``; returns at once. Raises :class:`InvalidPick` for a pick that can never
         be logged (unknown camera, eye-in-hand without ``T_base_flange``) and
         :class:`PickLogClosed` after :meth:`close`."""
-        cal = self._cals.get(pick.camera_serial)
-        if cal is None:
-            raise InvalidPick(
-                pick.pick_id,
-                f"no calibration set for camera {pick.camera_serial!r} "
-                f"(known: {', '.join(sorted(self._cals))})",
-            )
+        while True:
+            cal = self._cals.get(pick.camera_serial)
+            if cal is None:
+                raise InvalidPick(
+                    pick.pick_id,
+                    f"no calibration set for camera {pick.camera_serial!r} "
+                    f"(known: {', '.join(sorted(self._cals))})",
+                )
+            poses = self._poses(pick, cal)
+            with self._cond:
+                if self._cals.get(pick.camera_serial) is cal:  # no calibration change meanwhile
+                    self._enqueue(pick, cal, *poses)
+                    return
+
+    def _poses(
+        self, pick: Pick, cal: CalibrationSet
+    ) -> tuple[FramedTransform, FramedTransform, FramedTransform | None]:
+        """``T_base_cam``, ``T_base_obj`` and ``T_base_grasp`` of ``pick`` through ``cal``."""
         try:
             T_base_cam = cal.T_base_cam(pick.T_base_flange)
         except InvalidInput as exc:
             raise InvalidPick(pick.pick_id, str(exc)) from exc
         T_base_obj = T_base_cam @ pick.T_cam_obj
         T_base_grasp = None if cal.T_obj_grasp is None else T_base_obj @ cal.T_obj_grasp
-        with self._cond:
-            if self._closing:
-                raise PickLogClosed()
-            if len(self._queue) >= self._max_picks:
-                self.metrics.picks_dropped.labels(pick.camera_serial, DropReason.OVERLOAD).inc()
-                if pick.frame is not None:
-                    self.metrics.frames_dropped.labels(
-                        pick.camera_serial, DropReason.OVERLOAD
-                    ).inc()
-                return
-            drop = pick.frame is not None and self._frames_pending >= self._max_frames
-            if pick.frame is not None and not drop:
-                self._frames_pending += 1
-            self._queue.append(
-                _Item(pick, cal, T_base_cam, T_base_obj, T_base_grasp, drop, time.monotonic())
-            )
-            self.metrics.queue_depth.set(len(self._queue))
-            self._cond.notify()
+        return T_base_cam, T_base_obj, T_base_grasp
+
+    def _enqueue(
+        self,
+        pick: Pick,
+        cal: CalibrationSet,
+        T_base_cam: FramedTransform,
+        T_base_obj: FramedTransform,
+        T_base_grasp: FramedTransform | None,
+    ) -> None:
+        """Append to the queue (``self._cond`` held) or drop and count."""
+        serial = pick.camera_serial
+        if self._closing:
+            raise PickLogClosed()
+        if len(self._queue) >= self._max_picks:
+            self.metrics.picks_dropped.labels(serial, DropReason.OVERLOAD).inc()
+            if pick.frame is not None:
+                self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
+            return
+        drop = pick.frame is not None and self._frames_pending >= self._max_frames
         if drop:
-            self.metrics.frames_dropped.labels(pick.camera_serial, DropReason.OVERLOAD).inc()
+            self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
+        elif pick.frame is not None:
+            self._frames_pending += 1
+        self._queue.append(
+            _Item(pick, cal, T_base_cam, T_base_obj, T_base_grasp, drop, time.monotonic())
+        )
+        self.metrics.queue_depth.set(len(self._queue))
+        self._cond.notify()
 
     def set_calibrations(self, calibrations: Iterable[CalibrationSet]) -> None:
         """A calibration changed (activation, rollback): picks logged from now on use it, and the

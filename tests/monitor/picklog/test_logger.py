@@ -367,3 +367,24 @@ def test_a_failing_index_sink_does_not_stop_the_log(tmp_path: Path) -> None:
         for i in range(3):
             lg.log(synth.pick(i, rng, with_frame=False))
     assert len(list(read_picks(files(tmp_path)[0]))) == 3
+
+
+def test_metrics_exposition_passes_promtool(tmp_path: Path) -> None:
+    import shutil
+    import subprocess
+
+    from prometheus_client import generate_latest
+
+    from tests.conftest import require_service
+
+    require_service(shutil.which("promtool") is not None, "promtool (Debian prometheus) missing")
+    reg = CollectorRegistry()
+    rng = np.random.default_rng(17)
+    with PickLogger(tmp_path, [synth.calibration()], registry=reg) as lg:
+        lg.log(synth.pick(0, rng))
+    text = generate_latest(reg)
+    assert b'calwatch_picks_logged_total{camera="cam0"} 1.0' in text
+    out = subprocess.run(
+        ["promtool", "check", "metrics"], input=text, capture_output=True, check=False
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
