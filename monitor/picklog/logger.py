@@ -18,12 +18,14 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable
-from concurrent.futures import Future
+from concurrent.futures import BrokenExecutor, Future
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 from prometheus_client import CollectorRegistry
 
 from monitor.picklog.calibration import CalibrationSet, DistortionModel
@@ -132,7 +134,8 @@ class PickLogger:
         )
         self._cell = cell
         self._fsync_s = fsync_interval_s
-        self._encoder = FrameEncoder(frame_format, encoder_kind, encoder_workers, jpeg_quality)
+        self._encoder_args = (frame_format, encoder_kind, encoder_workers, jpeg_quality)
+        self._encoder = FrameEncoder(*self._encoder_args)
         self._cond = threading.Condition()
         self._queue: deque[_Item | FileHeader] = deque()
         self._frames_pending = 0
@@ -278,7 +281,7 @@ class PickLogger:
                     fut = None
                     frame = item.pick.frame if isinstance(item, _Item) else None
                     if isinstance(item, _Item) and frame is not None and not item.frame_dropped:
-                        fut = self._encoder.submit(frame)
+                        fut = self._submit(frame)
                     inflight.append((item, fut))
                 self.metrics.queue_depth.set(len(self._queue))
                 done = self._closing and not self._queue and not inflight
@@ -293,6 +296,20 @@ class PickLogger:
                 self._tick()
             if done:
                 return
+
+    def _submit(self, frame: NDArray[Any]) -> Future[EncodedFrame]:
+        """Hand ``frame`` to the encoder; a broken pool (a worker died) is replaced once."""
+        try:
+            return self._encoder.submit(frame)
+        except (BrokenExecutor, RuntimeError) as exc:
+            log.error("pick log: encoder pool broken (%s); starting a new one", exc)
+            self._encoder = FrameEncoder(*self._encoder_args)
+        try:
+            return self._encoder.submit(frame)
+        except (BrokenExecutor, RuntimeError) as exc:
+            failed: Future[EncodedFrame] = Future()
+            failed.set_exception(exc)
+            return failed
 
     def _tick(self) -> None:
         try:
@@ -316,7 +333,7 @@ class PickLogger:
             except TimeoutError:
                 # the metadata's deadline: write the pick now, without its frame
                 self.metrics.frames_dropped.labels(serial, DropReason.LATE).inc()
-            except (ValueError, cv2.error) as exc:
+            except (ValueError, cv2.error, BrokenExecutor, RuntimeError) as exc:
                 log.error("pick %s: frame not encoded: %s", pick.pick_id, exc)
                 self.metrics.frames_dropped.labels(serial, DropReason.ENCODE_ERROR).inc()
             fut.add_done_callback(self._release_frame)

@@ -388,3 +388,34 @@ def test_metrics_exposition_passes_promtool(tmp_path: Path) -> None:
         ["promtool", "check", "metrics"], input=text, capture_output=True, check=False
     )
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_a_dead_encoder_process_costs_frames_not_the_log(tmp_path: Path) -> None:
+    import os
+    import signal
+
+    reg = CollectorRegistry()
+    rng = np.random.default_rng(18)
+    lg = PickLogger(
+        tmp_path,
+        [synth.calibration()],
+        registry=reg,
+        encoder_kind=EncoderKind.PROCESS,
+        encoder_workers=1,
+        max_frame_wait_s=5.0,
+    )
+    pool = lg._encoder._pool
+    for pid in list(pool._processes):  # type: ignore[attr-defined]
+        os.kill(pid, signal.SIGKILL)  # the pool's own worker, started by this test
+    time.sleep(0.5)
+    for i in range(4):
+        lg.log(synth.pick(i, rng))
+        time.sleep(0.3)
+    lg.close()
+    stored = list(read_picks(files(tmp_path)[0]))
+    assert [s.record.pick_id for s in stored] == [f"p{i:06d}" for i in range(4)]
+    assert all(s.complete for s in stored)
+    assert lg._encoder._pool is not pool  # a new pool took over
+    lost = metric(reg, "calwatch_pick_frames_dropped_total", camera="cam0", reason="encode_error")
+    encoded = [s for s in stored if s.record.frame.encoding == "png"]
+    assert len(encoded) + lost == 4 and len(encoded) >= 3

@@ -145,3 +145,14 @@ def test_leftovers_are_repaired_at_start_and_the_next_start_uses_a_new_file(
     new = [n for n in names if n.endswith(".mcap") and not n.startswith("picks-2025")]
     assert len(new) == 1
     assert [s.record.pick_id for s in read_picks(tmp_path / new[0])] == ["p000100"]
+
+
+def test_finished_but_not_renamed_leftover_is_only_renamed(finished: Path, tmp_path: Path) -> None:
+    leftover = tmp_path / "picks-20250101T000000Z-0007.mcap.active"
+    shutil.copy(finished, leftover)  # a crash between finish() and the rename
+    with PickLogger(tmp_path, [synth.calibration()], registry=CollectorRegistry()) as lg:
+        (report,) = lg.repaired
+    assert report.repaired is False
+    assert report.chunks == 9  # the calibration chunk and 8 picks
+    done = tmp_path / "picks-20250101T000000Z-0007.mcap"
+    assert done.read_bytes() == finished.read_bytes()
