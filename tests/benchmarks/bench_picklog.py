@@ -85,8 +85,12 @@ def encode_alone(frames: list[np.ndarray], fmt: FrameFormat, threads: int, n: in
 def logger_throughput(
     frames: list[np.ndarray], fmt: FrameFormat, kind: EncoderKind, n: int, d: Path
 ) -> tuple[float, float]:
-    """(frames per second from the first log() to the file finished, frames dropped)."""
+    """(frames per second from the first log() to the last pick written, frames dropped).
+
+    The file's finish (summary, final fsync of the whole file) is not part of the sustained
+    rate; the periodic fsync (its own thread) and every write are."""
     reg = CollectorRegistry()
+    written: list[float] = []
     lg = PickLogger(
         d,
         [calibration()],
@@ -95,12 +99,14 @@ def logger_throughput(
         encoder_kind=kind,
         max_queued_frames=n,
         max_frame_wait_s=None,
+        index_sink=lambda _: written.append(time.perf_counter()),
     )
     t = time.perf_counter()
     for i in range(n):
         lg.log(pick(i, frames[i % len(frames)]))
     lg.close()
-    fps = n / (time.perf_counter() - t)
+    assert len(written) == n
+    fps = n / (written[-1] - t)
     dropped = sum(
         s.value
         for m in reg.collect()
