@@ -15,13 +15,14 @@ from monitor.picklog.errors import (
 )
 from monitor.picklog.logger import PickIndexEntry, PickLogger
 from monitor.picklog.metrics import DropReason, PickLogMetrics
+from monitor.picklog.pickfile import FileHeader, PickFile
 from monitor.picklog.reader import StoredPick, read_picks
 from monitor.picklog.record import FrameInfo, Pick, PickOutcome, PickRecord
 from monitor.picklog.repair import RepairReport, repair_file, repair_leftovers
 from monitor.picklog.retention import Retention, apply_retention
 from monitor.picklog.schemas import Topics
 from monitor.picklog.verify import VerifyReport, verify_file
-from monitor.picklog.writer import FileHeader, PickFile, PickLogWriter, Rotation
+from monitor.picklog.writer import PickLogWriter, Rotation
 
 __all__ = [
     "CalibrationSet",

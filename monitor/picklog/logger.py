@@ -24,26 +24,19 @@ from pathlib import Path
 from typing import Any
 
 import cv2
-import numpy as np
 from numpy.typing import NDArray
 from prometheus_client import CollectorRegistry
 
-from monitor.picklog.calibration import CalibrationSet, DistortionModel
+from monitor.picklog.calibration import CalibrationSet
 from monitor.picklog.encoder import EncodedFrame, EncoderKind, FrameEncoder, FrameFormat
 from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError
+from monitor.picklog.messages import ResolvedPick, pick_messages, resolve_pick
 from monitor.picklog.metrics import DropReason, PickLogMetrics
-from monitor.picklog.record import FrameInfo, Pick, PickRecord
+from monitor.picklog.pickfile import FileHeader, software_versions
+from monitor.picklog.record import Pick
 from monitor.picklog.repair import repair_leftovers
 from monitor.picklog.retention import Retention, apply_retention
-from monitor.picklog.schemas import (
-    Topics,
-    frame_transform_message,
-    image_annotations_message,
-    image_message,
-    pose_in_frame_message,
-)
-from monitor.picklog.writer import FileHeader, PickLogWriter, Rotation, software_versions
-from registry.core.frames import FramedTransform
+from monitor.picklog.writer import PickLogWriter, Rotation
 from registry.errors import InvalidInput
 
 __all__ = ["PickIndexEntry", "PickLogger"]
@@ -66,13 +59,13 @@ class PickIndexEntry:
 
 @dataclass
 class _Item:
-    pick: Pick
-    cal: CalibrationSet
-    T_base_cam: FramedTransform
-    T_base_obj: FramedTransform
-    T_base_grasp: FramedTransform | None
+    resolved: ResolvedPick
     frame_dropped: bool
     enqueued_s: float  # time.monotonic() at log()
+
+    @property
+    def pick(self) -> Pick:
+        return self.resolved.pick
 
 
 class PickLogger:
@@ -183,33 +176,15 @@ class PickLogger:
                     f"no calibration set for camera {pick.camera_serial!r} "
                     f"(known: {', '.join(sorted(self._cals))})",
                 )
-            poses = self._poses(pick, cal)
+            resolved = resolve_pick(pick, cal)
             with self._cond:
                 if self._cals.get(pick.camera_serial) is cal:  # no calibration change meanwhile
-                    self._enqueue(pick, cal, *poses)
+                    self._enqueue(resolved)
                     return
 
-    def _poses(
-        self, pick: Pick, cal: CalibrationSet
-    ) -> tuple[FramedTransform, FramedTransform, FramedTransform | None]:
-        """``T_base_cam``, ``T_base_obj`` and ``T_base_grasp`` of ``pick`` through ``cal``."""
-        try:
-            T_base_cam = cal.T_base_cam(pick.T_base_flange)
-        except InvalidInput as exc:
-            raise InvalidPick(pick.pick_id, str(exc)) from exc
-        T_base_obj = T_base_cam @ pick.T_cam_obj
-        T_base_grasp = None if cal.T_obj_grasp is None else T_base_obj @ cal.T_obj_grasp
-        return T_base_cam, T_base_obj, T_base_grasp
-
-    def _enqueue(
-        self,
-        pick: Pick,
-        cal: CalibrationSet,
-        T_base_cam: FramedTransform,
-        T_base_obj: FramedTransform,
-        T_base_grasp: FramedTransform | None,
-    ) -> None:
+    def _enqueue(self, resolved: ResolvedPick) -> None:
         """Append to the queue (``self._cond`` held) or drop and count."""
+        pick = resolved.pick
         serial = pick.camera_serial
         if self._closing:
             raise PickLogClosed()
@@ -223,9 +198,7 @@ class PickLogger:
             self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
         elif pick.frame is not None:
             self._frames_pending += 1
-        self._queue.append(
-            _Item(pick, cal, T_base_cam, T_base_obj, T_base_grasp, drop, time.monotonic())
-        )
+        self._queue.append(_Item(resolved, drop, time.monotonic()))
         self.metrics.queue_depth.set(len(self._queue))
         self._cond.notify()
 
@@ -341,7 +314,7 @@ class PickLogger:
         if self._failed_at_ns is not None and now - self._failed_at_ns < self._retry_ns:
             self._count_lost(pick, encoded)
             return
-        messages = self._messages(item, encoded)
+        messages = pick_messages(item.resolved, encoded)
         try:
             path, seq = self._writer.write_pick(pick.time_ns, messages)
         except PickLogWriteError as exc:
@@ -387,75 +360,3 @@ class PickLogger:
         self._writer.finished.clear()
         if self._retention is not None:
             apply_retention(self.directory, self._retention, self._clock())
-
-    def _messages(self, item: _Item, encoded: EncodedFrame | None) -> list[tuple[str, bytes]]:
-        pick, cal = item.pick, item.cal
-        serial = pick.camera_serial
-        t = pick.time_ns
-        topics = [Topics.RECORD, Topics.T_CAM_OBJ, Topics.T_BASE_OBJ]
-        if item.T_base_grasp is not None:
-            topics.append(Topics.T_BASE_GRASP)
-        tfs = [item.T_base_cam, pick.T_cam_obj]
-        if pick.T_base_flange is not None:
-            tfs = [pick.T_base_flange, cal.hand_eye, pick.T_cam_obj]
-        if cal.T_obj_grasp is not None:
-            tfs.append(cal.T_obj_grasp)
-        topics += [Topics.TF] * len(tfs) + [Topics.annotations(serial)]
-        if encoded is not None:
-            topics.append(Topics.image(serial))
-            info = FrameInfo(
-                encoding=encoded.fmt.value, width_px=encoded.width_px, height_px=encoded.height_px
-            )
-        else:
-            info = FrameInfo(encoding=None, dropped=pick.frame is not None)
-        record = PickRecord(
-            pick_id=pick.pick_id,
-            time_ns=t,
-            camera_serial=serial,
-            outcome=pick.outcome,
-            uv_px=[(float(u), float(v)) for u, v in pick.uv_px],
-            P_obj=None if pick.P_obj is None else [tuple(map(float, p)) for p in pick.P_obj],
-            inliers=pick.inliers,
-            reprojection_rms_px=None
-            if np.isnan(pick.reprojection_rms_px)
-            else float(pick.reprojection_rms_px),
-            T_cam_obj=pick.T_cam_obj,
-            T_base_flange=pick.T_base_flange,
-            T_base_cam=item.T_base_cam,
-            T_base_obj=item.T_base_obj,
-            T_base_grasp=item.T_base_grasp,
-            calibration_versions=dict(cal.versions),
-            frame=info,
-            topics=topics,
-            application=dict(pick.application),
-        )
-        msgs: list[tuple[str, bytes]] = [
-            (Topics.RECORD, record.model_dump_json().encode()),
-            (Topics.T_CAM_OBJ, pose_in_frame_message(pick.T_cam_obj, t, serial)),
-            (Topics.T_BASE_OBJ, pose_in_frame_message(item.T_base_obj, t, serial)),
-        ]
-        if item.T_base_grasp is not None:
-            msgs.append((Topics.T_BASE_GRASP, pose_in_frame_message(item.T_base_grasp, t, serial)))
-        msgs += [(Topics.TF, frame_transform_message(T, t, serial)) for T in tfs]
-        msgs.append(
-            (Topics.annotations(serial), image_annotations_message(record, _reproject(pick, cal)))
-        )
-        if encoded is not None:
-            msgs.append(
-                (Topics.image(serial), image_message(encoded.data, encoded.fmt.value, t, serial))
-            )
-        return msgs
-
-
-def _reproject(pick: Pick, cal: CalibrationSet) -> list[tuple[float, float]]:
-    """Model points projected under the recorded pose and intrinsics, pixels (N, 2)."""
-    if pick.P_obj is None or len(pick.P_obj) == 0:
-        return []
-    rvec, _ = cv2.Rodrigues(pick.T_cam_obj.R)
-    tvec = pick.T_cam_obj.t.reshape(3, 1)
-    P = pick.P_obj.reshape(-1, 1, 3)
-    if cal.model is DistortionModel.FISHEYE:
-        uv, _ = cv2.fisheye.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
-    else:
-        uv, _ = cv2.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
-    return [(float(u), float(v)) for u, v in uv.reshape(-1, 2)]

@@ -18,9 +18,9 @@ from mcap.data_stream import RecordBuilder
 from mcap.records import Header
 
 from monitor.picklog.errors import CorruptMcapFile, PickLogWriteError
+from monitor.picklog.pickfile import ACTIVE_SUFFIX, FINISHED_SUFFIX, fsync_dir
 from monitor.picklog.scan import MAGIC, ScanResult, scan_file
 from monitor.picklog.summary import message_indexes, write_summary
-from monitor.picklog.writer import ACTIVE_SUFFIX, FINISHED_SUFFIX, fsync_dir
 
 __all__ = ["RepairReport", "repair_file", "repair_leftovers"]
 

@@ -1,94 +1,25 @@
-"""Crash-safe MCAP pick-log files: one chunk per pick, ``*.mcap.active`` until finished.
+"""The pick-log directory: files rotated at pick boundaries, fsync on a short timer.
 
-Layout of a file: header, metadata (``calwatch``: cell, cameras, software versions; one
-``calibration/<serial>`` record per camera with its artefact versions), one JSON attachment per
-camera with the full calibration set, then a first chunk with every schema, channel and the
-``CameraCalibration`` message of each camera, then one chunk per pick. A pick's chunk holds its
-small messages first and its frame last and is closed with ``Writer.flush()`` (mcap >= 1.6), so a
-crash tears at most the pick being written. Chunks are not compressed (PNG/JPEG are already).
-
-The file is ``<prefix>-<UTC time>-<n>.mcap.active`` while open; :meth:`PickFile.finish` writes the
-summary, fsyncs, renames it to ``.mcap`` and fsyncs the directory. :class:`PickLogWriter` rotates
-by size and duration at pick boundaries and fsyncs on a short timer.
+Files are ``<prefix>-<UTC time>-<n>.mcap.active`` while open (:mod:`monitor.picklog.pickfile`);
+rotation (by size, duration, or a new file header) finishes the file: summary, fsync, rename to
+``.mcap``, fsync of the directory.
 """
 
 from __future__ import annotations
 
-import contextlib
-import importlib.metadata as md
-import json
 import logging
-import os
-import platform
 import threading
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import BinaryIO
 
-import cv2
-import mcap
-import numpy as np
-from mcap.writer import CompressionType, Writer
-
-from monitor.picklog.calibration import CalibrationSet
 from monitor.picklog.errors import PickLogWriteError
-from monitor.picklog.schemas import Channels, Topics, camera_calibration_message, register_channels
+from monitor.picklog.pickfile import ACTIVE_SUFFIX, FileHeader, PickFile, finished_name
 
-__all__ = [
-    "ACTIVE_SUFFIX",
-    "FINISHED_SUFFIX",
-    "FileHeader",
-    "PickFile",
-    "PickLogWriter",
-    "Rotation",
-    "fsync_dir",
-    "software_versions",
-]
+__all__ = ["PickLogWriter", "Rotation"]
 
 log = logging.getLogger(__name__)
-
-ACTIVE_SUFFIX = ".mcap.active"
-FINISHED_SUFFIX = ".mcap"
-_NO_SPLIT = 1 << 40  # chunk_size: a chunk is closed by flush() only, i.e. once per pick
-
-
-def software_versions() -> dict[str, str]:
-    """Versions that go into every file's header metadata."""
-
-    def version(dist: str) -> str:
-        try:
-            return md.version(dist)
-        except md.PackageNotFoundError:
-            return "not installed"
-
-    return {
-        "calwatch": version("calwatch"),
-        "python": platform.python_version(),
-        "mcap": version("mcap"),
-        "opencv": str(cv2.__version__),
-        "numpy": str(np.__version__),
-        "host": platform.node(),
-    }
-
-
-def fsync_dir(directory: Path) -> None:
-    """fsync a directory so a rename or a new file in it survives power loss."""
-    fd = os.open(directory, os.O_RDONLY | os.O_DIRECTORY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-@dataclass(frozen=True)
-class FileHeader:
-    """What every file repeats at its start so that it stands alone."""
-
-    cell: str
-    calibrations: Mapping[str, CalibrationSet]
-    software: dict[str, str] = field(default_factory=software_versions)
 
 
 @dataclass(frozen=True)
@@ -97,119 +28,6 @@ class Rotation:
 
     max_bytes: int = 512 * 1024 * 1024
     max_duration_s: float = 3600.0
-
-
-class PickFile:
-    """One open ``*.mcap.active`` file. Not thread-safe: one writer thread owns it."""
-
-    def __init__(self, path: Path, header: FileHeader, now_ns: int) -> None:
-        self.path = path
-        self.opened_ns = now_ns
-        self.picks = 0
-        self._lock = threading.Lock()  # the syncer thread fsyncs while the writer writes
-        self._closed = False
-        self._stream: BinaryIO = open(path, "xb")  # noqa: SIM115 (closed by finish/abandon)
-        try:
-            self._writer = Writer(
-                self._stream, chunk_size=_NO_SPLIT, compression=CompressionType.NONE
-            )
-            self._writer.start(
-                profile="", library=f"calwatch picklog / mcap-python {mcap.__version__}"
-            )
-            self._write_header(header, now_ns)
-            self.sync()
-            fsync_dir(path.parent)
-        except BaseException:
-            self.abandon()
-            with contextlib.suppress(OSError):
-                path.unlink()  # holds no pick yet: leave no empty leftover behind
-            raise
-
-    def _write_header(self, header: FileHeader, now_ns: int) -> None:
-        serials = sorted(header.calibrations)
-        self._writer.add_metadata(
-            "calwatch",
-            {
-                "cell": header.cell,
-                "cameras": ",".join(serials),
-                "opened_ns": str(now_ns),
-                **{f"version.{k}": v for k, v in header.software.items()},
-            },
-        )
-        for serial in serials:
-            cal = header.calibrations[serial]
-            self._writer.add_metadata(
-                f"calibration/{serial}",
-                {"setup": cal.setup.value, "lens": cal.lens}
-                | {f"{kind}.version": str(v) for kind, v in sorted(cal.versions.items())},
-            )
-            self._writer.add_attachment(
-                create_time=now_ns,
-                log_time=now_ns,
-                name=f"calibration/{serial}.json",
-                media_type="application/json",
-                data=json.dumps(cal.to_dict(), sort_keys=True).encode(),
-            )
-        self.channels: Channels = register_channels(self._writer, serials)
-        for serial in serials:
-            self._writer.add_message(
-                self.channels[Topics.calibration(serial)],
-                log_time=now_ns,
-                data=camera_calibration_message(header.calibrations[serial], now_ns),
-                publish_time=now_ns,
-                sequence=0,
-            )
-        self._writer.flush()  # type: ignore[no-untyped-call]
-
-    @property
-    def size_bytes(self) -> int:
-        return self._stream.tell()
-
-    def write_pick(self, time_ns: int, messages: Sequence[tuple[str, bytes]], now_ns: int) -> int:
-        """Write one pick's messages (frame last) as one chunk; return its sequence number."""
-        self.picks += 1
-        for topic, data in messages:
-            self._writer.add_message(
-                self.channels[topic],
-                log_time=time_ns,
-                data=data,
-                publish_time=now_ns,
-                sequence=self.picks,
-            )
-        self._writer.flush()  # type: ignore[no-untyped-call]
-        return self.picks
-
-    def sync(self) -> None:
-        """Flush Python's buffer and fsync (writer thread)."""
-        self._stream.flush()
-        os.fsync(self._stream.fileno())
-
-    def fsync(self) -> None:
-        """fsync what the writer has flushed so far (any thread); no-op once closed."""
-        with self._lock:
-            if not self._closed:
-                os.fsync(self._stream.fileno())
-
-    def finish(self) -> Path:
-        """Write the summary, fsync, rename to ``.mcap`` and return the final path."""
-        self._writer.finish()  # type: ignore[no-untyped-call]
-        self.sync()
-        with self._lock:
-            self._closed = True
-            self._stream.close()
-        final = self.path.with_name(self.path.name.removesuffix(ACTIVE_SUFFIX) + FINISHED_SUFFIX)
-        os.replace(self.path, final)
-        fsync_dir(self.path.parent)
-        return final
-
-    def abandon(self) -> None:
-        """Close without a summary (after a write error); start-up repair finishes it."""
-        with self._lock:
-            self._closed = True
-            try:
-                self._stream.close()
-            except OSError as exc:
-                log.debug("closing abandoned %s: %s", self.path, exc)
 
 
 class PickLogWriter:
@@ -275,7 +93,7 @@ class PickLogWriter:
         while True:
             self._counter += 1
             path = self.directory / f"{self.prefix}-{stamp}-{self._counter:04d}{ACTIVE_SUFFIX}"
-            final = path.with_name(path.name.removesuffix(ACTIVE_SUFFIX) + FINISHED_SUFFIX)
+            final = finished_name(path)
             if not path.exists() and not final.exists():
                 return path
 
@@ -313,8 +131,7 @@ class PickLogWriter:
             raise PickLogWriteError(str(f.path), exc.strerror or str(exc)) from exc
         with self._state:
             self._dirty = True
-        final = f.path.with_name(f.path.name.removesuffix(ACTIVE_SUFFIX) + FINISHED_SUFFIX)
-        return final, seq
+        return finished_name(f.path), seq
 
     def _fail(self, f: PickFile) -> None:
         f.abandon()

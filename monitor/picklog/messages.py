@@ -1,0 +1,126 @@
+"""What one pick writes: its poses through the calibration, and its messages in order.
+
+:func:`resolve_pick` computes ``T_base_cam``, ``T_base_obj = T_base_cam @ T_cam_obj`` and
+``T_base_grasp = T_base_obj @ T_obj_grasp`` in the caller's thread (so a pick that can never be
+logged is refused at once); :func:`pick_messages` serializes the pick in the writer thread.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from monitor.picklog.calibration import CalibrationSet, DistortionModel
+from monitor.picklog.encoder import EncodedFrame
+from monitor.picklog.errors import InvalidPick
+from monitor.picklog.record import FrameInfo, Pick, PickRecord
+from monitor.picklog.schemas import (
+    Topics,
+    frame_transform_message,
+    image_annotations_message,
+    image_message,
+    pose_in_frame_message,
+)
+from registry.core.frames import FramedTransform
+from registry.errors import InvalidInput
+
+__all__ = ["ResolvedPick", "pick_messages", "resolve_pick"]
+
+
+@dataclass(frozen=True)
+class ResolvedPick:
+    """A pick with the calibration set it is logged through and the poses computed from it."""
+
+    pick: Pick
+    cal: CalibrationSet
+    T_base_cam: FramedTransform
+    T_base_obj: FramedTransform
+    T_base_grasp: FramedTransform | None
+
+
+def resolve_pick(pick: Pick, cal: CalibrationSet) -> ResolvedPick:
+    """Base-frame poses of ``pick`` through ``cal``; :class:`InvalidPick` when impossible."""
+    try:
+        T_base_cam = cal.T_base_cam(pick.T_base_flange)
+    except InvalidInput as exc:
+        raise InvalidPick(pick.pick_id, str(exc)) from exc
+    T_base_obj = T_base_cam @ pick.T_cam_obj
+    T_base_grasp = None if cal.T_obj_grasp is None else T_base_obj @ cal.T_obj_grasp
+    return ResolvedPick(pick, cal, T_base_cam, T_base_obj, T_base_grasp)
+
+
+def pick_messages(item: ResolvedPick, encoded: EncodedFrame | None) -> list[tuple[str, bytes]]:
+    """(topic, serialized message) of one pick, small ones first and the frame last; the record
+    lists every topic written. ``encoded`` is ``None`` when the frame was dropped or absent."""
+    pick, cal = item.pick, item.cal
+    serial = pick.camera_serial
+    t = pick.time_ns
+    topics = [Topics.RECORD, Topics.T_CAM_OBJ, Topics.T_BASE_OBJ]
+    if item.T_base_grasp is not None:
+        topics.append(Topics.T_BASE_GRASP)
+    tfs = [item.T_base_cam, pick.T_cam_obj]
+    if pick.T_base_flange is not None:
+        tfs = [pick.T_base_flange, cal.hand_eye, pick.T_cam_obj]
+    if cal.T_obj_grasp is not None:
+        tfs.append(cal.T_obj_grasp)
+    topics += [Topics.TF] * len(tfs) + [Topics.annotations(serial)]
+    if encoded is not None:
+        topics.append(Topics.image(serial))
+        info = FrameInfo(
+            encoding=encoded.fmt.value, width_px=encoded.width_px, height_px=encoded.height_px
+        )
+    else:
+        info = FrameInfo(encoding=None, dropped=pick.frame is not None)
+    record = PickRecord(
+        pick_id=pick.pick_id,
+        time_ns=t,
+        camera_serial=serial,
+        outcome=pick.outcome,
+        uv_px=[(float(u), float(v)) for u, v in pick.uv_px],
+        P_obj=None if pick.P_obj is None else [tuple(map(float, p)) for p in pick.P_obj],
+        inliers=pick.inliers,
+        reprojection_rms_px=None
+        if np.isnan(pick.reprojection_rms_px)
+        else float(pick.reprojection_rms_px),
+        T_cam_obj=pick.T_cam_obj,
+        T_base_flange=pick.T_base_flange,
+        T_base_cam=item.T_base_cam,
+        T_base_obj=item.T_base_obj,
+        T_base_grasp=item.T_base_grasp,
+        calibration_versions=dict(cal.versions),
+        frame=info,
+        topics=topics,
+        application=dict(pick.application),
+    )
+    msgs: list[tuple[str, bytes]] = [
+        (Topics.RECORD, record.model_dump_json().encode()),
+        (Topics.T_CAM_OBJ, pose_in_frame_message(pick.T_cam_obj, t, serial)),
+        (Topics.T_BASE_OBJ, pose_in_frame_message(item.T_base_obj, t, serial)),
+    ]
+    if item.T_base_grasp is not None:
+        msgs.append((Topics.T_BASE_GRASP, pose_in_frame_message(item.T_base_grasp, t, serial)))
+    msgs += [(Topics.TF, frame_transform_message(T, t, serial)) for T in tfs]
+    msgs.append(
+        (Topics.annotations(serial), image_annotations_message(record, _reproject(pick, cal)))
+    )
+    if encoded is not None:
+        msgs.append(
+            (Topics.image(serial), image_message(encoded.data, encoded.fmt.value, t, serial))
+        )
+    return msgs
+
+
+def _reproject(pick: Pick, cal: CalibrationSet) -> list[tuple[float, float]]:
+    """Model points projected under the recorded pose and intrinsics, pixels (N, 2)."""
+    if pick.P_obj is None or len(pick.P_obj) == 0:
+        return []
+    rvec, _ = cv2.Rodrigues(pick.T_cam_obj.R)
+    tvec = pick.T_cam_obj.t.reshape(3, 1)
+    P = pick.P_obj.reshape(-1, 1, 3)
+    if cal.model is DistortionModel.FISHEYE:
+        uv, _ = cv2.fisheye.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
+    else:
+        uv, _ = cv2.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
+    return [(float(u), float(v)) for u, v in uv.reshape(-1, 2)]
