@@ -156,3 +156,24 @@ def test_finished_but_not_renamed_leftover_is_only_renamed(finished: Path, tmp_p
     assert report.chunks == 9  # the calibration chunk and 8 picks
     done = tmp_path / "picks-20250101T000000Z-0007.mcap"
     assert done.read_bytes() == finished.read_bytes()
+
+
+def test_verify_reports_a_pick_missing_a_message_its_record_announces(tmp_path: Path) -> None:
+    from monitor.picklog import FileHeader, PickFile, Topics
+    from monitor.picklog.messages import pick_messages, resolve_pick
+
+    rng = np.random.default_rng(14)
+    cal = synth.calibration()
+    path = tmp_path / "handmade.mcap.active"
+    f = PickFile(path, FileHeader("c", {"cam0": cal}, {}), synth.T0_NS)
+    for i in range(3):
+        p = synth.pick(i, rng, with_frame=False)
+        msgs = pick_messages(resolve_pick(p, cal), None)
+        if i == 1:
+            msgs = [m for m in msgs if m[0] != Topics.T_BASE_OBJ]  # a writer bug, simulated
+        f.write_pick(p.time_ns, msgs, synth.T0_NS)
+    final = f.finish()
+    v = verify_file(final)
+    assert not v.ok
+    assert v.incomplete_picks == ["p000001"]
+    assert v.problems == ["1 picks miss messages their record announces"]
