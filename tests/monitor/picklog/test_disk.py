@@ -56,8 +56,14 @@ def test_disk_full_counts_errors_never_blocks_and_recovers(tmp_path: Path) -> No
             lg.log(synth.pick(i, rng))
             worst = max(worst, time.perf_counter() - t)
             time.sleep(0.005)
+
+        def accounted() -> float:
+            return metric(reg, "calwatch_picks_logged_total", camera="cam0") + metric(
+                reg, "calwatch_picks_dropped_total", camera="cam0", reason="write_error"
+            )
+
         deadline = time.monotonic() + 10
-        while lg.queue_depth and time.monotonic() < deadline:
+        while accounted() < 60 and time.monotonic() < deadline:
             time.sleep(0.02)
         assert worst < 0.05
         assert metric(reg, "calwatch_pick_log_write_errors_total") >= 1

@@ -218,16 +218,18 @@ def test_rotation_by_duration_and_size_at_pick_boundaries(tmp_path: Path) -> Non
     rng = np.random.default_rng(7)
     clock = _Clock(synth.T0_NS)
     rot = Rotation(max_bytes=10**9, max_duration_s=10.0)
+    written = threading.Semaphore(0)
     with PickLogger(
         tmp_path / "d",
         [synth.calibration()],
         registry=CollectorRegistry(),
         rotation=rot,
         clock=clock,
+        index_sink=lambda _: written.release(),
     ) as lg:
         for i in range(6):
             lg.log(synth.pick(i, rng, with_frame=False))
-            time.sleep(0.05)
+            assert written.acquire(timeout=10)  # the writer has read the clock for this pick
             clock.t += 4_000_000_000  # 4 s per pick: a new file every 3 picks
     fs = files(tmp_path / "d")
     assert [len(list(read_picks(f))) for f in fs] == [3, 3]
