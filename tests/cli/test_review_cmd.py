@@ -22,7 +22,11 @@ from tests.monitor.picklog import synth
 def good(tmp_path: Path) -> Path:
     rng = np.random.default_rng(41)
     with PickLogger(
-        tmp_path, [synth.calibration()], registry=CollectorRegistry(), max_queued_frames=50
+        tmp_path,
+        [synth.calibration()],
+        registry=CollectorRegistry(),
+        max_queued_frames=50,
+        max_frame_wait_s=None,
     ) as lg:
         for i in range(5):
             lg.log(synth.pick(i, rng))

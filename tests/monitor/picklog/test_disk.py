@@ -48,7 +48,12 @@ def test_disk_full_counts_errors_never_blocks_and_recovers(tmp_path: Path) -> No
         filler.write_bytes(b"\0" * 700_000)
         reg = CollectorRegistry()
         lg = PickLogger(
-            d, [synth.calibration()], registry=reg, retry_interval_s=0.2, max_queued_frames=64
+            d,
+            [synth.calibration()],
+            registry=reg,
+            retry_interval_s=0.2,
+            max_queued_frames=64,
+            max_frame_wait_s=None,
         )
         worst = 0.0
         for i in range(60):  # ~40 kB per noisy frame: the disk fills after a few picks
@@ -97,7 +102,12 @@ def test_torn_file_of_a_full_disk_is_repaired_at_the_next_start(tmp_path: Path) 
     with tmpfs(tmp_path / "small", "size=512k") as d:
         reg = CollectorRegistry()
         with PickLogger(
-            d, [synth.calibration()], registry=reg, retry_interval_s=60, max_queued_frames=64
+            d,
+            [synth.calibration()],
+            registry=reg,
+            retry_interval_s=60,
+            max_queued_frames=64,
+            max_frame_wait_s=None,
         ) as lg:
             for i in range(40):
                 lg.log(synth.pick(i, rng))

@@ -17,7 +17,9 @@ from tests.monitor.picklog import synth
 def make_file(d: Path, n: int, serials: tuple[str, ...] = ("cam0",)) -> Path:
     rng = np.random.default_rng(21)
     cals = [synth.calibration(s) for s in serials]
-    with PickLogger(d, cals, registry=CollectorRegistry(), max_queued_frames=100) as lg:
+    with PickLogger(
+        d, cals, registry=CollectorRegistry(), max_queued_frames=100, max_frame_wait_s=None
+    ) as lg:
         for i in range(n):
             lg.log(synth.pick(i, rng, serial=serials[i % len(serials)], with_frame=i % 4 != 3))
     (f,) = sorted(d.glob("*.mcap"))

@@ -46,7 +46,9 @@ def test_round_trip_records_poses_and_frames(tmp_path: Path) -> None:
     rng = np.random.default_rng(1)
     cal = synth.calibration()
     picks = [synth.pick(i, rng) for i in range(12)]
-    with PickLogger(tmp_path, [cal], registry=reg, max_queued_frames=100) as lg:
+    with PickLogger(
+        tmp_path, [cal], registry=reg, max_queued_frames=100, max_frame_wait_s=None
+    ) as lg:
         for p in picks:
             lg.log(p)
     (f,) = files(tmp_path)

@@ -21,7 +21,11 @@ def finished(tmp_path_factory: pytest.TempPathFactory) -> Path:
     d = tmp_path_factory.mktemp("finished")
     rng = np.random.default_rng(11)
     with PickLogger(
-        d, [synth.calibration()], registry=CollectorRegistry(), max_queued_frames=100
+        d,
+        [synth.calibration()],
+        registry=CollectorRegistry(),
+        max_queued_frames=100,
+        max_frame_wait_s=None,
     ) as lg:
         for i in range(8):
             lg.log(synth.pick(i, rng, with_frame=i % 3 != 2))
