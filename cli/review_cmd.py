@@ -11,7 +11,7 @@ from pathlib import Path
 
 import click
 
-from monitor.picklog import CorruptMcapFile, repair_file, verify_file
+from monitor.picklog import CorruptMcapFile, directory_in_use, repair_file, verify_file
 from registry.errors import CalwatchError
 
 __all__ = ["review"]
@@ -62,6 +62,15 @@ def repair_cmd(files: tuple[Path, ...], keep_name: bool, as_json: bool) -> None:
     """Repair unfinished or torn FILES in place: drop the torn tail, append a fresh summary."""
     failed = 0
     for path in files:
+        if path.name.endswith(_ACTIVE) and directory_in_use(path.parent):
+            failed += 1
+            msg = "a running pick logger is writing it (it repairs its leftovers at start-up)"
+            _emit(
+                as_json,
+                {"path": str(path), "repaired": False, "error": msg},
+                f"{path}: NOT REPAIRED: {msg}",
+            )
+            continue
         try:
             report = repair_file(path)
         except CalwatchError as exc:

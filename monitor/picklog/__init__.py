@@ -13,6 +13,7 @@ from monitor.picklog.errors import (
     PickLogError,
     PickLogWriteError,
 )
+from monitor.picklog.lock import DirectoryLock, directory_in_use
 from monitor.picklog.logger import PickIndexEntry, PickLogger
 from monitor.picklog.metrics import DropReason, PickLogMetrics
 from monitor.picklog.pickfile import FileHeader, PickFile
@@ -27,6 +28,7 @@ from monitor.picklog.writer import PickLogWriter, Rotation
 __all__ = [
     "CalibrationSet",
     "CorruptMcapFile",
+    "DirectoryLock",
     "DistortionModel",
     "DropReason",
     "EncoderKind",
@@ -54,6 +56,7 @@ __all__ = [
     "Topics",
     "VerifyReport",
     "apply_retention",
+    "directory_in_use",
     "encode_frame",
     "read_picks",
     "repair_file",

@@ -30,6 +30,7 @@ from prometheus_client import CollectorRegistry
 from monitor.picklog.calibration import CalibrationSet
 from monitor.picklog.encoder import EncodedFrame, EncoderKind, FrameEncoder, FrameFormat
 from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError
+from monitor.picklog.lock import DirectoryLock
 from monitor.picklog.messages import ResolvedPick, pick_messages, resolve_pick
 from monitor.picklog.metrics import DropReason, PickLogMetrics
 from monitor.picklog.pickfile import FileHeader, software_versions
@@ -74,7 +75,8 @@ class PickLogger:
     ``calibrations``: one :class:`CalibrationSet` per camera (by serial). ``registry``: the
     Prometheus registry to export metrics on. ``clock``: ns since the Unix epoch. ``index_sink``
     receives a :class:`PickIndexEntry` for each written pick (from the writer thread).
-    Raises :class:`PickLogWriteError` at once when ``directory`` cannot be written.
+    Raises :class:`PickLogWriteError` at once when ``directory`` cannot be written or another
+    logger writes there (one writer per directory: an advisory lock).
 
     Durability: a pick reaches the file (the page cache: safe against a process crash) within
     ``max_frame_wait_s`` of ``log()`` unless the writer is overloaded beyond its queue, and the
@@ -116,7 +118,12 @@ class PickLogger:
         self._retention = retention
         self._index_sink = index_sink
         self._check_directory()
-        self.repaired = repair_leftovers(self.directory)
+        self._lock = DirectoryLock(self.directory)
+        try:
+            self.repaired = repair_leftovers(self.directory)
+        except BaseException:
+            self._lock.release()
+            raise
         self._writer = PickLogWriter(
             self.directory,
             FileHeader(cell, dict(self._cals), software_versions()),
@@ -230,6 +237,8 @@ class PickLogger:
             self._writer.close()
         except PickLogWriteError as exc:
             self._on_write_error(exc)
+        finally:
+            self._lock.release()
         self._closed = True
 
     def __enter__(self) -> PickLogger:

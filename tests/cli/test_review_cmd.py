@@ -96,3 +96,23 @@ def test_review_needs_files() -> None:
     res = CliRunner().invoke(cli, ["review", "verify"])
     assert res.exit_code == 2
     assert "Missing argument 'FILES...'" in res.output
+
+
+def test_repair_refuses_the_open_file_of_a_running_logger(tmp_path: Path) -> None:
+    import threading
+
+    rng = np.random.default_rng(42)
+    written = threading.Event()
+    with PickLogger(
+        tmp_path,
+        [synth.calibration()],
+        registry=CollectorRegistry(),
+        index_sink=lambda _: written.set(),
+    ) as lg:
+        lg.log(synth.pick(0, rng, with_frame=False))
+        assert written.wait(10)
+        (active,) = tmp_path.glob("*.mcap.active")
+        res = CliRunner().invoke(cli, ["review", "repair", str(active)])
+        assert res.exit_code == 1
+        assert "NOT REPAIRED: a running pick logger is writing it" in res.output
+        assert active.exists()

@@ -423,3 +423,25 @@ def test_a_dead_encoder_process_costs_frames_not_the_log(tmp_path: Path) -> None
     lost = metric(reg, "calwatch_pick_frames_dropped_total", camera="cam0", reason="encode_error")
     encoded = [s for s in stored if s.record.frame.encoding == "png"]
     assert len(encoded) + lost == 4 and len(encoded) >= 3
+
+
+def test_one_logger_per_directory(tmp_path: Path) -> None:
+    from monitor.picklog import PickLogWriteError, directory_in_use
+
+    rng = np.random.default_rng(19)
+    written = threading.Event()
+    with PickLogger(
+        tmp_path,
+        [synth.calibration()],
+        registry=CollectorRegistry(),
+        index_sink=lambda _: written.set(),
+    ) as lg:
+        lg.log(synth.pick(0, rng, with_frame=False))
+        assert written.wait(10)
+        assert directory_in_use(tmp_path)
+        with pytest.raises(PickLogWriteError, match=r"another pick logger writes here \(pid \d+\)"):
+            PickLogger(tmp_path, [synth.calibration()], registry=CollectorRegistry())
+        assert files(tmp_path, "*.mcap.active")  # the first logger's open file is untouched
+    assert not directory_in_use(tmp_path)
+    with PickLogger(tmp_path, [synth.calibration()], registry=CollectorRegistry()):
+        pass
