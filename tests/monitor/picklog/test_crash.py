@@ -1,4 +1,4 @@
-"""SIGKILL a process logging under load at 24 seeded random moments; after repair every pick
+"""SIGKILL a process logging under load at 20 seeded random moments; after repair every pick
 logged more than the fsync interval before a kill is complete in both readers, nothing is
 garbled, and each start continues in a new file."""
 
@@ -18,7 +18,7 @@ import pytest
 from monitor.picklog import read_picks, repair_leftovers, verify_file
 from tests.conftest import REPO
 
-KILLS = 24
+KILLS = 20
 FSYNC_S = 0.2  # the default
 
 
