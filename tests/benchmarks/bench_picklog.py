@@ -118,12 +118,16 @@ def logger_throughput(
 
 
 def caller_latency(
-    frames: list[np.ndarray], rate_hz: float, seconds: float, d: Path
+    frames: list[np.ndarray],
+    rate_hz: float,
+    seconds: float,
+    d: Path,
+    fmt: FrameFormat = FrameFormat.PNG,
 ) -> tuple[np.ndarray, float, float]:
     """log() latencies (ms) at ``rate_hz`` with the default logger; (lat, logged, dropped)."""
     reg = CollectorRegistry()
     lat = []
-    with PickLogger(d, [calibration()], registry=reg) as lg:
+    with PickLogger(d, [calibration()], registry=reg, frame_format=fmt) as lg:
         period = 1.0 / rate_hz
         t_next = time.perf_counter()
         i = 0
@@ -199,6 +203,16 @@ def main() -> None:
             f"median {np.median(lat):.3f} ms (target <= 2), p99 {np.percentile(lat, 99):.3f} ms "
             f"(target <= 10), max {lat.max():.2f} ms; {logged:.0f} logged, {dropped:.0f} frames "
             "dropped"
+        )
+        jpg2 = encode_alone(frames, FrameFormat.JPEG, 2, n)
+        rate = 0.8 * jpg2
+        lat, logged, dropped = caller_latency(
+            frames, rate, args.seconds, root / "latj", FrameFormat.JPEG
+        )
+        print(
+            f"log() latency, JPEG, at {rate:.1f} picks/s (0.8x JPEG capacity), {len(lat)} "
+            f"calls: median {np.median(lat):.3f} ms, p99 {np.percentile(lat, 99):.3f} ms, "
+            f"max {lat.max():.2f} ms; {logged:.0f} logged, {dropped:.0f} frames dropped"
         )
         lat, logged, dropped = caller_latency(frames, 4 * png2, args.seconds / 2, root / "over")
         print(
