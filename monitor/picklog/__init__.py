@@ -17,7 +17,7 @@ from monitor.picklog.lock import DirectoryLock, directory_in_use
 from monitor.picklog.logger import PickIndexEntry, PickLogger
 from monitor.picklog.metrics import DropReason, PickLogMetrics
 from monitor.picklog.pickfile import FileHeader, PickFile
-from monitor.picklog.reader import StoredPick, read_picks
+from monitor.picklog.reader import StoredPick, find_picks, read_picks
 from monitor.picklog.record import FrameInfo, Pick, PickOutcome, PickRecord
 from monitor.picklog.repair import RepairReport, repair_file, repair_leftovers
 from monitor.picklog.retention import Retention, apply_retention
@@ -58,6 +58,7 @@ __all__ = [
     "apply_retention",
     "directory_in_use",
     "encode_frame",
+    "find_picks",
     "read_picks",
     "repair_file",
     "repair_leftovers",

@@ -23,7 +23,7 @@ from monitor.picklog.record import PickRecord
 from monitor.picklog.scan import MAGIC
 from monitor.picklog.schemas import Topics
 
-__all__ = ["StoredPick", "has_trailing_magic", "read_picks"]
+__all__ = ["StoredPick", "file_time_range", "find_picks", "has_trailing_magic", "read_picks"]
 
 
 @dataclass
@@ -104,3 +104,35 @@ def read_picks(
         raise CorruptMcapFile(str(p), f"not a readable MCAP file ({exc})") from exc
     if current is not None:
         yield current
+
+
+def file_time_range(path: Path) -> tuple[int, int] | None:
+    """``(first, last)`` message log time of a finished file from its statistics record (ns), or
+    ``None`` for a file without a summary."""
+    if not has_trailing_magic(path):
+        return None
+    try:
+        with open(path, "rb") as f:
+            summary = SeekingReader(f).get_summary()
+    except (McapError, ValueError, struct.error) as exc:
+        raise CorruptMcapFile(str(path), f"summary does not parse ({exc})") from exc
+    if summary is None or summary.statistics is None:
+        return None
+    return summary.statistics.message_start_time, summary.statistics.message_end_time
+
+
+def find_picks(
+    directory: str | Path, start_ns: int | None = None, end_ns: int | None = None
+) -> Iterator[StoredPick]:
+    """Picks with capture time in ``[start_ns, end_ns)`` across the finished files of
+    ``directory``: files outside the window are skipped by their statistics, chunks by the chunk
+    index. Files in name (= opening time) order."""
+    for path in sorted(Path(directory).glob("*.mcap")):
+        span = file_time_range(path)
+        if span is not None:
+            first, last = span
+            if (end_ns is not None and first >= end_ns) or (
+                start_ns is not None and last < start_ns
+            ):
+                continue
+        yield from read_picks(path, start_ns, end_ns)

@@ -445,3 +445,41 @@ def test_one_logger_per_directory(tmp_path: Path) -> None:
     assert not directory_in_use(tmp_path)
     with PickLogger(tmp_path, [synth.calibration()], registry=CollectorRegistry()):
         pass
+
+
+def test_find_picks_across_files_by_time_window(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from monitor.picklog import find_picks, reader
+
+    rng = np.random.default_rng(20)
+    clock = _Clock(synth.T0_NS)
+    written = threading.Semaphore(0)
+    with PickLogger(
+        tmp_path,
+        [synth.calibration()],
+        registry=CollectorRegistry(),
+        clock=clock,
+        rotation=Rotation(max_duration_s=0.05),
+        index_sink=lambda _: written.release(),
+    ) as lg:
+        for i in range(30):
+            lg.log(synth.pick(i, rng, with_frame=False))  # capture times 10 ms apart
+            assert written.acquire(timeout=10)
+            clock.t += 10_000_000  # the writer's clock keeps pace: a new file every 5 picks
+    fs = files(tmp_path)
+    assert len(fs) == 6
+    assert reader.file_time_range(fs[1]) == (synth.T0_NS + 50_000_000, synth.T0_NS + 90_000_000)
+    opened: list[Path] = []
+    real = reader.read_picks
+
+    def spy(path: Path, *args: int | None) -> object:
+        opened.append(Path(path))
+        return real(path, *args)
+
+    monkeypatch.setattr(reader, "read_picks", spy)
+    t = [synth.T0_NS + i * 10_000_000 for i in range(30)]
+    got = [s.record.pick_id for s in find_picks(tmp_path, t[4], t[14])]
+    assert got == [f"p{i:06d}" for i in range(4, 14)]
+    assert opened == fs[:3]  # files 3..5 were skipped by their statistics
+    assert list(find_picks(tmp_path, t[29] + 1)) == []
