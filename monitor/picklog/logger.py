@@ -13,6 +13,7 @@ a new file after ``retry_interval_s``: the pick cycle never hangs on the log.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -135,7 +136,12 @@ class PickLogger:
         self._cell = cell
         self._fsync_s = fsync_interval_s
         self._encoder_args = (frame_format, encoder_kind, encoder_workers, jpeg_quality)
-        self._encoder = FrameEncoder(*self._encoder_args)
+        try:
+            self._encoder = FrameEncoder(*self._encoder_args)
+        except BaseException:
+            self._writer.close()
+            self._lock.release()
+            raise
         self._cond = threading.Condition()
         self._queue: deque[_Item | FileHeader] = deque()
         self._frames_pending = 0
@@ -203,6 +209,8 @@ class PickLogger:
         drop = pick.frame is not None and self._frames_pending >= self._max_frames
         if drop:
             self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
+            # keep no reference: a queue of dropped 5 MP frames would hold gigabytes
+            resolved = dataclasses.replace(resolved, pick=dataclasses.replace(pick, frame=None))
         elif pick.frame is not None:
             self._frames_pending += 1
         self._queue.append(_Item(resolved, drop, time.monotonic()))
@@ -323,7 +331,7 @@ class PickLogger:
         if self._failed_at_ns is not None and now - self._failed_at_ns < self._retry_ns:
             self._count_lost(pick, encoded)
             return
-        messages = pick_messages(item.resolved, encoded)
+        messages = pick_messages(item.resolved, encoded, frame_dropped=item.frame_dropped)
         try:
             path, seq = self._writer.write_pick(pick.time_ns, messages)
         except PickLogWriteError as exc:

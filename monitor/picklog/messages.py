@@ -51,9 +51,12 @@ def resolve_pick(pick: Pick, cal: CalibrationSet) -> ResolvedPick:
     return ResolvedPick(pick, cal, T_base_cam, T_base_obj, T_base_grasp)
 
 
-def pick_messages(item: ResolvedPick, encoded: EncodedFrame | None) -> list[tuple[str, bytes]]:
+def pick_messages(
+    item: ResolvedPick, encoded: EncodedFrame | None, *, frame_dropped: bool = False
+) -> list[tuple[str, bytes]]:
     """(topic, serialized message) of one pick, small ones first and the frame last; the record
-    lists every topic written. ``encoded`` is ``None`` when the frame was dropped or absent."""
+    lists every topic written. ``encoded`` is ``None`` when the frame was dropped or absent;
+    ``frame_dropped`` says the logger dropped it before it reached the writer."""
     pick, cal = item.pick, item.cal
     serial = pick.camera_serial
     t = pick.time_ns
@@ -72,7 +75,7 @@ def pick_messages(item: ResolvedPick, encoded: EncodedFrame | None) -> list[tupl
             encoding=encoded.fmt.value, width_px=encoded.width_px, height_px=encoded.height_px
         )
     else:
-        info = FrameInfo(encoding=None, dropped=pick.frame is not None)
+        info = FrameInfo(encoding=None, dropped=frame_dropped or pick.frame is not None)
     record = PickRecord(
         pick_id=pick.pick_id,
         time_ns=t,

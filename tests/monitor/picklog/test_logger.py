@@ -28,6 +28,7 @@ from monitor.picklog import (
     verify_file,
 )
 from monitor.picklog.encoder import EncodedFrame, FrameEncoder
+from monitor.picklog.pickfile import FileHeader
 from registry.core.frames import FramedTransform
 from tests.monitor.picklog import synth
 
@@ -195,6 +196,9 @@ def test_overload_drops_frames_first_keeps_metadata_and_counts(tmp_path: Path) -
     assert metric(reg, "calwatch_pick_frames_dropped_total", camera="cam0", reason="overload") >= 27
     dropped_picks = metric(reg, "calwatch_picks_dropped_total", camera="cam0", reason="overload")
     assert dropped_picks >= 30 - 20 - 3  # queue of 20 records plus what the writer holds
+    with lg._cond:  # queued picks whose frame was dropped hold no reference to it (memory)
+        queued = [it for it in lg._queue if not isinstance(it, FileHeader)]
+        assert queued and all(it.pick.frame is None for it in queued if it.frame_dropped)
     gate.set()
     lg.close()
     logged = metric(reg, "calwatch_picks_logged_total", camera="cam0")
