@@ -20,6 +20,19 @@ __all__ = ["cli", "main"]
 # "module:attribute" of each top-level command, in the order `calwatch --help` lists them.
 # Imported lazily only to keep the list in one place; every entry must exist.
 COMMANDS: list[str] = [
+    "cli.calibrate_cmd:calibrate",
+    "cli.sim_cmd:sim",
+    "cli.db_cmd:db",
+    "cli.register_cmd:register",
+    "cli.registry_cmds:list_cmd",
+    "cli.registry_cmds:show",
+    "cli.registry_cmds:history",
+    "cli.registry_cmds:activate",
+    "cli.registry_cmds:rollback",
+    "cli.registry_cmds:diff",
+    "cli.registry_cmds:export",
+    "cli.registry_cmds:active",
+    "cli.registry_cmds:status",
     "cli.review_cmd:review",
 ]
 
