@@ -34,6 +34,7 @@ COMMANDS: list[str] = [
     "cli.registry_cmds:export",
     "cli.registry_cmds:active",
     "cli.registry_cmds:status",
+    "cli.review_cmd:review",
 ]
 
 

@@ -1,0 +1,66 @@
+"""The pick log: every pick's inputs to crash-safe, Foxglove-native MCAP, and file-level review.
+
+``PickLogger`` (in-process API) -> encoder pool -> ``PickLogWriter`` (one chunk per pick,
+``*.mcap.active`` until finished) ; ``repair_file`` / ``verify_file`` / ``read_picks`` for review.
+"""
+
+from monitor.picklog.calibration import CalibrationSet, DistortionModel, HandEyeSetup
+from monitor.picklog.encoder import EncoderKind, FrameEncoder, FrameFormat, encode_frame
+from monitor.picklog.errors import (
+    CorruptMcapFile,
+    InvalidPick,
+    PickLogClosed,
+    PickLogError,
+    PickLogWriteError,
+)
+from monitor.picklog.lock import DirectoryLock, directory_in_use
+from monitor.picklog.logger import PickIndexEntry, PickLogger
+from monitor.picklog.metrics import DropReason, PickLogMetrics
+from monitor.picklog.pickfile import FileHeader, PickFile
+from monitor.picklog.reader import StoredPick, find_picks, read_picks
+from monitor.picklog.record import FrameInfo, Pick, PickOutcome, PickRecord
+from monitor.picklog.repair import RepairReport, repair_file, repair_leftovers
+from monitor.picklog.retention import Retention, apply_retention
+from monitor.picklog.schemas import Topics
+from monitor.picklog.verify import VerifyReport, verify_file
+from monitor.picklog.writer import PickLogWriter, Rotation
+
+__all__ = [
+    "CalibrationSet",
+    "CorruptMcapFile",
+    "DirectoryLock",
+    "DistortionModel",
+    "DropReason",
+    "EncoderKind",
+    "FileHeader",
+    "FrameEncoder",
+    "FrameFormat",
+    "FrameInfo",
+    "HandEyeSetup",
+    "InvalidPick",
+    "Pick",
+    "PickFile",
+    "PickIndexEntry",
+    "PickLogClosed",
+    "PickLogError",
+    "PickLogMetrics",
+    "PickLogWriteError",
+    "PickLogWriter",
+    "PickLogger",
+    "PickOutcome",
+    "PickRecord",
+    "RepairReport",
+    "Retention",
+    "Rotation",
+    "StoredPick",
+    "Topics",
+    "VerifyReport",
+    "apply_retention",
+    "directory_in_use",
+    "encode_frame",
+    "find_picks",
+    "read_picks",
+    "repair_file",
+    "repair_leftovers",
+    "verify_file",
+]
