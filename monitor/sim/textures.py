@@ -9,7 +9,7 @@ legacy ChArUco pattern and marker placement agree with what the detector expects
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,35 +25,45 @@ from registry.core.targets import (
     marker_bits,
 )
 
-__all__ = ["PlateTexture", "TargetTexture", "make_plate_texture", "make_texture"]
+__all__ = ["BLACK", "NONE", "PlateTexture", "TargetTexture", "make_plate_texture", "make_texture"]
 
 Arr = NDArray[np.floating[Any]]
 
 
+NONE = -2
+"""Cell code: white (no square, no marker)."""
+BLACK = -1
+"""Cell code: a black chess square."""
+
+
 @dataclass(frozen=True, eq=False)
 class TargetTexture:
-    """A printed planar target: white plate, optional chess squares, optional marker lattice.
+    """A printed planar target: a white plate and one lattice of cells.
 
-    ``extent`` (x0, x1, y0, y1) m is the white plate. Squares: origin ``sq_origin`` (x, y) m,
-    side ``sq_m``, ``sq_black`` (ny, nx) bool. Markers on a lattice: origin ``mk_origin``, period
-    ``mk_period`` m, offset ``mk_offset`` m of the marker inside its cell, side ``mk_side`` m,
-    ``mk_index`` (ny, nx) int (-1: none), ``mk_bits`` (K, C, C) 0/1 cells incl. border.
+    ``extent`` (x0, x1, y0, y1) m is the white plate. The lattice has origin ``origin`` (x, y) m
+    and square cells of ``period`` m; ``code`` (ny, nx) int says per cell: ``BLACK`` (a black
+    chess square), ``NONE`` (white) or ``k >= 0`` (marker ``k`` of ``bits``, side ``side`` m,
+    ``offset`` m in from the cell's corner). ``bits`` (K, C, C) 0/1 marker cells incl. border.
     ``y_up``: the spec's frame has y up (single marker), so y is negated before the lookup.
     ``front_is_minus_z``: the printed side faces -z (boards) or +z (single marker).
     """
 
     extent: tuple[float, float, float, float]
-    sq_origin: tuple[float, float] = (0.0, 0.0)
-    sq_m: float = 0.0
-    sq_black: NDArray[np.bool_] | None = None
-    mk_origin: tuple[float, float] = (0.0, 0.0)
-    mk_period: float = 0.0
-    mk_offset: float = 0.0
-    mk_side: float = 0.0
-    mk_index: NDArray[np.int64] | None = None
-    mk_bits: NDArray[np.uint8] | None = None
+    origin: tuple[float, float]
+    period: float
+    code: NDArray[np.int32]
+    bits: NDArray[np.uint8] | None = None
+    side: float = 0.0
+    offset: float = 0.0
     y_up: bool = False
     front_is_minus_z: bool = True
+    _padded: NDArray[np.int32] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # A border of NONE cells: clipped indices land on it, no bounds masks needed.
+        object.__setattr__(
+            self, "_padded", np.pad(self.code.astype(np.int32), 1, constant_values=NONE)
+        )
 
     def inside(self, x: Arr, y: Arr) -> NDArray[np.bool_]:
         """Whether plane points (N,) lie on the plate."""
@@ -65,30 +75,26 @@ class TargetTexture:
         """Reflectance (N,) in [0, 1] at plane points x, y (N,) m on the plate."""
         if self.y_up:
             y = -y
-        val = np.ones(x.shape, dtype=x.dtype)
-        if self.sq_black is not None:
-            ny, nx = self.sq_black.shape
-            i = np.floor((x - self.sq_origin[0]) / self.sq_m).astype(np.int32)
-            j = np.floor((y - self.sq_origin[1]) / self.sq_m).astype(np.int32)
-            ok = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
-            black = ok & self.sq_black[np.clip(j, 0, ny - 1), np.clip(i, 0, nx - 1)]
-            val[black] = 0.0
-        if self.mk_index is not None and self.mk_bits is not None:
-            ny, nx = self.mk_index.shape
-            cells = self.mk_bits.shape[1]
-            lx = x - self.mk_origin[0]
-            ly = y - self.mk_origin[1]
-            i = np.floor(lx / self.mk_period).astype(np.int32)
-            j = np.floor(ly / self.mk_period).astype(np.int32)
-            ok = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
-            k = np.where(ok, self.mk_index[np.clip(j, 0, ny - 1), np.clip(i, 0, nx - 1)], -1)
-            cx = (lx - i * self.mk_period - self.mk_offset) * (cells / self.mk_side)
-            cy = (ly - j * self.mk_period - self.mk_offset) * (cells / self.mk_side)
-            hit = (k >= 0) & (cx >= 0) & (cx < cells) & (cy >= 0) & (cy < cells)
-            ci = np.clip(np.floor(cx).astype(np.int32), 0, cells - 1)
-            cj = np.clip(np.floor(cy).astype(np.int32), 0, cells - 1)
-            bits = self.mk_bits[np.clip(k, 0, None), cj, ci]
-            val = np.where(hit, bits.astype(x.dtype), val)
+        ny, nx = self.code.shape
+        inv = 1.0 / self.period
+        fx = (x - self.origin[0]) * inv
+        fy = (y - self.origin[1]) * inv
+        i = np.floor(fx)
+        j = np.floor(fy)
+        ii = np.clip(i, -1, nx).astype(np.int32) + 1
+        jj = np.clip(j, -1, ny).astype(np.int32) + 1
+        code = self._padded[jj, ii]
+        val: Arr = (code != BLACK).astype(x.dtype)
+        if self.bits is not None:
+            cells = self.bits.shape[1]
+            scale = self.period * cells / self.side
+            shift = self.offset * cells / self.side
+            cx = (fx - i) * scale - shift
+            cy = (fy - j) * scale - shift
+            hit = np.flatnonzero((code >= 0) & (cx >= 0) & (cx < cells) & (cy >= 0) & (cy < cells))
+            if hit.size:
+                k = code[hit]
+                val[hit] = self.bits[k, cy[hit].astype(np.int32), cx[hit].astype(np.int32)]
         return val
 
 
@@ -132,11 +138,12 @@ def make_texture(spec: TargetSpec) -> TargetTexture:
     if isinstance(spec, ChessboardSpec):
         sq = spec.square_m
         j, i = np.mgrid[0 : spec.rows + 1, 0 : spec.cols + 1]
+        code = np.where((i + j) % 2 == 0, BLACK, NONE).astype(np.int32)
         return TargetTexture(
             extent=(-2 * sq, (spec.cols + 1) * sq, -2 * sq, (spec.rows + 1) * sq),
-            sq_origin=(-sq, -sq),
-            sq_m=sq,
-            sq_black=(i + j) % 2 == 0,
+            origin=(-sq, -sq),
+            period=sq,
+            code=code,
         )
     if isinstance(spec, CharucoSpec):
         return _charuco_texture(spec)
@@ -145,14 +152,15 @@ def make_texture(spec: TargetSpec) -> TargetTexture:
         w = spec.cols * p - spec.separation_m
         h = spec.rows * p - spec.separation_m
         mg = max(spec.separation_m, 0.25 * spec.marker_m)
-        ids = np.arange(spec.cols * spec.rows, dtype=np.int64).reshape(spec.rows, spec.cols)
+        ids = np.arange(spec.cols * spec.rows, dtype=np.int32).reshape(spec.rows, spec.cols)
         bits = np.stack([marker_bits(spec.dictionary, m) for m in spec.marker_ids])
         return TargetTexture(
             extent=(-mg, w + mg, -mg, h + mg),
-            mk_period=p,
-            mk_side=spec.marker_m,
-            mk_index=ids,
-            mk_bits=bits,
+            origin=(0.0, 0.0),
+            period=p,
+            code=ids,
+            bits=bits,
+            side=spec.marker_m,
         )
     return _single_texture(spec)
 
@@ -161,22 +169,20 @@ def _charuco_texture(spec: CharucoSpec) -> TargetTexture:
     sq = spec.square_m
     board = make_board(spec)
     ids = np.asarray(board.getIds(), dtype=np.int64).ravel()
-    index = np.full((spec.squares_y, spec.squares_x), -1, dtype=np.int64)
+    code = np.full((spec.squares_y, spec.squares_x), BLACK, dtype=np.int32)
     for k, quad in enumerate(board.getObjPoints()):
-        c = np.asarray(quad, np.float64).reshape(4, 2 + 1)[:, :2].mean(axis=0)
-        index[int(c[1] // sq), int(c[0] // sq)] = k
+        c = np.asarray(quad, np.float64).reshape(4, 3)[:, :2].mean(axis=0)
+        code[int(c[1] // sq), int(c[0] // sq)] = k
     bits = np.stack([marker_bits(spec.dictionary, int(m)) for m in ids])
     mg = 0.5 * sq
     return TargetTexture(
         extent=(-mg, spec.squares_x * sq + mg, -mg, spec.squares_y * sq + mg),
-        sq_origin=(0.0, 0.0),
-        sq_m=sq,
-        sq_black=index < 0,
-        mk_period=sq,
-        mk_offset=(sq - spec.marker_m) / 2,
-        mk_side=spec.marker_m,
-        mk_index=index,
-        mk_bits=bits,
+        origin=(0.0, 0.0),
+        period=sq,
+        code=code,
+        bits=bits,
+        side=spec.marker_m,
+        offset=(sq - spec.marker_m) / 2,
     )
 
 
@@ -185,11 +191,11 @@ def _single_texture(spec: ArucoSpec) -> TargetTexture:
     mg = 0.3 * s
     return TargetTexture(
         extent=(-s / 2 - mg, s / 2 + mg, -s / 2 - mg, s / 2 + mg),
-        mk_origin=(-s / 2, -s / 2),
-        mk_period=2 * s,
-        mk_side=s,
-        mk_index=np.zeros((1, 1), dtype=np.int64),
-        mk_bits=marker_bits(spec.dictionary, spec.marker_id)[None],
+        origin=(-s / 2, -s / 2),
+        period=2 * s,
+        code=np.zeros((1, 1), dtype=np.int32),
+        bits=marker_bits(spec.dictionary, spec.marker_id)[None],
+        side=s,
         y_up=True,
         front_is_minus_z=False,
     )
