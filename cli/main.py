@@ -33,6 +33,7 @@ COMMANDS: list[str] = [
     "cli.registry_cmds:export",
     "cli.registry_cmds:active",
     "cli.registry_cmds:status",
+    "cli.monitor_cmd:monitor",
 ]
 
 

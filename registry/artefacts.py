@@ -217,13 +217,16 @@ class GraspPayload(BaseModel):
 
 class FiducialReferencePayload(BaseModel):
     """``T_base_fid`` measured at commissioning; eye-in-hand adds the check pose
-    ``T_base_flange`` (the robot pose the check is taken from)."""
+    ``T_base_flange`` (the robot pose the check is taken from). ``covariance``: (6, 6)
+    row-major covariance of ``(dtheta rad, dt m)`` of ``T_base_fid`` in ``base`` (the
+    convention of :mod:`registry.core.fiducial_measurement`), so checks test drift per axis."""
 
     model_config = _FROZEN
     kind: Literal[ArtefactKind.FIDUCIAL_REFERENCE] = ArtefactKind.FIDUCIAL_REFERENCE
     transform: Transform
     fiducial_spec: str
     check_pose: Transform | None = None
+    covariance: tuple[tuple[float, ...], ...] | None = None
 
     @model_validator(mode="after")
     def _frames(self) -> FiducialReferencePayload:
@@ -232,6 +235,12 @@ class FiducialReferencePayload(BaseModel):
         cp = self.check_pose
         if cp is not None and (cp.parent, cp.child) != ("base", "flange"):
             raise InvalidArtefact(f"a check pose is T_base_flange, got {cp.name}")
+        if self.covariance is not None:
+            C = np.array(self.covariance, dtype=np.float64)
+            if C.shape != (6, 6) or not np.all(np.isfinite(C)) or not np.allclose(C, C.T):
+                raise InvalidArtefact(
+                    f"fiducial covariance must be a finite symmetric 6x6, got shape {C.shape}"
+                )
         return self
 
 

@@ -1,0 +1,117 @@
+"""Opening a configured camera: the frame source behind its URI, and the robot pose source.
+
+``opencv:<index|device path|file pattern|GStreamer pipeline>`` is an OpenCV ``VideoCapture``
+(a pipeline is recognised by its ``!``), ``files:<glob>`` image files, ``sim:<scenario>[:seed]``
+the virtual cell (which also reports the robot pose). Every source is a context manager.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass
+from types import TracebackType
+
+import cv2
+import numpy as np
+
+from monitor.sim.cell import VirtualCamera, VirtualCell, VirtualRobot
+from monitor.sim.scenarios import make_scenario
+from monitor.sources import (
+    CameraUnavailable,
+    Clock,
+    Frame,
+    FrameSource,
+    RobotPoseSource,
+    open_frame_source,
+)
+
+__all__ = ["CameraHandle", "OpenCvSource", "open_camera"]
+
+log = logging.getLogger(__name__)
+
+
+class OpenCvSource:
+    """Frames from an OpenCV ``VideoCapture``, opened lazily and re-opened after a failure.
+
+    ``target``: a device index (``"0"``), a device path or file pattern (``/dev/video0``,
+    ``frames/%03d.png``), or a GStreamer pipeline (contains ``!``, opened with CAP_GSTREAMER).
+    """
+
+    def __init__(self, target: str, clock: Clock) -> None:
+        self.target = target
+        self._clock = clock
+        self._cap: cv2.VideoCapture | None = None
+        self._lock = threading.Lock()
+
+    @property
+    def name(self) -> str:
+        return f"opencv:{self.target}"
+
+    def _open(self) -> cv2.VideoCapture:
+        if self.target.isdigit():
+            cap = cv2.VideoCapture(int(self.target))
+        elif "!" in self.target:
+            cap = cv2.VideoCapture(self.target, cv2.CAP_GSTREAMER)
+        else:
+            cap = cv2.VideoCapture(self.target)
+        if not cap.isOpened():
+            cap.release()
+            raise CameraUnavailable(self.name, "VideoCapture cannot open it")
+        return cap
+
+    def grab(self) -> Frame:
+        """The next frame, grey; raises CameraUnavailable when the device gives none."""
+        with self._lock:
+            if self._cap is None:
+                self._cap = self._open()
+            ok, img = self._cap.read()
+            if not ok or img is None:
+                self._cap.release()
+                self._cap = None  # re-open at the next grab (unplugged and plugged back)
+                raise CameraUnavailable(self.name, "VideoCapture returned no frame")
+            stamp = int(self._clock())
+        if img.ndim == 3:
+            img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        return Frame(np.ascontiguousarray(img, dtype=np.uint8), stamp, self.name)
+
+    def close(self) -> None:
+        with self._lock:
+            if self._cap is not None:
+                self._cap.release()
+                self._cap = None
+
+
+@dataclass
+class CameraHandle:
+    """An opened camera: its frames, the robot pose source (virtual cell only), the cell."""
+
+    frames: FrameSource
+    robot: RobotPoseSource | None = None
+    cell: VirtualCell | None = None
+
+    def close(self) -> None:
+        if isinstance(self.frames, OpenCvSource):
+            self.frames.close()
+
+    def __enter__(self) -> CameraHandle:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def open_camera(uri: str, clock: Clock, *, serial: str, fiducial: str) -> CameraHandle:
+    """The source of ``uri`` for camera ``serial`` (``fiducial``: what a sim cell draws)."""
+    kind, _, rest = uri.partition(":")
+    if kind == "opencv":
+        return CameraHandle(OpenCvSource(rest, clock))
+    if kind == "sim":
+        cell = make_scenario(rest, serial=serial, fiducial=fiducial, clock=clock)
+        return CameraHandle(VirtualCamera(cell), VirtualRobot(cell), cell)
+    return CameraHandle(open_frame_source(uri, clock))

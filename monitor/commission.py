@@ -1,0 +1,121 @@
+"""Commissioning: measure the fiducial in the base frame through the active calibration set and
+register it as a ``fiducial-reference`` artefact (lineage: the intrinsics + hand-eye versions).
+
+The reference stores its covariance, so checks test drift per axis; its residuals state the
+worst-axis 1-sigma (mm, deg). The noise floor a check of ``frames_per_check`` frames will have
+is predicted from it, and thresholds below that floor are reported here, not discovered later
+as false alarms.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+from monitor.calibration import load_snapshot
+from monitor.capture import CameraHandle
+from monitor.config import CameraConfig
+from registry.artefacts import (
+    Artefact,
+    ArtefactKind,
+    FiducialReferencePayload,
+    FiducialReferenceResiduals,
+    Lineage,
+    StreamKey,
+)
+from registry.core.drift import (
+    NoiseFloor,
+    ThresholdWarning,
+    noise_floor,
+    predict_check_cov,
+    threshold_warnings,
+)
+from registry.core.fiducial_check import base_from_camera, measure_in_base
+from registry.core.fiducial_measurement import FiducialMeasurement
+from registry.errors import InvalidInput, RegistryRefused
+from registry.history import RegisterResult
+from registry.store import Registry
+
+__all__ = ["Commissioned", "NotCalibrated", "commission", "predicted_floor"]
+
+log = logging.getLogger(__name__)
+
+
+class NotCalibrated(RegistryRefused):
+    """Commissioning needs an active intrinsics and hand-eye for the camera."""
+
+    def __init__(self, camera: str, lens: str, missing: str) -> None:
+        self.camera = camera
+        self.lens = lens
+        self.missing = missing
+        super().__init__(
+            f"camera {camera} lens {lens} has no active {missing}: register and activate it "
+            "before commissioning the fiducial"
+        )
+
+
+@dataclass(frozen=True)
+class Commissioned:
+    """The registered reference, its measurement, the predicted check floor and warnings."""
+
+    result: RegisterResult
+    measurement: FiducialMeasurement
+    floor: NoiseFloor
+    warnings: list[ThresholdWarning]
+
+
+def predicted_floor(cfg: CameraConfig, reference: FiducialMeasurement) -> NoiseFloor:
+    """Noise floor of a check of ``cfg.frames_per_check`` frames against ``reference``."""
+    return noise_floor(predict_check_cov(reference, cfg.frames_per_check), cfg.thresholds())
+
+
+def commission(
+    cfg: CameraConfig,
+    camera: CameraHandle,
+    registry: Registry,
+    now_ns: int,
+    *,
+    frames: int = 20,
+    reason: str = "commissioning",
+) -> Commissioned:
+    """Measure ``T_base_fid`` from ``frames`` frames and register it (activated)."""
+    if frames < 2:
+        raise InvalidInput(f"--frames {frames}: commissioning needs at least 2 frames")
+    snap = load_snapshot(registry, cfg.serial, cfg.lens, now_ns)
+    if snap.intrinsics is None or snap.intrinsics_version is None:
+        raise NotCalibrated(cfg.serial, cfg.lens, "intrinsics")
+    if snap.hand_eye is None or snap.hand_eye_version is None:
+        raise NotCalibrated(cfg.serial, cfg.lens, "hand-eye")
+    T_base_flange = None
+    if snap.hand_eye.parent == "flange":
+        if camera.robot is not None:
+            T_base_flange = camera.robot.current_pose().T_base_flange
+        else:
+            T_base_flange = cfg.T_base_flange()
+    T_base_cam = base_from_camera(snap.hand_eye, T_base_flange)
+    images = [camera.frames.grab().image for _ in range(frames)]
+    m = measure_in_base(images, cfg.marker(), snap.intrinsics, T_base_cam)
+    artefact = Artefact(
+        key=StreamKey(kind=ArtefactKind.FIDUCIAL_REFERENCE, camera=cfg.serial, lens=cfg.lens),
+        payload=FiducialReferencePayload(
+            transform=m.T,
+            fiducial_spec=cfg.fiducial,
+            check_pose=T_base_flange,
+            covariance=tuple(tuple(float(x) for x in row) for row in m.cov),
+        ),
+        residuals=FiducialReferenceResiduals(
+            noise_translation_mm=1000.0 * float(m.translation_sigma_m[-1]),
+            noise_rotation_deg=math.degrees(float(m.rotation_sigma_rad[-1])),
+            frames_used=m.n_frames,
+        ),
+        lineage=Lineage(
+            intrinsics_version=snap.intrinsics_version, hand_eye_version=snap.hand_eye_version
+        ),
+    )
+    result = registry.register(artefact, reason=reason)
+    floor = predicted_floor(cfg, m)
+    warnings = threshold_warnings(cfg.thresholds(), floor)
+    for w in warnings:
+        log.warning("camera %s: %s", cfg.serial, w.message)
+    return Commissioned(result, m, floor, warnings)

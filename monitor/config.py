@@ -1,0 +1,271 @@
+"""Monitor and daemon configuration: TOML sections ``[monitor]`` and ``[daemon]``.
+
+Precedence, highest first: environment (``CALWATCH_MONITOR_<KEY>``, ``CALWATCH_DAEMON_<KEY>``;
+lists and tables as JSON), the config file's section, defaults. Unknown keys are refused; a
+config file that is named but missing is an error, never silent defaults.
+
+A camera (``[[monitor.cameras]]``) names its registry key (``serial``, ``lens``), its frame
+source URI (``opencv:<index|device|pipeline>``, ``files:<glob>``, ``sim:<scenario>``), its
+fiducial spec (``aruco:DICT_5X5_250:<id>:<side_m>``), frames per check, drift thresholds (mm,
+deg) and, eye-in-hand, the robot check pose ``T_base_flange`` (``check_pose`` in
+``check_pose_format`` and ``check_pose_units``). Shifts (``[[monitor.shifts]]``) are cron
+expressions read in the explicit IANA ``timezone``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+import zoneinfo
+from pathlib import Path
+from typing import Annotated, TypeVar
+
+import numpy as np
+from apscheduler.triggers.cron import CronTrigger
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SecretStr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    TomlConfigSettingsSource,
+)
+
+from registry.artefacts import describe_validation_error
+from registry.core.drift import DriftThresholds
+from registry.core.fiducial import MarkerFiducial
+from registry.core.frames import FramedTransform
+from registry.core.poses import PoseFormat, T_from_pose
+from registry.core.targets import ArucoSpec, parse_target_spec
+from registry.errors import CalwatchError, InvalidInput
+
+__all__ = [
+    "CameraConfig",
+    "DaemonSettings",
+    "MonitorSettings",
+    "ShiftConfig",
+    "load_section",
+    "parse_fiducial",
+]
+
+_TOKEN = r"^[A-Za-z0-9][A-Za-z0-9._+-]*$"
+_STRICT = ConfigDict(extra="forbid", frozen=True)
+
+
+def parse_fiducial(spec: str) -> MarkerFiducial:
+    """A single-marker fiducial from ``aruco:DICT:ID:SIDE_M``; raises InvalidInput otherwise."""
+    target = parse_target_spec(spec)
+    if not isinstance(target, ArucoSpec):
+        raise InvalidInput(
+            f"fiducial {spec!r}: expected a single ArUco marker aruco:DICT_5X5_250:<id>:<side_m>"
+        )
+    return MarkerFiducial(target.dictionary, target.marker_id, target.side_m)
+
+
+class CameraConfig(BaseModel):
+    """One monitored camera (``[[monitor.cameras]]``)."""
+
+    model_config = _STRICT
+    serial: str = Field(pattern=_TOKEN, description="camera serial (registry key)")
+    lens: str = Field(pattern=_TOKEN, description="lens and its fixed settings (registry key)")
+    source: str = Field(
+        description="frame source: opencv:<index|device|pipeline>, files:<glob>, sim:<scenario>"
+    )
+    fiducial: str = Field(description="fiducial spec, e.g. aruco:DICT_5X5_250:7:0.100")
+    frames_per_check: int = Field(5, ge=1, le=100, description="frames grabbed per check")
+    warn_mm: float = Field(0.5, gt=0, description="translation drift warn threshold, mm")
+    alarm_mm: float = Field(1.0, gt=0, description="translation drift alarm threshold, mm")
+    warn_deg: float = Field(0.05, gt=0, description="rotation drift warn threshold, deg")
+    alarm_deg: float = Field(0.1, gt=0, description="rotation drift alarm threshold, deg")
+    false_alarm_rate: float = Field(
+        1e-3, gt=0, lt=0.5, description="probability that a check without drift is not ok"
+    )
+    max_reprojection_px: float = Field(
+        1.0, gt=0, description="a check whose corner RMS exceeds this fails"
+    )
+    check_pose: tuple[float, ...] | None = Field(
+        None, description="eye-in-hand: robot pose T_base_flange of the check, one pose row"
+    )
+    check_pose_format: str = Field(
+        "xyz-quat-wxyz", description="format of check_pose (registry pose format names)"
+    )
+    check_pose_units: str = Field("m", description="length unit of check_pose: m or mm")
+
+    @field_validator("source")
+    @classmethod
+    def _source(cls, v: str) -> str:
+        kind, sep, rest = v.partition(":")
+        if kind not in ("opencv", "files", "sim") or not sep or not rest:
+            raise ValueError(
+                f"frame source {v!r}: expected opencv:<index|device|pipeline>, files:<glob> or "
+                "sim:<scenario>"
+            )
+        return v
+
+    @field_validator("fiducial")
+    @classmethod
+    def _fiducial(cls, v: str) -> str:
+        try:
+            parse_fiducial(v)
+        except CalwatchError as exc:
+            raise ValueError(str(exc)) from exc
+        return v
+
+    @model_validator(mode="after")
+    def _consistent(self) -> CameraConfig:
+        self.thresholds()  # warn < alarm
+        if self.check_pose is not None:
+            self.T_base_flange()
+        return self
+
+    def thresholds(self) -> DriftThresholds:
+        """The verdict thresholds of this camera."""
+        return DriftThresholds(
+            warn_mm=self.warn_mm,
+            alarm_mm=self.alarm_mm,
+            warn_deg=self.warn_deg,
+            alarm_deg=self.alarm_deg,
+            false_alarm_rate=self.false_alarm_rate,
+            max_reprojection_px=self.max_reprojection_px,
+        )
+
+    def marker(self) -> MarkerFiducial:
+        return parse_fiducial(self.fiducial)
+
+    def T_base_flange(self) -> FramedTransform | None:
+        """The configured eye-in-hand check pose (metres), or None."""
+        if self.check_pose is None:
+            return None
+        fmt = PoseFormat.from_name(self.check_pose_format)
+        T = T_from_pose(np.asarray(self.check_pose), fmt, self.check_pose_units)
+        return FramedTransform("base", "flange", T)
+
+
+class ShiftConfig(BaseModel):
+    """One shift start (``[[monitor.shifts]]``): a check of every camera at ``cron``."""
+
+    model_config = _STRICT
+    name: str = Field(pattern=_TOKEN, description="shift name (logs)")
+    cron: str = Field(description="crontab expression 'min hour day month day-of-week'")
+
+    @field_validator("cron")
+    @classmethod
+    def _cron(cls, v: str) -> str:
+        try:
+            CronTrigger.from_crontab(v, timezone="UTC")
+        except ValueError as exc:
+            raise ValueError(f"cron {v!r} is not a crontab expression: {exc}") from exc
+        return v
+
+
+class _Section(BaseSettings):
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        return (init_settings, env_settings, TomlConfigSettingsSource(settings_cls))
+
+
+class MonitorSettings(_Section):
+    """``[monitor]``: cameras, shifts and their time zone."""
+
+    model_config = SettingsConfigDict(
+        env_prefix="CALWATCH_MONITOR_", extra="forbid", toml_table_header=("monitor",)
+    )
+    timezone: str | None = Field(
+        None, description="IANA time zone the shift crons are read in (required with shifts)"
+    )
+    cameras: tuple[CameraConfig, ...] = Field((), description="monitored cameras")
+    shifts: tuple[ShiftConfig, ...] = Field((), description="shift starts (cron)")
+    misfire_grace_s: Annotated[int, Field(gt=0)] = Field(
+        3600, description="a shift check delayed by less than this still runs"
+    )
+
+    @field_validator("timezone")
+    @classmethod
+    def _tz(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
+        try:
+            zoneinfo.ZoneInfo(v)
+        except (zoneinfo.ZoneInfoNotFoundError, ValueError) as exc:
+            raise ValueError(f"unknown IANA time zone {v!r} (e.g. Europe/Berlin)") from exc
+        return v
+
+    @model_validator(mode="after")
+    def _consistent(self) -> MonitorSettings:
+        if self.shifts and self.timezone is None:
+            raise ValueError("shifts need an explicit timezone (IANA name, e.g. Europe/Berlin)")
+        serials = [c.serial for c in self.cameras]
+        dup = {s for s in serials if serials.count(s) > 1}
+        if dup:
+            raise ValueError(f"camera serial(s) configured twice: {', '.join(sorted(dup))}")
+        return self
+
+    def camera(self, serial: str) -> CameraConfig:
+        """The configured camera ``serial``; raises InvalidInput naming the configured ones."""
+        for c in self.cameras:
+            if c.serial == serial:
+                return c
+        known = ", ".join(c.serial for c in self.cameras) or "none"
+        raise InvalidInput(f"camera {serial!r} is not in [monitor] cameras (configured: {known})")
+
+
+class DaemonSettings(_Section):
+    """``[daemon]``: the HTTP API and the service."""
+
+    model_config = SettingsConfigDict(
+        env_prefix="CALWATCH_DAEMON_", extra="forbid", toml_table_header=("daemon",)
+    )
+    host: str = Field("127.0.0.1", description="bind address; not loopback needs a token")
+    port: int = Field(8750, ge=0, le=65535, description="TCP port (0: any free port)")
+    token: SecretStr | None = Field(None, description="bearer token of the HTTP API")
+    max_request_bytes: int = Field(
+        16 * 1024 * 1024, gt=0, description="larger request bodies get 413"
+    )
+    check_every_s: float | None = Field(
+        None, gt=0, description="demo/accelerated: check every camera every N s instead of shifts"
+    )
+    db_retry_s: float = Field(
+        30.0, gt=0, description="seconds between reconnect attempts when the DB is unreachable"
+    )
+
+
+S = TypeVar("S", bound=BaseSettings)
+
+
+def load_section(cls: type[S], config_path: str | Path | None) -> S:
+    """Read one section ``cls`` from ``config_path`` (must exist when given) plus environment."""
+    name = cls.model_config.get("toml_table_header", ("?",))[0]
+    if config_path is None:
+        try:
+            return cls()
+        except ValidationError as exc:
+            raise InvalidInput(f"[{name}] settings: {describe_validation_error(exc)}") from exc
+    path = Path(config_path)
+    if not path.is_file():
+        raise InvalidInput(f"config file {path} does not exist (given by --config/CALWATCH_CONFIG)")
+    try:
+        tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInput(f"config file {path} is not valid TOML: {exc}") from exc
+
+    config = SettingsConfigDict(**{**cls.model_config, "toml_file": path})
+    bound: type[S] = type(f"_{cls.__name__}FromFile", (cls,), {"model_config": config})
+    try:
+        return bound()
+    except ValidationError as exc:
+        raise InvalidInput(
+            f"config file {path} [{name}]: {describe_validation_error(exc)}"
+        ) from exc
