@@ -27,7 +27,8 @@ def test_stock_cron_trigger_doubles_the_autumn_shift() -> None:
     first = c.get_next_fire_time(None, datetime(2026, 10, 25, 0, 0, tzinfo=BERLIN))
     second = c.get_next_fire_time(first, first)
     assert first is not None and second is not None
-    assert first.date() == second.date() and first != second  # the same night, twice
+    assert first.date() == second.date()  # the same night, twice, an hour apart
+    assert second.timestamp() - first.timestamp() == 3600
     assert first.strftime("%H:%M") == second.strftime("%H:%M") == "02:30"
 
 
