@@ -34,6 +34,7 @@ COMMANDS: list[str] = [
     "cli.registry_cmds:active",
     "cli.registry_cmds:status",
     "cli.monitor_cmd:monitor",
+    "cli.daemon_cmd:daemon",
 ]
 
 

@@ -229,7 +229,7 @@ class DaemonSettings(_Section):
         env_prefix="CALWATCH_DAEMON_", extra="forbid", toml_table_header=("daemon",)
     )
     host: str = Field("127.0.0.1", description="bind address; not loopback needs a token")
-    port: int = Field(8750, ge=0, le=65535, description="TCP port (0: any free port)")
+    port: int = Field(9468, ge=0, le=65535, description="TCP port (0: any free port)")
     token: SecretStr | None = Field(None, description="bearer token of the HTTP API")
     max_request_bytes: int = Field(
         16 * 1024 * 1024, gt=0, description="larger request bodies get 413"
@@ -257,9 +257,11 @@ def load_section(cls: type[S], config_path: str | Path | None) -> S:
     if not path.is_file():
         raise InvalidInput(f"config file {path} does not exist (given by --config/CALWATCH_CONFIG)")
     try:
-        tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInput(f"config file {path} is not valid TOML: {exc}") from exc
+    if name not in data:  # an absent section is all defaults (pydantic-settings would KeyError)
+        return load_section(cls, None)
 
     config = SettingsConfigDict(**{**cls.model_config, "toml_file": path})
     bound: type[S] = type(f"_{cls.__name__}FromFile", (cls,), {"model_config": config})

@@ -95,3 +95,9 @@ def test_unknown_camera_names_the_configured_ones(tmp_path: Path) -> None:
         InvalidInput, match=r"'CAM9' is not in \[monitor\] cameras \(configured: CAM1\)"
     ):
         m.camera("CAM9")
+
+
+def test_absent_section_is_defaults(tmp_path: Path) -> None:
+    path = write(tmp_path, '[monitor]\ntimezone = "UTC"\n')
+    d = load_section(DaemonSettings, path)
+    assert (d.host, d.port, d.token) == ("127.0.0.1", 9468, None)

@@ -1,0 +1,181 @@
+"""The daemon's HTTP API (FastAPI): health, metrics, trigger a check, active calibrations.
+
+Every route needs ``Authorization: Bearer <token>`` when a token is configured (401 otherwise,
+compared in constant time); request bodies over ``max_request_bytes`` get 413 before they are
+read into memory; malformed bodies get 422. The virtual cell's fault injection
+(``POST /v1/sim/faults``) exists only for ``sim:`` cameras (404 for any other).
+"""
+
+from __future__ import annotations
+
+import hmac
+import logging
+from collections.abc import Awaitable, Callable, MutableMapping
+from typing import Any
+
+import numpy as np
+from fastapi import FastAPI, HTTPException
+from fastapi.responses import JSONResponse, Response
+from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
+from pydantic import BaseModel, ConfigDict, Field
+
+from monitor.check_store import Trigger
+from monitor.daemon_state import DaemonState
+from monitor.sim.cell import Fault, FaultKind
+from registry.core.frames import FramedTransform, T_from_R_t
+from registry.core.rotations import R_from_rotvec
+from registry.errors import CalwatchError
+
+__all__ = ["CheckRequest", "FaultRequest", "make_app"]
+
+log = logging.getLogger(__name__)
+
+Scope = MutableMapping[str, Any]
+Message = MutableMapping[str, Any]
+Receive = Callable[[], Awaitable[Message]]
+Send = Callable[[Message], Awaitable[None]]
+ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
+
+
+class CheckRequest(BaseModel):
+    """``POST /v1/checks``: run a check of ``camera`` now."""
+
+    model_config = ConfigDict(extra="forbid")
+    camera: str = Field(min_length=1, max_length=128)
+    frames: int | None = Field(None, ge=1, le=100)
+    T_base_flange: list[float] | None = Field(
+        None, min_length=16, max_length=16, description="eye-in-hand check pose, 4x4 row-major, m"
+    )
+
+
+class FaultRequest(BaseModel):
+    """``POST /v1/sim/faults``: inject a fault into a ``sim:`` camera's virtual cell now."""
+
+    model_config = ConfigDict(extra="forbid")
+    camera: str = Field(min_length=1, max_length=128)
+    kind: FaultKind
+    duration_s: float | None = Field(None, gt=0, le=1e7)
+    translation_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+async def _reply(send: Send, status: int, detail: str, headers: list[tuple[bytes, bytes]]) -> None:
+    body = ('{"detail":"' + detail + '"}').encode()
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [
+                (b"content-type", b"application/json"),
+                (b"content-length", str(len(body)).encode()),
+                *headers,
+            ],
+        }
+    )
+    await send({"type": "http.response.body", "body": body})
+
+
+class Guard:
+    """ASGI middleware: bearer token (401) and request size limit (413)."""
+
+    def __init__(self, app: ASGIApp, token: str | None, max_bytes: int) -> None:
+        self.app = app
+        self.token = None if token is None else token.encode()
+        self.max_bytes = max_bytes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        headers = dict(scope.get("headers") or [])
+        if self.token is not None:
+            given = headers.get(b"authorization", b"")
+            if not hmac.compare_digest(given, b"Bearer " + self.token):
+                await _reply(
+                    send, 401, "missing or wrong bearer token", [(b"www-authenticate", b"Bearer")]
+                )
+                return
+        length = headers.get(b"content-length")
+        if length is not None and (not length.isdigit() or int(length) > self.max_bytes):
+            await _reply(send, 413, f"request body over {self.max_bytes} bytes", [])
+            return
+        seen = 0
+        refused = False
+
+        async def counted() -> Message:
+            # A body without Content-Length (chunked) is counted as it streams; past the limit
+            # the 413 goes out at once and the app sees the client gone.
+            nonlocal seen, refused
+            if refused:
+                return {"type": "http.disconnect"}
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.max_bytes:
+                    refused = True
+                    await _reply(send, 413, f"request body over {self.max_bytes} bytes", [])
+                    return {"type": "http.disconnect"}
+            return message
+
+        async def guarded_send(message: Message) -> None:
+            if not refused:
+                await send(message)
+
+        await self.app(scope, counted, guarded_send)
+
+
+def make_app(state: DaemonState) -> Any:
+    """The ASGI app over ``state`` (wrapped in :class:`Guard`)."""
+    app = FastAPI(title="calwatch daemon", version=state.version)
+
+    @app.get("/healthz")
+    def healthz() -> JSONResponse:
+        report = state.health()
+        return JSONResponse(report, status_code=200 if report["status"] == "ok" else 503)
+
+    @app.get("/metrics")
+    def metrics() -> Response:
+        return Response(generate_latest(state.metrics_registry), media_type=CONTENT_TYPE_LATEST)
+
+    @app.post("/v1/checks")
+    def trigger_check(req: CheckRequest) -> dict[str, Any]:
+        runner = state.runner(req.camera)
+        if runner is None:
+            raise HTTPException(404, f"camera {req.camera!r} is not configured")
+        pose = None
+        if req.T_base_flange is not None:
+            try:
+                pose = FramedTransform(
+                    "base", "flange", np.array(req.T_base_flange, dtype=np.float64).reshape(4, 4)
+                )
+            except CalwatchError as exc:
+                raise HTTPException(422, f"T_base_flange: {exc}") from exc
+        result = runner.run(Trigger.API, frames=req.frames, T_base_flange=pose)
+        return result.record.to_json()
+
+    @app.get("/v1/calibrations/active")
+    def active() -> dict[str, Any]:
+        return state.active_calibrations()
+
+    @app.post("/v1/sim/faults")
+    def inject(req: FaultRequest) -> dict[str, Any]:
+        runner = state.runner(req.camera)
+        if runner is None or runner.camera.cell is None:
+            raise HTTPException(404, f"camera {req.camera!r} is not a configured sim: camera")
+        now = int(state.clock())
+        end = None if req.duration_s is None else now + int(req.duration_s * 1e9)
+        delta = None
+        if req.kind is FaultKind.NUDGE:
+            R = R_from_rotvec(np.radians(np.array(req.rotation_deg)))
+            delta = FramedTransform(
+                "cam", "camnew", T_from_R_t(R, np.array(req.translation_mm) / 1000.0)
+            )
+        try:
+            fault = Fault(req.kind, now, end, delta)
+        except CalwatchError as exc:
+            raise HTTPException(422, str(exc)) from exc
+        runner.camera.cell.faults.append(fault)
+        log.warning("sim camera %s: fault %s injected", req.camera, req.kind.value)
+        return {"camera": req.camera, "kind": req.kind.value, "start_ns": now, "end_ns": end}
+
+    return Guard(app, state.token, state.max_request_bytes)
