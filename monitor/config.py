@@ -237,9 +237,6 @@ class DaemonSettings(_Section):
     check_every_s: float | None = Field(
         None, gt=0, description="demo/accelerated: check every camera every N s instead of shifts"
     )
-    db_retry_s: float = Field(
-        30.0, gt=0, description="seconds between reconnect attempts when the DB is unreachable"
-    )
 
 
 S = TypeVar("S", bound=BaseSettings)
