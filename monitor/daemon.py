@@ -258,7 +258,8 @@ def _watch(
     notifier.ready(_status(state))
     interval = watchdog_interval_s(env) or 10.0
     while not stop.wait(interval):
-        state.probe_db()
+        if state.probe_db():
+            state.refresh_calibrations()  # calibration_info follows registrations while running
         if state.scheduler.running:
             notifier.watchdog()
         notifier.status(_status(state))

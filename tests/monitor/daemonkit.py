@@ -7,6 +7,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,6 +81,32 @@ def write_config(tmp: Path, url: str, cfg: CameraConfig, port: int, token: str =
     return path
 
 
+class NotifySocket:
+    """A unix datagram socket standing in for systemd's ``$NOTIFY_SOCKET``."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.sock.bind(str(path))
+        self.sock.settimeout(0.2)
+        self.messages: list[str] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.messages.append(self.sock.recv(4096).decode())
+            except TimeoutError:
+                continue
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2)
+        self.sock.close()
+
+
 @dataclass
 class Daemon:
     proc: subprocess.Popen[bytes]
@@ -100,10 +127,18 @@ class Daemon:
         return self.log.read_text(encoding="utf-8", errors="replace")
 
 
-def start_daemon(config: Path, port: int, *extra: str, wait_s: float = 60.0) -> Daemon:
+def start_daemon(
+    config: Path,
+    port: int,
+    *extra: str,
+    wait_s: float = 60.0,
+    env_extra: dict[str, str] | None = None,
+) -> Daemon:
     log = config.parent / "daemon.log"
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    env.pop("NOTIFY_SOCKET", None)
+    for k in ("NOTIFY_SOCKET", "WATCHDOG_USEC", "WATCHDOG_PID"):
+        env.pop(k, None)
+    env.update(env_extra or {})
     with log.open("wb") as out:
         proc = subprocess.Popen(
             [sys.executable, "-m", "cli", "--config", str(config), "daemon", *extra],

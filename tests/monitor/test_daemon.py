@@ -4,6 +4,7 @@ and its start-up refusals."""
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -17,6 +18,7 @@ from tests.monitor.cellkit import camera_config, migrated_sqlite
 from tests.monitor.daemonkit import (
     TOKEN,
     Daemon,
+    NotifySocket,
     commissioned_db,
     free_port,
     start_daemon,
@@ -27,11 +29,19 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def daemon(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Daemon]:
+def notify(tmp_path_factory: pytest.TempPathFactory) -> Iterator[NotifySocket]:
+    n = NotifySocket(tmp_path_factory.mktemp("sd") / "notify.sock")
+    yield n
+    n.close()
+
+
+@pytest.fixture(scope="module")
+def daemon(tmp_path_factory: pytest.TempPathFactory, notify: NotifySocket) -> Iterator[Daemon]:
     tmp = tmp_path_factory.mktemp("daemon")
     url, cfg = commissioned_db(tmp)
     port = free_port()
-    d = start_daemon(write_config(tmp, url, cfg, port), port, "--check-every", "3")
+    env = {"NOTIFY_SOCKET": str(notify.path), "WATCHDOG_USEC": "1000000"}
+    d = start_daemon(write_config(tmp, url, cfg, port), port, "--check-every", "3", env_extra=env)
     d.db_url = url
     yield d
     d.stop()
@@ -129,8 +139,19 @@ def test_bad_requests(daemon: Daemon) -> None:
     assert api_checks(daemon) == before  # none of them ran (or stored) a check
 
 
-def test_sigterm_exits_zero(daemon: Daemon) -> None:
+def test_systemd_ready_and_watchdog(daemon: Daemon, notify: NotifySocket) -> None:
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and not any("WATCHDOG=1" in m for m in notify.messages):
+        time.sleep(0.1)
+    ready = [m for m in notify.messages if "READY=1" in m]
+    assert len(ready) == 1 and "STATUS=1 camera(s), db ok; SIM-DEMO: commissioned" in ready[0]
+    assert any(m == "WATCHDOG=1" for m in notify.messages)
+
+
+def test_sigterm_exits_zero(daemon: Daemon, notify: NotifySocket) -> None:
     assert daemon.stop() == 0
+    time.sleep(0.3)  # the last datagram is read by the socket's thread
+    assert any("STOPPING=1" in m for m in notify.messages)
     out = daemon.output()
     assert "calwatch daemon stopped" in out
     assert "Traceback" not in out

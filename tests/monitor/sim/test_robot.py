@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -18,7 +20,7 @@ SPEC = parse_target_spec("charuco:5x7:0.03:0.015:DICT_6X6_250")
 def relative_axes(poses: list[FramedTransform]) -> np.ndarray:
     """Unit rotation axes of the relative flange motions between consecutive poses."""
     out = []
-    for a, b in zip(poses, poses[1:], strict=False):
+    for a, b in itertools.pairwise(poses):
         R = (a.inverse() @ b).R
         w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
         if np.linalg.norm(w) > 1e-9:
