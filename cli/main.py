@@ -20,6 +20,7 @@ __all__ = ["cli", "main"]
 # "module:attribute" of each top-level command, in the order `calwatch --help` lists them.
 # Imported lazily only to keep the list in one place; every entry must exist.
 COMMANDS: list[str] = [
+    "cli.demo_cmd:demo",
     "cli.calibrate_cmd:calibrate",
     "cli.budget_cmd:budget",
     "cli.sim_cmd:sim",

@@ -210,8 +210,12 @@ def generate_hand_eye_dataset(
     opts: HandEyeOptions,
     seed: int,
     settings: RenderSettings | None = None,
+    rig: Rig | None = None,
 ) -> DatasetResult:
-    """Robot poses (as the controller reports them, in ``opts.pose_format``) and the views."""
+    """Robot poses (as the controller reports them, in ``opts.pose_format``) and the views.
+
+    ``rig``: the cell's true X and fixed target (e.g. a :class:`VirtualCell`'s, so the dataset
+    calibrates that cell); by default a random rig drawn from ``seed``."""
     if opts.n_poses < 3:
         raise InvalidInput(f"a hand-eye dataset needs at least 3 poses, got {opts.n_poses}")
     if opts.robot_noise_mm < 0 or opts.robot_noise_deg < 0:
@@ -221,7 +225,11 @@ def generate_hand_eye_dataset(
     t0 = time.perf_counter()
     s = settings or dataset_settings()
     rng = np.random.default_rng(seed)
-    rig: Rig = make_rig(opts.setup, rng)
+    drawn = make_rig(opts.setup, rng)
+    if rig is None:
+        rig = drawn
+    elif rig.setup is not opts.setup:
+        raise InvalidInput(f"the rig is {rig.setup.value}, the dataset {opts.setup.value}")
     poses = sample_poses(rig, info.intrinsics, spec, opts.n_poses, rng, degenerate=opts.degenerate)
     samples: list[RobotSample] = add_pose_noise(
         poses,
