@@ -13,6 +13,7 @@ from cli.hand_eye_cmd import hand_eye
 from cli.render import emit, json_option, short_hash, table
 from cli.solved import register_solved
 from registry.calibrate.intrinsics import IntrinsicsRun, intrinsics_artefact, run_intrinsics
+from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
 from registry.core.targets import parse_target_spec
 from registry.errors import CalibrationRefused
@@ -112,6 +113,14 @@ def _intrinsics_text(run: IntrinsicsRun) -> str:
     "--fix-aspect-ratio", is_flag=True, help="Solve with fx = fy (CALIB_FIX_ASPECT_RATIO)."
 )
 @click.option("--keep-outliers", is_flag=True, help="Do not reject outlier views.")
+@click.option(
+    "--corner-refinement",
+    type=click.Choice([r.value for r in CornerRefinement]),
+    default="calwatch",
+    show_default=True,
+    help="calwatch: unbiased saddle refinement; opencv: OpenCV's cornerSubPix pipeline (as "
+    "published reference calibrations were made).",
+)
 @click.option("--workers", type=int, default=None, help="Detection processes (default: cores).")
 @click.option("--register", "do_register", is_flag=True, help="Store the result in the registry.")
 @click.option("--no-activate", is_flag=True, help="With --register: store without activating.")
@@ -136,6 +145,7 @@ def intrinsics(
     model: str,
     fix_aspect_ratio: bool,
     keep_outliers: bool,
+    corner_refinement: str,
     workers: int | None,
     do_register: bool,
     no_activate: bool,
@@ -154,6 +164,7 @@ def intrinsics(
             model=DistortionModel(model),
             fix_aspect_ratio=fix_aspect_ratio,
             reject_outliers=not keep_outliers,
+            refinement=CornerRefinement(corner_refinement),
             workers=workers,
             on_progress=bar.update,
         )

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import cv2
 
-from registry.core.detect import Detection, detect_target
+from registry.core.detect import CornerRefinement, Detection, detect_target
 from registry.core.targets import TargetSpec, parse_target_spec
 from registry.errors import InvalidInput
 from registry.io.images import read_grey
@@ -39,12 +39,16 @@ def _init_worker() -> None:
     cv2.setNumThreads(1)
 
 
-def _detect_one(path: Path, spec_text: str, min_corners: int | None) -> ImageDetection:
+def _detect_one(
+    path: Path, spec_text: str, min_corners: int | None, refinement: CornerRefinement
+) -> ImageDetection:
     try:
         img = read_grey(path)
     except InvalidInput as exc:
         return ImageDetection(path, None, None, str(exc))
-    det = detect_target(img, parse_target_spec(spec_text), min_corners=min_corners)
+    det = detect_target(
+        img, parse_target_spec(spec_text), min_corners=min_corners, refinement=refinement
+    )
     return ImageDetection(path, det, (img.shape[1], img.shape[0]))
 
 
@@ -54,6 +58,7 @@ def detect_images(
     *,
     workers: int | None = None,
     min_corners: int | None = None,
+    refinement: CornerRefinement = CornerRefinement.CALWATCH,
     on_progress: Callable[[int], None] | None = None,
 ) -> list[ImageDetection]:
     """Detect ``spec`` in every file of ``paths``; results in the order of ``paths``.
@@ -66,7 +71,7 @@ def detect_images(
     if n_workers == 1 or len(paths) == 1:
         out = []
         for p in paths:
-            out.append(_detect_one(p, text, min_corners))
+            out.append(_detect_one(p, text, min_corners, refinement))
             if on_progress:
                 on_progress(1)
         return out
@@ -74,7 +79,7 @@ def detect_images(
     # can deadlock the child on a lock held by a thread that was not copied.
     ctx = multiprocessing.get_context("forkserver")
     with ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_init_worker) as pool:
-        futures = [pool.submit(_detect_one, p, text, min_corners) for p in paths]
+        futures = [pool.submit(_detect_one, p, text, min_corners, refinement) for p in paths]
         results = []
         for f in futures:
             results.append(f.result())

@@ -15,6 +15,7 @@ from registry.artefacts import (
 )
 from registry.batch_detect import ImageDetection, detect_images
 from registry.calibrate.dataset import dataset_hash
+from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
 from registry.core.intrinsics import IntrinsicsSolution, ViewPoints, solve_intrinsics
 from registry.core.targets import TargetSpec
@@ -46,10 +47,13 @@ def run_intrinsics(
     fix_aspect_ratio: bool = False,
     reject_outliers: bool = True,
     workers: int | None = None,
+    refinement: CornerRefinement = CornerRefinement.CALWATCH,
     on_progress: Callable[[int], None] | None = None,
 ) -> IntrinsicsRun:
     """Detect ``spec`` in ``images`` (in parallel), calibrate, and collect the diagnostics."""
-    found = detect_images(images, spec, workers=workers, on_progress=on_progress)
+    found = detect_images(
+        images, spec, workers=workers, refinement=refinement, on_progress=on_progress
+    )
     diagnostics: list[dict[str, str]] = []
     sizes = {d.image_size for d in found if d.image_size is not None}
     if len(sizes) > 1:
@@ -96,7 +100,10 @@ def run_intrinsics(
                 f"RMS reprojection error {sol.rms_px:.3f} px is above the 0.5 px acceptance limit",
             )
         )
-    settings = f"intrinsics|{spec.to_string()}|{model.value}|fix_aspect={fix_aspect_ratio}"
+    settings = (
+        f"intrinsics|{spec.to_string()}|{model.value}|fix_aspect={fix_aspect_ratio}|"
+        f"refinement={refinement.value}"
+    )
     return IntrinsicsRun(
         spec=spec,
         detections=tuple(found),
