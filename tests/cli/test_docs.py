@@ -42,3 +42,16 @@ def _residual_names() -> set[str]:
     from registry.io.importer import residual_fields
 
     return {n for k in ArtefactKind for n in residual_fields(k)}
+
+
+def _paths(group: click.Group, prefix: str = "calwatch") -> list[str]:
+    out = []
+    for name, cmd in group.commands.items():
+        path = f"{prefix} {name}"
+        out += _paths(cmd, path) if isinstance(cmd, click.Group) else [path]
+    return out
+
+
+def test_every_command_of_the_cli_is_in_the_readme() -> None:
+    missing = [p for p in _paths(cli) if p not in README]
+    assert not missing, f"README lacks: {missing}"
