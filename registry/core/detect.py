@@ -127,9 +127,10 @@ class CornerRefinement(StrEnum):
     """How chessboard and ChArUco corners are refined to sub-pixel.
 
     ``calwatch`` (default): the saddle-point refinement of :mod:`registry.core.subpix`, unbiased
-    on exact renders (OpenCV's ``cornerSubPix`` is biased by up to ~0.1 px there) and more
-    accurate on the virtual cell: focal length RMS error 0.026 % vs 0.035 % (9x6 chessboard)
-    and 0.049 % vs 0.125 % (5x7 ChArUco) over 4 rendered 10-view sets at 640x480.
+    on exact renders (OpenCV's ``cornerSubPix`` is biased by up to ~0.1 px there). On the
+    virtual cell (6 rendered 10-view sets at 640x480, ``bench_corner_refinement``) the focal
+    length RMS error is 0.040 % vs OpenCV's 0.116 % for ChArUco, and a tie for chessboards
+    (0.026 % vs 0.025 %).
     ``opencv``: OpenCV's own pipeline, as published reference calibrations were made —
     ``cornerSubPix`` with an 11x11 half-window (OpenCV's calibration sample) for chessboards,
     the ``CharucoDetector``'s corners as they come for ChArUco. Use it to reproduce them.

@@ -1,9 +1,9 @@
 """Intrinsics runs on the real datasets, against their published reference calibrations.
 
 The references were made with OpenCV's own corner refinement; with ``refinement=opencv`` calwatch
-reproduces them to the issue's tolerances. calwatch's default refinement is more accurate on the
-virtual cell's ground truth (tests/benchmarks/bench_corner_refinement.py) and lands a little
-further from these references: both are pinned here so neither can drift unnoticed.
+reproduces them to the issue's tolerances. calwatch's default refinement is as accurate (chessboard)
+or more accurate (ChArUco) on the virtual cell's ground truth (bench_corner_refinement) and lands a
+little further from these references: both are pinned here so neither can drift unnoticed.
 """
 
 from __future__ import annotations
