@@ -313,6 +313,11 @@ def to_base_frame_eye_in_hand(
     return to_base_frame(measurement, T_base_flange @ T_flange_cam)
 
 
+def _roi_for(uv: Array, image_size_wh: tuple[int, int]) -> tuple[int, int, int, int]:
+    side_px = float(np.max(np.ptp(uv, axis=0)))
+    return roi_around(uv, image_size_wh, max(0.5 * side_px, 48.0))
+
+
 def measure_marker(
     frames: Sequence[NDArray[np.uint8]],
     fiducial: MarkerFiducial,
@@ -327,7 +332,9 @@ def measure_marker(
     :class:`~registry.core.fiducial.FrameSizeMismatch` against ``image_size_wh`` (w, h) px).
     Frames where the marker is not found are skipped while a majority still has it; otherwise
     :class:`~registry.core.fiducial.FiducialNotFound` is raised. ``prior``: ``T_cam_fid`` used to
-    resolve the IPPE ambiguity (the reference mapped into the camera).
+    resolve the IPPE ambiguity (the reference mapped into the camera). The marker is searched
+    in a window around where the prior (or else the first frame) puts it, then in the whole
+    frame if it is not there.
     """
     if not frames:
         raise InvalidInput("no frames: expected at least one frame per check")
@@ -338,9 +345,9 @@ def measure_marker(
     if prior is not None:
         # Search where the reference puts the fiducial (a nudge moves it by a few pixels; a
         # bigger move falls back to the whole frame), with a margin of half a marker side.
-        uv_prior = reproject(prior, marker_object_points(fiducial.side_m), K, dist)
-        side_px = float(np.max(np.ptp(uv_prior, axis=0)))
-        roi = roi_around(uv_prior, image_size_wh, max(0.5 * side_px, 48.0))
+        roi = _roi_for(
+            reproject(prior, marker_object_points(fiducial.side_m), K, dist), image_size_wh
+        )
     poses: list[FramePose] = []
     missing: FiducialNotFound | None = None
     for image in frames:
@@ -350,6 +357,8 @@ def measure_marker(
             missing = exc
             continue
         poses.append(estimate_marker_pose(uv, fiducial.side_m, K, dist, prior))
+        if roi is None:  # no reference: search the later frames where the first one found it
+            roi = _roi_for(uv, image_size_wh)
     if missing is not None and 2 * len(poses) <= len(frames):
         raise missing
     return combine_frame_poses(poses, K, dist)
