@@ -7,10 +7,12 @@ the same for both, or the check is ``uncommissioned``).
 
 The verdict is two questions, asked per channel (translation, rotation):
 
-1. **Is the drift real?** ``dt^T Cov^-1 dt`` is chi-square(3) without drift; the drift is
-   significant when it exceeds the ``1 - alpha/2`` quantile (alpha = ``false_alarm_rate``, split
-   between the channels), so pure noise gives a non-``ok`` verdict with probability <= alpha
-   whatever the thresholds. This test is direction-aware: a single-marker fiducial is ~10x
+1. **Is the drift real?** ``dt^T Cov^-1 dt`` is ``3 F(3, dof)`` without drift (chi-square(3)
+   if the covariance were known; it is estimated from the corner noise with ``dof`` degrees of
+   freedom, Welch-Satterthwaite over check and reference); the drift is significant when it
+   exceeds the ``1 - alpha/2`` quantile (alpha = ``false_alarm_rate``, split between the
+   channels), so pure noise gives a non-``ok`` verdict with probability <= alpha whatever the
+   thresholds. This test is direction-aware: a single-marker fiducial is ~10x
    noisier along the optical axis than across it, and a Euclidean threshold cannot be both
    sensitive across and quiet along.
 2. **Does it matter?** A significant drift whose magnitude reaches ``alarm_mm``/``alarm_deg``
@@ -18,8 +20,8 @@ The verdict is two questions, asked per channel (translation, rotation):
 
 The **noise floor** is the minimum detectable drift: the magnitude a drift must have to be
 flagged significant with probability ``detection_probability`` (default 0.99) at the configured
-false-alarm rate, along the worst (and best) axis of the drift covariance (non-central
-chi-square). A threshold below the worst-axis floor is reported when thresholds are configured
+false-alarm rate, along the worst (and best) axis of the drift covariance (non-central F). A
+threshold below the worst-axis floor is reported when thresholds are configured
 (:func:`threshold_warnings`): drifts between the threshold and the floor would not be reliably
 seen in the worst direction.
 """
@@ -36,7 +38,8 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
-from scipy.stats import chi2, ncx2
+from scipy.stats import chi2, ncf, ncx2
+from scipy.stats import f as f_dist
 
 from registry.core.fiducial_measurement import FiducialMeasurement
 from registry.errors import InvalidInput
@@ -52,6 +55,8 @@ __all__ = [
     "Verdict",
     "commissioning_problem",
     "configuration_check",
+    "critical_value",
+    "effective_dof",
     "evaluate_check",
     "failed_check",
     "measure_drift",
@@ -156,6 +161,11 @@ class Drift:
     cov: Array = field(repr=False)
     translation_stat: float
     rotation_stat: float
+    dof: float = math.inf
+
+    def critical(self, false_alarm_rate: float) -> float:
+        """Critical value of either ``*_stat`` at ``false_alarm_rate`` (split over the two)."""
+        return critical_value(false_alarm_rate, self.dof)
 
     @property
     def translation_norm_m(self) -> float:
@@ -230,40 +240,66 @@ def measure_drift(measured: FiducialMeasurement, reference: FiducialMeasurement)
     dt = measured.T.t - reference.T.t
     dtheta = Rotation.from_matrix(measured.T.R @ reference.T.R.T).as_rotvec()
     C = measured.cov + reference.cov
-    return Drift(dt, dtheta, C, _stat(dt, C[3:, 3:]), _stat(dtheta, C[:3, :3]))
+    # Half the corner-noise dof: the radial and tangential variances are estimated apart.
+    dof = effective_dof(
+        (float(np.trace(measured.cov[3:, 3:])), measured.dof / 2.0),
+        (float(np.trace(reference.cov[3:, 3:])), reference.dof / 2.0),
+    )
+    return Drift(dt, dtheta, C, _stat(dt, C[3:, 3:]), _stat(dtheta, C[:3, :3]), dof)
 
 
-def _critical(false_alarm_rate: float) -> float:
-    return float(chi2.isf(false_alarm_rate / 2.0, 3))
+def effective_dof(*parts: tuple[float, float]) -> float:
+    """Welch-Satterthwaite degrees of freedom of a sum of estimated variances ``(var, dof)``."""
+    total = sum(v for v, _ in parts)
+    denom = sum(v**2 / d for v, d in parts if d > 0 and math.isfinite(d))
+    return math.inf if denom == 0 else total**2 / denom
 
 
-@functools.lru_cache(maxsize=64)
-def required_noncentrality(false_alarm_rate: float, detection_probability: float) -> float:
-    """Non-centrality at which the chi-square(3) test reaches ``detection_probability``."""
-    c = _critical(false_alarm_rate)
+def critical_value(false_alarm_rate: float, dof: float = math.inf) -> float:
+    """Critical value of the Mahalanobis square of a 3-D drift at ``false_alarm_rate / 2``.
+
+    The covariance is estimated from the corner noise with ``dof`` degrees of freedom, so the
+    statistic is ``3 F(3, dof)`` (Hotelling), not chi-square(3): with N = 5 frames (~30 dof) the
+    chi-square quantile would false-alarm ~6x more often than asked (measured: 0.6 % for 0.1 %).
+    """
+    if not math.isfinite(dof) or dof > 1e6:
+        return float(chi2.isf(false_alarm_rate / 2.0, 3))
+    return 3.0 * float(f_dist.isf(false_alarm_rate / 2.0, 3, dof))
+
+
+@functools.lru_cache(maxsize=256)
+def required_noncentrality(
+    false_alarm_rate: float, detection_probability: float, dof: float = math.inf
+) -> float:
+    """Non-centrality at which the test of :func:`critical_value` reaches
+    ``detection_probability`` (non-central chi-square, or non-central F for finite ``dof``)."""
+    c = critical_value(false_alarm_rate, dof)
+    finite = math.isfinite(dof) and dof <= 1e6
 
     def power_gap(lam: float) -> float:
-        return float(ncx2.sf(c, 3, lam)) - detection_probability
+        p = ncf.sf(c / 3.0, 3, dof, lam) if finite else ncx2.sf(c, 3, lam)
+        return float(p) - detection_probability
 
-    return float(brentq(power_gap, 1e-9, 1e4))
+    return float(brentq(power_gap, 1e-9, 1e5))
 
 
 def minimum_detectable_drift(
-    cov3: Array, false_alarm_rate: float, detection_probability: float
+    cov3: Array, false_alarm_rate: float, detection_probability: float, dof: float = math.inf
 ) -> tuple[float, float]:
     """Smallest drift magnitude (worst axis, best axis) of a 3-D channel with covariance ``cov3``
-    (3, 3) that the chi-square(3) test at ``false_alarm_rate / 2`` flags with probability
-    ``detection_probability``. Units are those of ``sqrt(cov3)``."""
-    lam = required_noncentrality(false_alarm_rate, detection_probability)
+    (3, 3) that the test at ``false_alarm_rate / 2`` (see :func:`critical_value`) flags with
+    probability ``detection_probability``. Units are those of ``sqrt(cov3)``."""
+    lam = required_noncentrality(false_alarm_rate, detection_probability, round(dof, 1))
     ev = np.clip(np.linalg.eigvalsh(cov3), 0.0, None)
     return float(np.sqrt(lam * ev[-1])), float(np.sqrt(lam * ev[0]))
 
 
-def noise_floor(cov: Array, thresholds: DriftThresholds) -> NoiseFloor:
-    """:class:`NoiseFloor` of a drift covariance ``cov`` (6, 6) of ``(dtheta, dt)``."""
+def noise_floor(cov: Array, thresholds: DriftThresholds, dof: float = math.inf) -> NoiseFloor:
+    """:class:`NoiseFloor` of a drift covariance ``cov`` (6, 6) of ``(dtheta, dt)`` estimated
+    with ``dof`` degrees of freedom."""
     a, p = thresholds.false_alarm_rate, thresholds.detection_probability
-    tw, tb = minimum_detectable_drift(cov[3:, 3:], a, p)
-    rw, rb = minimum_detectable_drift(cov[:3, :3], a, p)
+    tw, tb = minimum_detectable_drift(cov[3:, 3:], a, p, dof)
+    rw, rb = minimum_detectable_drift(cov[:3, :3], a, p, dof)
     t_sig = float(np.sqrt(max(np.linalg.eigvalsh(cov[3:, 3:])[-1], 0.0)))
     r_sig = float(np.sqrt(max(np.linalg.eigvalsh(cov[:3, :3])[-1], 0.0)))
     return NoiseFloor(tw, tb, rw, rb, t_sig, r_sig)
@@ -297,7 +333,13 @@ def configuration_check(
     """The noise floor a check of ``n_frames`` against ``reference`` will have, and the
     thresholds below it: what the monitor reports (log line, metric) when it is configured or
     commissioned, before any check can false-alarm."""
-    floor = noise_floor(predict_check_cov(reference, n_frames), thresholds)
+    cov = predict_check_cov(reference, n_frames)
+    # A check's corner noise has M (N - 1) dof per axis where the reference has M (N_ref - 1).
+    n_ref = reference.n_frames
+    check_dof = reference.dof * (n_frames - 1) / (n_ref - 1) if n_ref > 1 else reference.dof
+    tr = float(np.trace(reference.cov[3:, 3:]))
+    dof = effective_dof((tr * n_ref / n_frames, check_dof / 2.0), (tr, reference.dof / 2.0))
+    floor = noise_floor(cov, thresholds, dof)
     return floor, threshold_warnings(thresholds, floor)
 
 
@@ -318,8 +360,8 @@ def evaluate_check(
             f"{thresholds.max_reprojection_px} px",
         )
     drift = measure_drift(measured, reference)
-    floor = noise_floor(drift.cov, thresholds)
-    c = _critical(thresholds.false_alarm_rate)
+    floor = noise_floor(drift.cov, thresholds, drift.dof)
+    c = drift.critical(thresholds.false_alarm_rate)
     v_t = _level(
         drift.translation_stat > c, drift.translation_norm_m, thresholds.warn_m, thresholds.alarm_m
     )

@@ -25,7 +25,6 @@ import time
 import cv2
 import numpy as np
 from prometheus_client import CollectorRegistry
-from scipy.stats import chi2
 
 from monitor.metrics import MonitorMetrics
 from registry.core.drift import (
@@ -158,11 +157,12 @@ def detection_rate(results: list[tuple]) -> float:
 
 
 def significance_rate(results: list[tuple]) -> float:
-    c = chi2.isf(TH.false_alarm_rate / 2, 3)
     hits = 0
     for outcome, _, _ in results:
         d = outcome.drift
-        hits += d is not None and (d.translation_stat > c or d.rotation_stat > c)
+        if d is not None:
+            c = d.critical(TH.false_alarm_rate)
+            hits += d.translation_stat > c or d.rotation_stat > c
     return hits / len(results)
 
 
@@ -245,10 +245,12 @@ def main(argv: list[str] | None = None) -> int:
     emp_best = float(np.sqrt(V[:, 0] @ np.cov(drifts[:, 3:].T) @ V[:, 0]))
     wr, Vr = np.linalg.eigh(cov_pred[:3, :3])
     emp_r = float(np.sqrt(Vr[:, 2] @ np.cov(drifts[:, :3].T) @ Vr[:, 2]))
-    floor = noise_floor(cov_pred, TH)
+    dof = float(np.median([r[0].drift.dof for r in static if r[0].drift]))
+    floor = noise_floor(cov_pred, TH, dof)
     print(f"\nfalse alarms (verdict != ok, no drift): {fa * 100:.2f} % of {len(static)} checks")
     print(
-        f"significant without drift (the chi-square test alone, alpha {TH.false_alarm_rate:g}): "
+        f"significant without drift (the test alone, alpha {TH.false_alarm_rate:g}, "
+        f"dof {dof:.0f}): "
         f"{significance_rate(static) * 100:.2f} %"
     )
     print(
@@ -293,7 +295,8 @@ def main(argv: list[str] | None = None) -> int:
     # monitor's predicted minimum detectable drift and the Cramér-Rao bound from the corner noise.
     C_corner = corner_noise(scene, clean0)
     crb = crb_cov(scene, C_corner, N_FRAMES) + crb_cov(scene, C_corner, N_REF)
-    lam = required_noncentrality(TH.false_alarm_rate, TH.detection_probability)
+    lam = required_noncentrality(TH.false_alarm_rate, TH.detection_probability, round(dof, 1))
+    lam_crb = required_noncentrality(TH.false_alarm_rate, TH.detection_probability)
     print(
         f"\ncorner noise measured about the mean corner (300 frames): "
         f"{math.sqrt(np.mean([np.trace(c) / 2 for c in C_corner])):.4f} px per coordinate"
@@ -317,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
                 smallest = mag
         u = R_cb @ axis
         pred = mdd_along(cov_pred[3:, 3:], u, lam)
-        crb_m = mdd_along(R_cb @ crb[3:, 3:] @ R_cb.T, u, lam)
+        crb_m = mdd_along(R_cb @ crb[3:, 3:] @ R_cb.T, u, lam_crb)  # known noise: chi-square
         s = "none" if smallest is None else f"{smallest * 1e3:.3f} mm"
         print(
             f"  {unit}: smallest detected at 99 %: {s}; monitor's predicted minimum "

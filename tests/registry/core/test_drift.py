@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 from pydantic import ValidationError
-from scipy.stats import chi2, ncx2
+from scipy.stats import chi2, f, ncx2
 
 from registry.core.drift import (
     CalibrationSet,
@@ -104,6 +104,24 @@ def test_false_alarm_rate_holds_on_gaussian_drifts() -> None:
     assert alarms / 4000 <= 0.0025  # alpha = 0.001 (binomial sd 0.0005)
 
 
+def test_estimated_covariance_uses_hotelling_not_chi_square() -> None:
+    from registry.core.drift import critical_value, effective_dof
+
+    assert critical_value(1e-3) == pytest.approx(chi2.isf(5e-4, 3))
+    assert critical_value(1e-3, 30.0) == pytest.approx(3 * f.isf(5e-4, 3, 30.0))
+    assert critical_value(1e-3, 30.0) > critical_value(1e-3, 300.0) > critical_value(1e-3)
+    assert effective_dof((1.0, 10.0), (1.0, 10.0)) == pytest.approx(20.0)
+    assert effective_dof((1.0, 10.0), (0.0, 10.0)) == pytest.approx(10.0)
+    # Monte Carlo: a covariance estimated with 16 dof gives the stated false-alarm rate with F,
+    # and several times more with the chi-square quantile.
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal((200_000, 3))
+    s2 = rng.chisquare(16, 200_000) / 16
+    stat = np.sum(x**2, axis=1) / s2
+    assert np.mean(stat > critical_value(0.02, 16.0)) == pytest.approx(0.01, rel=0.1)
+    assert np.mean(stat > critical_value(0.02)) > 0.02
+
+
 def test_minimum_detectable_drift_is_detected_at_the_stated_power() -> None:
     cov3 = np.diag(SIG_T**2) * 2
     worst, best = minimum_detectable_drift(cov3, 1e-3, 0.99)
@@ -130,7 +148,10 @@ def test_configuration_check_predicts_the_floor_from_the_reference() -> None:
     from registry.core.drift import configuration_check
 
     floor, warnings = configuration_check(meas(n=10), 5, TH)
-    assert floor == noise_floor(np.diag(np.r_[SIG_R, SIG_T] ** 2) * 3, TH)
+    # Check dof 32 * 4/9 / 2, reference 16, Welch-Satterthwaite ~8.4: wider than known noise.
+    known = noise_floor(np.diag(np.r_[SIG_R, SIG_T] ** 2) * 3, TH)
+    assert 1.2 < floor.translation_worst_m / known.translation_worst_m < 3.0
+    assert floor.translation_sigma_m == pytest.approx(known.translation_sigma_m)
     assert [w.threshold for w in warnings][:2] == ["warn_mm", "alarm_mm"]
     more_frames, fewer = configuration_check(meas(n=10), 200, TH)
     assert more_frames.translation_worst_m < floor.translation_worst_m
