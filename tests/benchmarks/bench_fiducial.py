@@ -211,6 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sweep-checks", type=int, default=100)
     ap.add_argument("--quick", action="store_true", help="200 / 100 / 40 checks, for a smoke run")
     ap.add_argument("--renderer", choices=["warp", "cell"], default="warp")
+    ap.add_argument("--sweep-only", action="store_true", help="only the detection sweep")
     a = ap.parse_args(argv)
     if a.quick:
         a.checks, a.nudge_checks, a.sweep_checks = 200, 100, 40
@@ -234,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         "(SUBPIX bias; cancels in drift)"
     )
 
-    static = run_checks(scene, clean0, refs, a.checks, 2)
+    static = run_checks(scene, clean0, refs, 20 if a.sweep_only else a.checks, 2)
     fa = detection_rate(static)
     drifts = np.array(
         [np.r_[r[0].drift.rotation_rad, r[0].drift.translation_m] for r in static if r[0].drift]
@@ -282,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
         ),
     }
     print(f"\nnudges, thresholds warn {TH.warn_mm} mm / {TH.warn_deg} deg:")
-    for k, (name, N) in enumerate(nudges.items()):
+    for k, (name, N) in enumerate([] if a.sweep_only else nudges.items()):
         res = run_checks(
             scene, scene.clean(nudge_camera(T_CAM_FID, N)), refs, a.nudge_checks, 10 + k
         )
@@ -315,7 +316,13 @@ def main(argv: list[str] | None = None) -> int:
                 100 + j,
             )
             rate = significance_rate(res)
-            print(f"  {unit} {mag * 1e3:.3f} mm: significant in {rate * 100:.1f} % of {len(res)}")
+            true_b = -(R_cb @ axis) * mag  # the fiducial moves opposite to the camera
+            mean_b = np.mean([r[0].drift.translation_m for r in res if r[0].drift], axis=0)
+            print(
+                f"  {unit} {mag * 1e3:.3f} mm: significant in {rate * 100:.1f} % of {len(res)}; "
+                f"mean measured drift {np.linalg.norm(mean_b) * 1e3:.4f} mm "
+                f"(error {np.linalg.norm(mean_b - true_b) * 1e3:.4f} mm)"
+            )
             if rate >= 0.99 and smallest is None:
                 smallest = mag
         u = R_cb @ axis
