@@ -9,9 +9,11 @@ from typing import Any
 import click
 
 from cli.context import CliContext
-from cli.registry_opts import open_registry
+from cli.hand_eye_cmd import hand_eye
 from cli.render import emit, json_option, short_hash, table
+from cli.solved import register_solved
 from registry.calibrate.intrinsics import IntrinsicsRun, intrinsics_artefact, run_intrinsics
+from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
 from registry.core.targets import parse_target_spec
 from registry.errors import CalibrationRefused
@@ -33,6 +35,9 @@ MODELS = {
 @click.group()
 def calibrate() -> None:
     """Solve a calibration from images (and robot poses) with measured residuals."""
+
+
+calibrate.add_command(hand_eye)
 
 
 def _progress(total: int, label: str, quiet: bool) -> Any:
@@ -108,6 +113,14 @@ def _intrinsics_text(run: IntrinsicsRun) -> str:
     "--fix-aspect-ratio", is_flag=True, help="Solve with fx = fy (CALIB_FIX_ASPECT_RATIO)."
 )
 @click.option("--keep-outliers", is_flag=True, help="Do not reject outlier views.")
+@click.option(
+    "--corner-refinement",
+    type=click.Choice([r.value for r in CornerRefinement]),
+    default="calwatch",
+    show_default=True,
+    help="calwatch: unbiased saddle refinement; opencv: OpenCV's cornerSubPix pipeline (as "
+    "published reference calibrations were made).",
+)
 @click.option("--workers", type=int, default=None, help="Detection processes (default: cores).")
 @click.option("--register", "do_register", is_flag=True, help="Store the result in the registry.")
 @click.option("--no-activate", is_flag=True, help="With --register: store without activating.")
@@ -132,6 +145,7 @@ def intrinsics(
     model: str,
     fix_aspect_ratio: bool,
     keep_outliers: bool,
+    corner_refinement: str,
     workers: int | None,
     do_register: bool,
     no_activate: bool,
@@ -150,35 +164,27 @@ def intrinsics(
             model=DistortionModel(model),
             fix_aspect_ratio=fix_aspect_ratio,
             reject_outliers=not keep_outliers,
+            refinement=CornerRefinement(corner_refinement),
             workers=workers,
             on_progress=bar.update,
         )
     out = _intrinsics_json(run)
     errors = [d for d in run.diagnostics if d["severity"] == "error"]
+    refused = None
     if report_path is not None:
         report = HtmlReport(f"calwatch intrinsics: camera {camera}, lens {lens}")
         report.paragraph(f"Target {spec.to_string()}; dataset {run.dataset_hash}", css="meta")
         add_intrinsics_section(report, run.solution)
         out["report"] = str(report.write(report_path))
-    if do_register:
-        if errors and not force:
-            pass  # refused below, after the result is shown
-        else:
-            with open_registry(obj, create_default=True) as reg:
-                result = reg.register(
-                    intrinsics_artefact(run, camera, lens),
-                    reason=reason or f"calibrated from {len(files)} images",
-                    activate=not no_activate,
-                    force=force,
-                    dataset_hash=run.dataset_hash,
-                )
-            v = result.version
-            out["registered"] = {
-                "version": v.version,
-                "content_hash": v.content_hash,
-                "status": v.status.value,
-                "activated": result.activated,
-            }
+    if do_register and (not errors or force):
+        out["registered"], refused = register_solved(
+            obj,
+            intrinsics_artefact(run, camera, lens),
+            reason=reason or f"calibrated from {len(files)} images",
+            no_activate=no_activate,
+            force=force,
+            dataset_hash=run.dataset_hash,
+        )
 
     def human() -> str:
         text = _intrinsics_text(run)
@@ -193,6 +199,8 @@ def intrinsics(
         return text
 
     emit(out, as_json, human)
+    if refused is not None:
+        raise refused
     if errors and not force:
         raise CalibrationRefused(
             [d["code"] for d in errors], "nothing registered" if do_register else "not trustworthy"

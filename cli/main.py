@@ -20,7 +20,9 @@ __all__ = ["cli", "main"]
 # "module:attribute" of each top-level command, in the order `calwatch --help` lists them.
 # Imported lazily only to keep the list in one place; every entry must exist.
 COMMANDS: list[str] = [
+    "cli.demo_cmd:demo",
     "cli.calibrate_cmd:calibrate",
+    "cli.budget_cmd:budget",
     "cli.sim_cmd:sim",
     "cli.db_cmd:db",
     "cli.register_cmd:register",
@@ -33,6 +35,9 @@ COMMANDS: list[str] = [
     "cli.registry_cmds:export",
     "cli.registry_cmds:active",
     "cli.registry_cmds:status",
+    "cli.monitor_cmd:monitor",
+    "cli.daemon_cmd:daemon",
+    "cli.review_cmd:review",
 ]
 
 

@@ -40,8 +40,7 @@ from registry.core.camera import CameraModel, DistortionModel
 from registry.core.poses import PoseFormat, Units
 from registry.core.targets import TargetSpec
 from registry.errors import InvalidInput
-from registry.io.calwatch_json import load_calwatch_json
-from registry.io.opencv_storage import read_opencv_storage
+from registry.io.intrinsics_file import load_intrinsics_file
 from registry.io.poses import format_pose_text
 
 __all__ = [
@@ -51,7 +50,6 @@ __all__ = [
     "dataset_settings",
     "generate_hand_eye_dataset",
     "generate_intrinsics_dataset",
-    "load_camera_file",
 ]
 
 log = logging.getLogger(__name__)
@@ -92,33 +90,6 @@ def dataset_settings() -> RenderSettings:
         shot_gain_e_per_dn=10.0,
         gradient=0.12,
         vignetting=0.18,
-    )
-
-
-def load_camera_file(path: Path) -> CameraModel:
-    """Intrinsics from a calwatch intrinsics JSON, an OpenCV FileStorage YAML/XML/JSON, or a
-    small JSON ``{"K": [[...]], "dist": [...], "image_size": [w, h], "model": "radtan"}``."""
-    text = path.read_text()
-    if path.suffix.lower() == ".json":
-        data = json.loads(text)
-        if isinstance(data, dict) and "K" in data:
-            return CameraModel.from_dict(data)
-        if isinstance(data, dict) and "camera_matrix" not in data:
-            payload: Any = load_calwatch_json(text, str(path)).artefact.payload
-        else:
-            payload = read_opencv_storage(text, str(path)).payload
-    else:
-        payload = read_opencv_storage(text, str(path)).payload
-    if getattr(payload, "kind", None) != "intrinsics":
-        raise InvalidInput(f"{path}: not an intrinsics calibration")
-    model = (
-        DistortionModel.FISHEYE if payload.distortion_model == "fisheye" else DistortionModel.RADTAN
-    )
-    return CameraModel(
-        np.asarray(payload.K, np.float64),
-        np.asarray(payload.distortion, np.float64),
-        (payload.image_width_px, payload.image_height_px),
-        model,
     )
 
 
@@ -239,8 +210,12 @@ def generate_hand_eye_dataset(
     opts: HandEyeOptions,
     seed: int,
     settings: RenderSettings | None = None,
+    rig: Rig | None = None,
 ) -> DatasetResult:
-    """Robot poses (as the controller reports them, in ``opts.pose_format``) and the views."""
+    """Robot poses (as the controller reports them, in ``opts.pose_format``) and the views.
+
+    ``rig``: the cell's true X and fixed target (e.g. a :class:`VirtualCell`'s, so the dataset
+    calibrates that cell); by default a random rig drawn from ``seed``."""
     if opts.n_poses < 3:
         raise InvalidInput(f"a hand-eye dataset needs at least 3 poses, got {opts.n_poses}")
     if opts.robot_noise_mm < 0 or opts.robot_noise_deg < 0:
@@ -250,7 +225,11 @@ def generate_hand_eye_dataset(
     t0 = time.perf_counter()
     s = settings or dataset_settings()
     rng = np.random.default_rng(seed)
-    rig: Rig = make_rig(opts.setup, rng)
+    drawn = make_rig(opts.setup, rng)
+    if rig is None:
+        rig = drawn
+    elif rig.setup is not opts.setup:
+        raise InvalidInput(f"the rig is {rig.setup.value}, the dataset {opts.setup.value}")
     poses = sample_poses(rig, info.intrinsics, spec, opts.n_poses, rng, degenerate=opts.degenerate)
     samples: list[RobotSample] = add_pose_noise(
         poses,
@@ -305,6 +284,6 @@ def camera_from_options(preset: str | None, camera_file: Path | None, mount: Set
     if preset and camera_file:
         raise InvalidInput("give either --camera-preset or --camera, not both")
     if camera_file is not None:
-        cam = load_camera_file(camera_file)
+        cam = load_intrinsics_file(camera_file)
         return CameraInfo(f"SIM-{camera_file.stem}", "from-file", "file", mount, cam)
     return camera_preset(preset or "webcam-640", mount=mount)

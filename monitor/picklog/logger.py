@@ -1,0 +1,379 @@
+"""``PickLogger``: the in-process API that vision apps (and the daemon's HTTP ingest) log through.
+
+``log(pick)`` validates, computes the base-frame poses through the camera's calibration set and
+enqueues; it never waits for encoding or disk. One writer thread drains the queue in order, hands
+frames to the encoder pool a few picks ahead, and writes each pick as one chunk. Overload drops
+the *frame* of new picks first (metadata is kept) once ``max_queued_frames`` are pending, writes a
+pick without its frame when the frame is not encoded ``max_frame_wait_s`` after ``log()`` (so
+metadata reaches the file, and the fsync, within a bounded time), and drops whole picks only when
+``max_queued_picks`` records wait; every drop is counted. Write errors (disk full,
+unwritable directory) are logged, counted and exported, the pick is dropped, and the writer tries
+a new file after ``retry_interval_s``: the pick cycle never hangs on the log.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterable
+from concurrent.futures import BrokenExecutor, Future
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+from numpy.typing import NDArray
+from prometheus_client import CollectorRegistry
+
+from monitor.picklog.calibration import CalibrationSet
+from monitor.picklog.encoder import EncodedFrame, EncoderKind, FrameEncoder, FrameFormat
+from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError
+from monitor.picklog.lock import DirectoryLock
+from monitor.picklog.messages import ResolvedPick, pick_messages, resolve_pick
+from monitor.picklog.metrics import DropReason, PickLogMetrics
+from monitor.picklog.pickfile import FileHeader, software_versions
+from monitor.picklog.record import Pick
+from monitor.picklog.repair import repair_leftovers
+from monitor.picklog.retention import Retention, apply_retention
+from monitor.picklog.writer import PickLogWriter, Rotation
+from registry.errors import InvalidInput
+
+__all__ = ["PickIndexEntry", "PickLogger"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PickIndexEntry:
+    """Where a written pick is: what the registry's pick index stores (DB-backed review)."""
+
+    pick_id: str
+    camera_serial: str
+    time_ns: int
+    outcome: str
+    inliers: int
+    path: Path  # the finished (``.mcap``) name of the file
+    sequence: int  # the MCAP message ``sequence`` of the pick's messages in that file
+
+
+@dataclass
+class _Item:
+    resolved: ResolvedPick
+    frame_dropped: bool
+    enqueued_s: float  # time.monotonic() at log()
+
+    @property
+    def pick(self) -> Pick:
+        return self.resolved.pick
+
+
+class PickLogger:
+    """Log picks to MCAP files in ``directory``; a context manager that drains and finishes.
+
+    ``calibrations``: one :class:`CalibrationSet` per camera (by serial). ``registry``: the
+    Prometheus registry to export metrics on. ``clock``: ns since the Unix epoch. ``index_sink``
+    receives a :class:`PickIndexEntry` for each written pick (from the writer thread).
+    Raises :class:`PickLogWriteError` at once when ``directory`` cannot be written or another
+    logger writes there (one writer per directory: an advisory lock).
+
+    Durability: a pick reaches the file (the page cache: safe against a process crash) within
+    ``max_frame_wait_s`` of ``log()`` unless the writer is overloaded beyond its queue, and the
+    disk (safe against power loss) within a further ``fsync_interval_s``. Keep
+    ``max_frame_wait_s`` below ``fsync_interval_s`` so that every pick logged more than one fsync
+    interval before a crash is complete after repair; ``None`` waits for every frame.
+    """
+
+    def __init__(
+        self,
+        directory: str | Path,
+        calibrations: Iterable[CalibrationSet],
+        *,
+        registry: CollectorRegistry,
+        cell: str = "cell",
+        frame_format: FrameFormat = FrameFormat.PNG,
+        encoder_kind: EncoderKind = EncoderKind.THREAD,
+        encoder_workers: int | None = None,
+        jpeg_quality: int = 95,
+        max_queued_frames: int = 8,
+        max_queued_picks: int = 4096,
+        max_frame_wait_s: float | None = 0.4,
+        rotation: Rotation | None = None,
+        fsync_interval_s: float = 0.5,
+        retry_interval_s: float = 1.0,
+        retention: Retention | None = None,
+        prefix: str = "picks",
+        clock: Callable[[], int] = time.time_ns,
+        index_sink: Callable[[PickIndexEntry], None] | None = None,
+    ) -> None:
+        self.directory = Path(directory)
+        self.metrics = PickLogMetrics(registry)
+        self._cals = self._check_cals(calibrations)
+        self._clock = clock
+        self._max_frames = max_queued_frames
+        self._max_picks = max_queued_picks
+        self._max_frame_wait_s = max_frame_wait_s
+        self._retry_ns = int(retry_interval_s * 1e9)
+        self._retention = retention
+        self._index_sink = index_sink
+        self._check_directory()
+        self._lock = DirectoryLock(self.directory)
+        try:
+            self.repaired = repair_leftovers(self.directory)
+        except BaseException:
+            self._lock.release()
+            raise
+        self._writer = PickLogWriter(
+            self.directory,
+            FileHeader(cell, dict(self._cals), software_versions()),
+            prefix=prefix,
+            rotation=rotation,
+            fsync_interval_s=fsync_interval_s,
+            clock=clock,
+        )
+        self._cell = cell
+        self._fsync_s = fsync_interval_s
+        self._encoder_args = (frame_format, encoder_kind, encoder_workers, jpeg_quality)
+        try:
+            self._encoder = FrameEncoder(*self._encoder_args)
+        except BaseException:
+            self._writer.close()
+            self._lock.release()
+            raise
+        self._cond = threading.Condition()
+        self._queue: deque[_Item | FileHeader] = deque()
+        self._frames_pending = 0
+        self._closing = False
+        self._closed = False
+        self._failed_at_ns: int | None = None
+        self.last_error: PickLogWriteError | None = None
+        self._thread = threading.Thread(target=self._run, name="picklog-writer", daemon=True)
+        self._thread.start()
+
+    @staticmethod
+    def _check_cals(calibrations: Iterable[CalibrationSet]) -> dict[str, CalibrationSet]:
+        cals: dict[str, CalibrationSet] = {}
+        for cal in calibrations:
+            if cal.camera_serial in cals:
+                raise InvalidInput(f"two calibration sets for camera {cal.camera_serial!r}")
+            cals[cal.camera_serial] = cal
+        if not cals:
+            raise InvalidInput("the pick logger needs the calibration set of at least one camera")
+        return cals
+
+    def _check_directory(self) -> None:
+        d = self.directory
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+            probe = d / f".picklog-probe-{threading.get_ident()}"
+            probe.write_bytes(b"")
+            probe.unlink()
+        except OSError as exc:
+            self.metrics.write_errors.inc()
+            self.metrics.writable.set(0)
+            raise PickLogWriteError(str(d), exc.strerror or str(exc)) from exc
+
+    # -- the caller's side ------------------------------------------------------------------
+
+    def log(self, pick: Pick) -> None:
+        """Enqueue ``pick``; returns at once. Raises :class:`InvalidPick` for a pick that can never
+        be logged (unknown camera, eye-in-hand without ``T_base_flange``) and
+        :class:`PickLogClosed` after :meth:`close`."""
+        while True:
+            cal = self._cals.get(pick.camera_serial)
+            if cal is None:
+                raise InvalidPick(
+                    pick.pick_id,
+                    f"no calibration set for camera {pick.camera_serial!r} "
+                    f"(known: {', '.join(sorted(self._cals))})",
+                )
+            resolved = resolve_pick(pick, cal)
+            with self._cond:
+                if self._cals.get(pick.camera_serial) is cal:  # no calibration change meanwhile
+                    self._enqueue(resolved)
+                    return
+
+    def _enqueue(self, resolved: ResolvedPick) -> None:
+        """Append to the queue (``self._cond`` held) or drop and count."""
+        pick = resolved.pick
+        serial = pick.camera_serial
+        if self._closing:
+            raise PickLogClosed()
+        if len(self._queue) >= self._max_picks:
+            self.metrics.picks_dropped.labels(serial, DropReason.OVERLOAD).inc()
+            if pick.frame is not None:
+                self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
+            return
+        drop = pick.frame is not None and self._frames_pending >= self._max_frames
+        if drop:
+            self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
+            # keep no reference: a queue of dropped 5 MP frames would hold gigabytes
+            resolved = dataclasses.replace(resolved, pick=dataclasses.replace(pick, frame=None))
+        elif pick.frame is not None:
+            self._frames_pending += 1
+        self._queue.append(_Item(resolved, drop, time.monotonic()))
+        self.metrics.queue_depth.set(len(self._queue))
+        self._cond.notify()
+
+    def set_calibrations(self, calibrations: Iterable[CalibrationSet]) -> None:
+        """A calibration changed (activation, rollback): picks logged from now on use it, and the
+        next pick starts a new file whose header records it."""
+        cals = self._check_cals(calibrations)
+        with self._cond:
+            self._cals = cals
+            software = self._writer.header.software
+            self._queue.append(FileHeader(self._cell, dict(cals), software))
+            self._cond.notify()
+
+    @property
+    def queue_depth(self) -> int:
+        with self._cond:
+            return len(self._queue)
+
+    def close(self) -> None:
+        """Drain the queue, finish the open file and stop. Idempotent."""
+        with self._cond:
+            if self._closed:
+                return
+            self._closing = True
+            self._cond.notify_all()
+        self._thread.join()
+        self._encoder.close()
+        try:
+            self._writer.close()
+        except PickLogWriteError as exc:
+            self._on_write_error(exc)
+        finally:
+            self._lock.release()
+        self._closed = True
+
+    def __enter__(self) -> PickLogger:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- the writer thread ------------------------------------------------------------------
+
+    def _run(self) -> None:
+        inflight: deque[tuple[_Item | FileHeader, Future[EncodedFrame] | None]] = deque()
+        lookahead = self._encoder.workers + 1
+        while True:
+            with self._cond:
+                while not self._queue and not inflight and not self._closing:
+                    self._cond.wait(self._fsync_s)
+                    if not self._queue:
+                        break
+                while self._queue and len(inflight) < lookahead:
+                    item = self._queue.popleft()
+                    fut = None
+                    frame = item.pick.frame if isinstance(item, _Item) else None
+                    if isinstance(item, _Item) and frame is not None and not item.frame_dropped:
+                        fut = self._submit(frame)
+                    inflight.append((item, fut))
+                self.metrics.queue_depth.set(len(self._queue))
+                done = self._closing and not self._queue and not inflight
+            if inflight:
+                item, fut = inflight.popleft()
+                try:
+                    self._write_one(item, fut)
+                except Exception:  # last resort: the writer thread must outlive any one pick
+                    log.exception("pick log: unexpected error writing a pick; pick dropped")
+                    self.metrics.write_errors.inc()
+            else:
+                self._tick()
+            if done:
+                return
+
+    def _submit(self, frame: NDArray[Any]) -> Future[EncodedFrame]:
+        """Hand ``frame`` to the encoder; a broken pool (a worker died) is replaced once."""
+        try:
+            return self._encoder.submit(frame)
+        except (BrokenExecutor, RuntimeError) as exc:
+            log.error("pick log: encoder pool broken (%s); starting a new one", exc)
+            self._encoder = FrameEncoder(*self._encoder_args)
+        try:
+            return self._encoder.submit(frame)
+        except (BrokenExecutor, RuntimeError) as exc:
+            failed: Future[EncodedFrame] = Future()
+            failed.set_exception(exc)
+            return failed
+
+    def _tick(self) -> None:
+        try:
+            self._writer.check_sync()
+        except PickLogWriteError as exc:
+            self._on_write_error(exc)
+
+    def _write_one(self, item: _Item | FileHeader, fut: Future[EncodedFrame] | None) -> None:
+        if isinstance(item, FileHeader):
+            self._writer.set_header(item)
+            return
+        pick = item.pick
+        serial = pick.camera_serial
+        encoded: EncodedFrame | None = None
+        if fut is not None:
+            wait = None
+            if self._max_frame_wait_s is not None:
+                wait = max(0.0, item.enqueued_s + self._max_frame_wait_s - time.monotonic())
+            try:
+                encoded = fut.result(wait)
+            except TimeoutError:
+                # the metadata's deadline: write the pick now, without its frame
+                self.metrics.frames_dropped.labels(serial, DropReason.LATE).inc()
+            except (ValueError, cv2.error, BrokenExecutor, RuntimeError) as exc:
+                log.error("pick %s: frame not encoded: %s", pick.pick_id, exc)
+                self.metrics.frames_dropped.labels(serial, DropReason.ENCODE_ERROR).inc()
+            fut.add_done_callback(self._release_frame)
+        now = self._clock()
+        if self._failed_at_ns is not None and now - self._failed_at_ns < self._retry_ns:
+            self._count_lost(pick, encoded)
+            return
+        messages = pick_messages(item.resolved, encoded, frame_dropped=item.frame_dropped)
+        try:
+            path, seq = self._writer.write_pick(pick.time_ns, messages)
+        except PickLogWriteError as exc:
+            self._on_write_error(exc)
+            self._count_lost(pick, encoded)
+            return
+        if self._failed_at_ns is not None:
+            log.warning("pick log: writing again after an error")
+            self._failed_at_ns = None
+            self.metrics.writable.set(1)
+        self.metrics.picks_logged.labels(serial).inc()
+        if self._writer.finished:
+            self._after_rotation()
+        if self._index_sink is not None:
+            entry = PickIndexEntry(
+                pick.pick_id, serial, pick.time_ns, pick.outcome.value, pick.inliers, path, seq
+            )
+            try:
+                self._index_sink(entry)
+            except Exception:  # the index is rebuilt from the files; the pick is written
+                log.exception("pick log: index sink failed for pick %s", pick.pick_id)
+
+    def _release_frame(self, _: Future[EncodedFrame]) -> None:
+        with self._cond:
+            self._frames_pending -= 1
+
+    def _count_lost(self, pick: Pick, encoded: EncodedFrame | None) -> None:
+        self.metrics.picks_dropped.labels(pick.camera_serial, DropReason.WRITE_ERROR).inc()
+        if encoded is not None:
+            self.metrics.frames_dropped.labels(pick.camera_serial, DropReason.WRITE_ERROR).inc()
+
+    def _on_write_error(self, exc: PickLogWriteError) -> None:
+        self.metrics.write_errors.inc()
+        self.metrics.writable.set(0)
+        if self._failed_at_ns is None:
+            log.error(
+                "pick log: %s; dropping picks, retrying every %.1f s", exc, self._retry_ns / 1e9
+            )
+        self._failed_at_ns = self._clock()
+        self.last_error = exc
+
+    def _after_rotation(self) -> None:
+        self._writer.finished.clear()
+        if self._retention is not None:
+            apply_retention(self.directory, self._retention, self._clock())
