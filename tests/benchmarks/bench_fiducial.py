@@ -25,7 +25,6 @@ import time
 import cv2
 import numpy as np
 from prometheus_client import CollectorRegistry
-from scipy.stats import chi2
 
 from monitor.metrics import MonitorMetrics
 from registry.core.drift import (
@@ -158,11 +157,12 @@ def detection_rate(results: list[tuple]) -> float:
 
 
 def significance_rate(results: list[tuple]) -> float:
-    c = chi2.isf(TH.false_alarm_rate / 2, 3)
     hits = 0
     for outcome, _, _ in results:
         d = outcome.drift
-        hits += d is not None and (d.translation_stat > c or d.rotation_stat > c)
+        if d is not None:
+            c = d.critical(TH.false_alarm_rate)
+            hits += d.translation_stat > c or d.rotation_stat > c
     return hits / len(results)
 
 
@@ -211,6 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sweep-checks", type=int, default=100)
     ap.add_argument("--quick", action="store_true", help="200 / 100 / 40 checks, for a smoke run")
     ap.add_argument("--renderer", choices=["warp", "cell"], default="warp")
+    ap.add_argument("--sweep-only", action="store_true", help="only the detection sweep")
     a = ap.parse_args(argv)
     if a.quick:
         a.checks, a.nudge_checks, a.sweep_checks = 200, 100, 40
@@ -234,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         "(SUBPIX bias; cancels in drift)"
     )
 
-    static = run_checks(scene, clean0, refs, a.checks, 2)
+    static = run_checks(scene, clean0, refs, 20 if a.sweep_only else a.checks, 2)
     fa = detection_rate(static)
     drifts = np.array(
         [np.r_[r[0].drift.rotation_rad, r[0].drift.translation_m] for r in static if r[0].drift]
@@ -245,10 +246,12 @@ def main(argv: list[str] | None = None) -> int:
     emp_best = float(np.sqrt(V[:, 0] @ np.cov(drifts[:, 3:].T) @ V[:, 0]))
     wr, Vr = np.linalg.eigh(cov_pred[:3, :3])
     emp_r = float(np.sqrt(Vr[:, 2] @ np.cov(drifts[:, :3].T) @ Vr[:, 2]))
-    floor = noise_floor(cov_pred, TH)
+    dof = float(np.median([r[0].drift.dof for r in static if r[0].drift]))
+    floor = noise_floor(cov_pred, TH, dof)
     print(f"\nfalse alarms (verdict != ok, no drift): {fa * 100:.2f} % of {len(static)} checks")
     print(
-        f"significant without drift (the chi-square test alone, alpha {TH.false_alarm_rate:g}): "
+        f"significant without drift (the test alone, alpha {TH.false_alarm_rate:g}, "
+        f"dof {dof:.0f}): "
         f"{significance_rate(static) * 100:.2f} %"
     )
     print(
@@ -280,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
         ),
     }
     print(f"\nnudges, thresholds warn {TH.warn_mm} mm / {TH.warn_deg} deg:")
-    for k, (name, N) in enumerate(nudges.items()):
+    for k, (name, N) in enumerate([] if a.sweep_only else nudges.items()):
         res = run_checks(
             scene, scene.clean(nudge_camera(T_CAM_FID, N)), refs, a.nudge_checks, 10 + k
         )
@@ -293,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
     # monitor's predicted minimum detectable drift and the Cramér-Rao bound from the corner noise.
     C_corner = corner_noise(scene, clean0)
     crb = crb_cov(scene, C_corner, N_FRAMES) + crb_cov(scene, C_corner, N_REF)
-    lam = required_noncentrality(TH.false_alarm_rate, TH.detection_probability)
+    lam = required_noncentrality(TH.false_alarm_rate, TH.detection_probability, round(dof, 1))
+    lam_crb = required_noncentrality(TH.false_alarm_rate, TH.detection_probability)
     print(
         f"\ncorner noise measured about the mean corner (300 frames): "
         f"{math.sqrt(np.mean([np.trace(c) / 2 for c in C_corner])):.4f} px per coordinate"
@@ -312,12 +316,18 @@ def main(argv: list[str] | None = None) -> int:
                 100 + j,
             )
             rate = significance_rate(res)
-            print(f"  {unit} {mag * 1e3:.3f} mm: significant in {rate * 100:.1f} % of {len(res)}")
+            true_b = -(R_cb @ axis) * mag  # the fiducial moves opposite to the camera
+            mean_b = np.mean([r[0].drift.translation_m for r in res if r[0].drift], axis=0)
+            print(
+                f"  {unit} {mag * 1e3:.3f} mm: significant in {rate * 100:.1f} % of {len(res)}; "
+                f"mean measured drift {np.linalg.norm(mean_b) * 1e3:.4f} mm "
+                f"(error {np.linalg.norm(mean_b - true_b) * 1e3:.4f} mm)"
+            )
             if rate >= 0.99 and smallest is None:
                 smallest = mag
         u = R_cb @ axis
         pred = mdd_along(cov_pred[3:, 3:], u, lam)
-        crb_m = mdd_along(R_cb @ crb[3:, 3:] @ R_cb.T, u, lam)
+        crb_m = mdd_along(R_cb @ crb[3:, 3:] @ R_cb.T, u, lam_crb)  # known noise: chi-square
         s = "none" if smallest is None else f"{smallest * 1e3:.3f} mm"
         print(
             f"  {unit}: smallest detected at 99 %: {s}; monitor's predicted minimum "
