@@ -81,8 +81,10 @@ def test_nudge_fires_the_drift_alarm(tmp_path: Path, prometheus_bin: str) -> Non
     try:
 
         def up() -> bool:
-            r = api.get("/api/v1/query", params={"query": 'up{job="calwatch"}'}).json()
-            res = r["data"]["result"]
+            resp = api.get("/api/v1/query", params={"query": 'up{job="calwatch"}'})
+            if resp.status_code != 200:  # 503 "Service Unavailable" until the TSDB is ready
+                return False
+            res = resp.json()["data"]["result"]
             return bool(res) and res[0]["value"][1] == "1"
 
         wait_for("the daemon scraped (up == 1)", up, 40, prom)
