@@ -29,6 +29,10 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
     │   └── CalibrationRefused                   error diagnostics: nothing registered w/o --force
     ├── CameraUnavailable (ConnectionError)      monitor.sources: a frame source cannot deliver
+    ├── DatabaseUnreachable (ConnectionError)    monitor.daemon: registry DB down at start-up
+    ├── (InvalidInput) TornFrames                monitor.checks: most frames of a check torn
+    ├── (InvalidInput) InsecureBind              monitor.daemon: non-loopback bind, no token
+    ├── (RegistryRefused) NotCalibrated          monitor.commission: no active intrinsics/X
     └── ... (monitor and pick-log errors are added beside these in their modules)
 """
 

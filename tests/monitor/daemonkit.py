@@ -113,6 +113,8 @@ class Daemon:
     base: str
     log: Path
     db_url: str = ""
+    config: Path | None = None
+    port: int = 0
 
     def client(self, token: str | None = TOKEN) -> httpx.Client:
         headers = {} if token is None else {"Authorization": f"Bearer {token}"}
@@ -147,7 +149,7 @@ def start_daemon(
             stdout=out,
             stderr=subprocess.STDOUT,
         )
-    d = Daemon(proc, f"http://127.0.0.1:{port}", log)
+    d = Daemon(proc, f"http://127.0.0.1:{port}", log, config=config, port=port)
     deadline = time.monotonic() + wait_s
     while time.monotonic() < deadline:
         if proc.poll() is not None:

@@ -186,6 +186,18 @@ def test_eye_in_hand_without_robot_pose_fails(tmp_path: Path) -> None:
         # With the robot's pose the same check measures and is ok.
         r2, _ = runner(k)
         assert r2.run(Trigger.MANUAL).record.verdict is Verdict.OK
+        # So does one with the check pose from the configuration (4x4 row-major, in mm).
+        M = k.camera.cell.check_pose.matrix.copy()
+        M[:3, 3] *= 1000.0
+        cfg = k.cfg.model_copy(
+            update={
+                "check_pose": tuple(float(x) for x in M.reshape(-1)),
+                "check_pose_format": "matrix",
+                "check_pose_units": "mm",
+            }
+        )
+        r3 = CheckRunner(cfg, no_robot, k.registry, k.clock)
+        assert r3.run(Trigger.MANUAL).record.verdict is Verdict.OK
     finally:
         k.registry.close()
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
-from monitor.check_store import Trigger, list_checks
+from monitor.check_store import Trigger, last_success_ns, list_checks
 from registry.db.engine import make_engine
 from tests.cli.helpers import calwatch
 from tests.monitor.cellkit import camera_config, migrated_sqlite
@@ -155,6 +155,27 @@ def test_sigterm_exits_zero(daemon: Daemon, notify: NotifySocket) -> None:
     out = daemon.output()
     assert "calwatch daemon stopped" in out
     assert "Traceback" not in out
+
+
+def test_restart_restores_last_success_from_the_database(daemon: Daemon) -> None:
+    """After the SIGTERM above: a new daemon exports the last successful check of the DB (no
+    false overdue alert), before it has run a check of its own."""
+    assert daemon.proc.poll() is not None and daemon.config is not None
+    engine = make_engine(daemon.db_url)
+    try:
+        last_ok = last_success_ns(engine, "SIM-DEMO")
+    finally:
+        engine.dispose()
+    assert last_ok is not None
+    again = start_daemon(daemon.config, daemon.port)  # shifts only: no check runs right away
+    try:
+        m = metrics(again)
+        key = ("calwatch_last_successful_check_timestamp_seconds", (("camera", "SIM-DEMO"),))
+        assert m[key] == pytest.approx(last_ok / 1e9)
+        assert m[("calwatch_checks_total", (("camera", "SIM-DEMO"), ("result", "ok")))] == 0.0
+        assert m[("calwatch_check_verdict", (("camera", "SIM-DEMO"), ("verdict", "ok")))] == 1.0
+    finally:
+        assert again.stop() == 0
 
 
 def test_start_up_refusals(tmp_path: Path) -> None:
