@@ -14,6 +14,8 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── FrameMismatch                        composing T_a_b @ T_c_d with b != c
     │   ├── InvalidPoseFormat                    unknown or malformed robot pose format/values
     │   ├── InvalidTargetSpec                    target spec string that does not parse
+    │   ├── CorruptFrame                         frame not a 2-D uint8 grey image (core.fiducial)
+    │   ├── FrameSizeMismatch                    frame size != intrinsics size (core.fiducial)
     │   ├── InvalidArtefact                      payload/residuals/lineage that do not fit the kind
     │   │   ├── MissingResiduals                 an artefact without the residuals of its kind
     │   │   └── HandEyeFrameMismatch             transform frames that do not fit the setup
@@ -21,13 +23,18 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     ├── ArtefactNotFound (LookupError)           nothing stored under that name
     │   ├── StreamNotFound                       no stream (kind, camera, lens, part, gripper)
     │   └── VersionNotFound                      no such version in an existing stream
+    ├── FiducialNotFound (LookupError)           fiducial id not in the frame (core.fiducial)
+    │   └── DuplicateFiducial                    fiducial id seen more than once
     ├── RegistryRefused (RuntimeError)           a registry operation refused by its rules
     │   ├── NothingToRollBack                    rollback with no earlier active version
     │   ├── AlreadyActive                        activating the version that is already active
     │   └── AcceptanceGateFailed                 residuals over a gate; carries the gate(s)
     ├── SchemaMismatch (RuntimeError)            DB unmigrated or newer than the code
+    ├── DatabaseUnavailable (ConnectionError)    cannot connect / the database refused (locked)
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
-    │   └── CalibrationRefused                   error diagnostics: nothing registered w/o --force
+    │   ├── CalibrationRefused                   error diagnostics: nothing registered w/o --force
+    │   ├── PoseNotFound                         PnP gave no usable fiducial pose (core.fiducial)
+    │   └── FiducialUnstable                     frames disagree (core.fiducial_measurement)
     ├── CameraUnavailable (ConnectionError)      monitor.sources: a frame source cannot deliver
     ├── DatabaseUnreachable (ConnectionError)    monitor.daemon: registry DB down at start-up
     ├── (InvalidInput) TornFrames                monitor.checks: most frames of a check torn
@@ -45,6 +52,7 @@ __all__ = [
     "CalibrationError",
     "CalibrationRefused",
     "CalwatchError",
+    "DatabaseUnavailable",
     "FrameMismatch",
     "HandEyeFrameMismatch",
     "InvalidArtefact",
@@ -231,3 +239,12 @@ class SchemaMismatch(CalwatchError, RuntimeError):
             state = f"is at schema revision {current}, newer than this calwatch ({expected})"
             fix = "upgrade calwatch; do not run `calwatch db upgrade` with this version"
         super().__init__(f"database {url} {state}: {fix}")
+
+
+class DatabaseUnavailable(CalwatchError, ConnectionError):
+    """The registry database cannot be reached or refused the operation (nothing was written)."""
+
+    def __init__(self, url: str, problem: str) -> None:
+        self.url = url
+        self.problem = problem
+        super().__init__(f"cannot use database {url}: {problem}")

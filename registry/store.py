@@ -24,12 +24,11 @@ from registry.artefacts import (
     Artefact,
     ArtefactKind,
     ArtefactVersion,
-    Status,
     StreamKey,
     canonical_json,
 )
 from registry.db import queries as q
-from registry.db.engine import WRITE_OPTION, make_engine
+from registry.db.engine import WRITE_OPTION, make_engine, unavailable
 from registry.db.migrate import check_schema
 from registry.db.tables import events, streams, versions
 from registry.errors import (
@@ -96,14 +95,14 @@ class Registry:
 
     @contextmanager
     def _write(self) -> Iterator[Connection]:
-        with self.engine.connect() as conn:
+        with unavailable(self.engine), self.engine.connect() as conn:
             conn.execution_options(**{WRITE_OPTION: True})
             with conn.begin():
                 yield conn
 
     @contextmanager
     def _read(self) -> Iterator[Connection]:
-        with self.engine.connect() as conn, conn.begin():
+        with unavailable(self.engine), self.engine.connect() as conn, conn.begin():
             yield conn
 
     # ------------------------------------------------------------ writes
@@ -277,12 +276,11 @@ class Registry:
     def active_at(self, key: StreamKey, t_ns: int | None) -> ArtefactVersion | None:
         """The version active at ``t_ns`` (int ns UTC; ``None`` = now), from the events."""
         with self._read() as conn:
-            sid = q.stream_id(conn, key)
-            number = q.active_version(conn, sid, t_ns)
-            if number is None:
+            row = q.active_row(conn, key, t_ns)
+            if row is None:
+                q.stream_id(conn, key)  # StreamNotFound, or nothing was active then
                 return None
-            current = number if t_ns is None else q.active_version(conn, sid, None)
-            return self._version(conn, sid, key, number, current)
+            return q.version_from_row(row, row.active_now)
 
     def active_set_at(self, camera: str, t_ns: int | None = None) -> list[ArtefactVersion]:
         """Every stream of ``camera`` with the version active at ``t_ns`` (streams without one
@@ -342,15 +340,20 @@ class Registry:
         """One line per stream: versions, active, latest, rejected count, stale reason."""
         out = []
         for key in self.streams():
-            all_versions = self.versions(key)
-            active = next((v for v in all_versions if v.status is Status.ACTIVE), None)
+            # Only the active version's body is parsed: status stays cheap with 10,000 versions.
+            with self._read() as conn:
+                sid = q.stream_id(conn, key)
+                latest = q.latest_version(conn, sid)
+                rejected = q.rejected_versions(conn, sid)
+                number = q.active_version(conn, sid, None)
+                active = None if number is None else self._version(conn, sid, key, number, number)
             out.append(
                 StreamStatus(
                     key=key,
-                    versions=len(all_versions),
-                    latest=all_versions[-1].version,
-                    active=None if active is None else active.version,
-                    rejected=[v.version for v in all_versions if v.gate_failures],
+                    versions=latest,  # numbered 1..latest without gaps (never deleted)
+                    latest=latest,
+                    active=number,
+                    rejected=[v for v in rejected if v != number],
                     stale=None if active is None else self.stale_reason(active),
                 )
             )
