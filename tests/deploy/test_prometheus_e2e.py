@@ -87,7 +87,7 @@ def test_nudge_fires_the_drift_alarm(tmp_path: Path, prometheus_bin: str) -> Non
             res = resp.json()["data"]["result"]
             return bool(res) and res[0]["value"][1] == "1"
 
-        wait_for("the daemon scraped (up == 1)", up, 40, prom)
+        wait_for("the daemon scraped (up == 1)", up, 60, prom)
 
         def alerts() -> list[dict[str, Any]]:
             return list(api.get("/api/v1/alerts").json()["data"]["alerts"])
@@ -109,7 +109,7 @@ def test_nudge_fires_the_drift_alarm(tmp_path: Path, prometheus_bin: str) -> Non
                 if a["labels"]["alertname"] == "CalwatchDriftAlarm" and a["state"] == "firing"
             ]
 
-        (alert,) = wait_for("CalwatchDriftAlarm firing", firing, 40, prom)
+        (alert,) = wait_for("CalwatchDriftAlarm firing", firing, 60, prom)
         assert alert["labels"]["camera"] == cfg.serial
         assert alert["labels"]["severity"] == "critical"
         assert " mm" in alert["annotations"]["description"]

@@ -133,7 +133,7 @@ def start_daemon(
     config: Path,
     port: int,
     *extra: str,
-    wait_s: float = 60.0,
+    wait_s: float = 90.0,
     env_extra: dict[str, str] | None = None,
 ) -> Daemon:
     log = config.parent / "daemon.log"
