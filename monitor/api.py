@@ -11,7 +11,7 @@ from __future__ import annotations
 import hmac
 import logging
 from collections.abc import Awaitable, Callable, MutableMapping
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from fastapi import FastAPI, HTTPException, Request
@@ -49,6 +49,10 @@ class CheckRequest(BaseModel):
     )
 
 
+_Mm = Annotated[float, Field(ge=-1000.0, le=1000.0)]
+_Deg = Annotated[float, Field(ge=-180.0, le=180.0)]
+
+
 class FaultRequest(BaseModel):
     """``POST /v1/sim/faults``: inject a fault into a ``sim:`` camera's virtual cell now."""
 
@@ -56,8 +60,8 @@ class FaultRequest(BaseModel):
     camera: str = Field(min_length=1, max_length=128)
     kind: FaultKind
     duration_s: float | None = Field(None, gt=0, le=1e7)
-    translation_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    translation_mm: tuple[_Mm, _Mm, _Mm] = (0.0, 0.0, 0.0)
+    rotation_deg: tuple[_Deg, _Deg, _Deg] = (0.0, 0.0, 0.0)
 
 
 async def _reply(send: Send, status: int, detail: str, headers: list[tuple[bytes, bytes]]) -> None:
@@ -176,12 +180,12 @@ def make_app(state: DaemonState) -> Any:
         now = int(state.clock())
         end = None if req.duration_s is None else now + int(req.duration_s * 1e9)
         delta = None
-        if req.kind is FaultKind.NUDGE:
-            R = R_from_rotvec(np.radians(np.array(req.rotation_deg)))
-            delta = FramedTransform(
-                "cam", "camnew", T_from_R_t(R, np.array(req.translation_mm) / 1000.0)
-            )
         try:
+            if req.kind is FaultKind.NUDGE:
+                R = R_from_rotvec(np.radians(np.array(req.rotation_deg)))
+                delta = FramedTransform(
+                    "cam", "camnew", T_from_R_t(R, np.array(req.translation_mm) / 1000.0)
+                )
             fault = Fault(req.kind, now, end, delta)
         except CalwatchError as exc:
             raise HTTPException(422, str(exc)) from exc

@@ -11,11 +11,14 @@ from enum import StrEnum
 from typing import Any
 
 from sqlalchemy import Engine, func, select
+from sqlalchemy.exc import SQLAlchemyError
 
 from registry.core.drift import FailureReason, Verdict
 from registry.db.monitor_tables import checks
+from registry.errors import DatabaseUnavailable
 
 __all__ = [
+    "DB_ERRORS",
     "CheckRecord",
     "Trigger",
     "insert_check",
@@ -24,6 +27,10 @@ __all__ = [
     "last_success_ns",
     "list_checks",
 ]
+
+DB_ERRORS: tuple[type[Exception], ...] = (SQLAlchemyError, DatabaseUnavailable)
+"""What an unreachable or failing registry database raises (driver errors, or the registry's
+one-line wrapper of them)."""
 
 SUCCESS_VERDICTS = (Verdict.OK.value, Verdict.WARN.value, Verdict.ALARM.value)
 

@@ -17,11 +17,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
-from sqlalchemy.exc import SQLAlchemyError
 
 from monitor.calibration import CalibrationSnapshot, load_snapshot
 from monitor.capture import CameraHandle
-from monitor.check_store import CheckRecord, Trigger, insert_check
+from monitor.check_store import DB_ERRORS, CheckRecord, Trigger, insert_check
 from monitor.config import CameraConfig
 from monitor.metrics import MonitorMetrics
 from monitor.sources import CameraUnavailable
@@ -155,7 +154,7 @@ class CheckRunner:
                 self.registry, self.cfg.serial, self.cfg.lens, self.clock()
             )
             self.db_fault = None
-        except SQLAlchemyError as exc:
+        except DB_ERRORS as exc:
             self.db_fault = f"database unreachable: {type(exc).__name__}"
             log.warning(
                 "camera %s: %s; checking with the calibration loaded before",
@@ -233,7 +232,7 @@ class CheckRunner:
         )
         try:
             record = _with_id(record, insert_check(self.registry.engine, record))
-        except SQLAlchemyError as exc:
+        except DB_ERRORS as exc:
             self.db_fault = f"database unreachable: {type(exc).__name__}"
             log.warning("camera %s: check not stored: %s", self.cfg.serial, exc)
         duration = time.perf_counter() - t0

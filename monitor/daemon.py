@@ -28,11 +28,10 @@ from types import FrameType
 
 import uvicorn
 from prometheus_client import CollectorRegistry
-from sqlalchemy.exc import SQLAlchemyError
 
 from monitor.api import make_app
 from monitor.capture import open_camera
-from monitor.check_store import last_check, last_success_ns
+from monitor.check_store import DB_ERRORS, last_check, last_success_ns
 from monitor.checks import CheckRunner
 from monitor.commission import predicted_floor
 from monitor.config import DaemonSettings, MonitorSettings, load_section
@@ -42,7 +41,7 @@ from monitor.scheduler import MonitorScheduler
 from monitor.shifts import longest_gap_s
 from monitor.systemd import Notifier, watchdog_interval_s
 from registry.core.drift import threshold_warnings
-from registry.errors import CalwatchError, InvalidInput
+from registry.errors import CalwatchError, DatabaseUnavailable, InvalidInput
 from registry.provenance import opencv_version, software_version
 from registry.settings import load_registry_settings, resolve_db
 from registry.store import Registry
@@ -86,6 +85,12 @@ def _safe_url(url: str) -> str:
     from sqlalchemy.engine import make_url  # noqa: PLC0415 (only for the error message)
 
     return make_url(url).render_as_string(hide_password=True)
+
+
+def _problem(exc: Exception) -> str:
+    if isinstance(exc, DatabaseUnavailable):
+        return exc.problem
+    return str(exc).splitlines()[0][:200]
 
 
 def _restore(runner: CheckRunner, metrics: MonitorMetrics, interval_s: float) -> None:
@@ -144,8 +149,8 @@ def run_daemon(
     target = resolve_db(db_url, reg_settings)
     try:
         registry = Registry.open(target.url, gates=reg_settings.gates())
-    except SQLAlchemyError as exc:
-        raise DatabaseUnreachable(_safe_url(target.url), str(exc).splitlines()[0][:200]) from exc
+    except DB_ERRORS as exc:
+        raise DatabaseUnreachable(_safe_url(target.url), _problem(exc)) from exc
     notifier = Notifier(env)
     with ExitStack() as stack:
         stack.callback(registry.close)
@@ -179,8 +184,8 @@ def run_daemon(
             state.refresh_calibrations()
             for r in runners:
                 _restore(r, metrics, interval_s)
-        except SQLAlchemyError as exc:
-            raise DatabaseUnreachable(_safe_url(target.url), str(exc).splitlines()[0]) from exc
+        except DB_ERRORS as exc:
+            raise DatabaseUnreachable(_safe_url(target.url), _problem(exc)) from exc
         return _serve(state, daemon, port, notifier, env)
     return 0  # pragma: no cover  (ExitStack does not swallow)
 

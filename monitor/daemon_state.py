@@ -15,9 +15,8 @@ from typing import Any
 
 from prometheus_client import CollectorRegistry, Gauge
 from sqlalchemy import text
-from sqlalchemy.exc import SQLAlchemyError
 
-from monitor.check_store import last_check
+from monitor.check_store import DB_ERRORS, last_check
 from monitor.checks import CheckRunner
 from monitor.metrics import CalibrationInfo, MonitorMetrics
 from monitor.scheduler import MonitorScheduler
@@ -61,7 +60,7 @@ class DaemonState:
             with self.registry.engine.connect() as conn:
                 conn.execute(text("SELECT 1"))
             self.db_error = None
-        except SQLAlchemyError as exc:
+        except DB_ERRORS as exc:
             self.db_error = f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"
         for r in self.runners:
             if r.db_fault and self.db_error is None:
@@ -88,7 +87,7 @@ class DaemonState:
                             self.registry.stale_reason(v) is not None,
                         )
                     )
-        except SQLAlchemyError as exc:
+        except DB_ERRORS as exc:
             log.warning("calibration info not refreshed: %s", exc)
             return
         except LookupError:  # a camera without any stream yet
@@ -113,7 +112,7 @@ class DaemonState:
                             "finished_ns": rec.finished_ns,
                         }
                     )
-                except SQLAlchemyError:
+                except DB_ERRORS:
                     last = None
             cameras.append(
                 {

@@ -17,9 +17,8 @@ from datetime import UTC, datetime
 
 from apscheduler.schedulers.background import BackgroundScheduler
 from apscheduler.triggers.interval import IntervalTrigger
-from sqlalchemy.exc import SQLAlchemyError
 
-from monitor.check_store import Trigger, last_check
+from monitor.check_store import DB_ERRORS, Trigger, last_check
 from monitor.checks import CheckRunner
 from monitor.config import MonitorSettings
 from monitor.shifts import ShiftTrigger, last_fire_before
@@ -113,7 +112,7 @@ class MonitorScheduler:
         for runner in self.runners:
             try:
                 last = last_check(runner.registry.engine, runner.cfg.serial)
-            except SQLAlchemyError as exc:
+            except DB_ERRORS as exc:
                 log.warning(
                     "catch-up: cannot read the last check of %s: %s", runner.cfg.serial, exc
                 )
