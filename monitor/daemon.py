@@ -46,7 +46,7 @@ from registry.provenance import opencv_version, software_version
 from registry.settings import load_registry_settings, resolve_db
 from registry.store import Registry
 
-__all__ = ["DatabaseUnreachable", "InsecureBind", "run_daemon"]
+__all__ = ["CannotServe", "DatabaseUnreachable", "InsecureBind", "run_daemon"]
 
 log = logging.getLogger(__name__)
 
@@ -61,6 +61,18 @@ class InsecureBind(InvalidInput):
         super().__init__(
             f"[daemon] host {host!r} is not loopback: set [daemon] token (or "
             "CALWATCH_DAEMON_TOKEN) to serve beyond 127.0.0.1, or bind 127.0.0.1"
+        )
+
+
+class CannotServe(CalwatchError, ConnectionError):
+    """The HTTP server could not listen (address in use, not an address of this host)."""
+
+    def __init__(self, host: str, port: int) -> None:
+        self.host = host
+        self.port = port
+        super().__init__(
+            f"cannot listen on {host}:{port} (address in use or not on this host): change "
+            "[daemon] host/port or stop what holds it"
         )
 
 
@@ -222,6 +234,8 @@ def _serve(
     pinger.start()
     try:
         server.run()
+    except SystemExit:  # uvicorn exits (code 3) when it cannot bind; reported below
+        log.debug("uvicorn exited during start-up", exc_info=True)
     finally:
         stop.set()
         notifier.stopping()
@@ -230,8 +244,7 @@ def _serve(
         for s, h in previous.items():
             signal.signal(s, h)
     if not server.started:
-        log.error("the HTTP server did not start (port in use?)")
-        return 1
+        raise CannotServe(config.host, config.port)
     log.info("calwatch daemon stopped")
     return 0
 

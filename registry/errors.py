@@ -37,6 +37,7 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   └── FiducialUnstable                     frames disagree (core.fiducial_measurement)
     ├── CameraUnavailable (ConnectionError)      monitor.sources: a frame source cannot deliver
     ├── DatabaseUnreachable (ConnectionError)    monitor.daemon: registry DB down at start-up
+    ├── CannotServe (ConnectionError)            monitor.daemon: HTTP address in use
     ├── (InvalidInput) TornFrames                monitor.checks: most frames of a check torn
     ├── (InvalidInput) InsecureBind              monitor.daemon: non-loopback bind, no token
     ├── (RegistryRefused) NotCalibrated          monitor.commission: no active intrinsics/X

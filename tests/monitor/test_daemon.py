@@ -4,6 +4,10 @@ and its start-up refusals."""
 from __future__ import annotations
 
 import json
+import os
+import socket
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -14,6 +18,7 @@ from prometheus_client.parser import text_string_to_metric_families
 from monitor.check_store import Trigger, last_success_ns, list_checks
 from registry.db.engine import make_engine
 from tests.cli.helpers import calwatch
+from tests.conftest import REPO
 from tests.monitor.cellkit import camera_config, migrated_sqlite
 from tests.monitor.daemonkit import (
     TOKEN,
@@ -195,3 +200,24 @@ def test_start_up_refusals(tmp_path: Path) -> None:
     path.write_text(write_config(tmp_path, pg, cfg, free_port()).read_text())
     r = calwatch("--config", str(path), "daemon")
     assert r.code == 1 and "unreachable at start-up" in r.err and r.err.count("\n") == 1, r.err
+
+
+def test_port_in_use_is_a_one_line_error(tmp_path: Path) -> None:
+    url = migrated_sqlite(tmp_path / "ok.db")
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        path = write_config(tmp_path, url, camera_config(), port)
+        r = subprocess.run(
+            [sys.executable, "-m", "cli", "--config", str(path), "daemon"],
+            cwd=REPO,
+            env={**os.environ, "PYTHONPATH": str(REPO)},
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+    assert r.returncode == 1, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"calwatch: error: cannot listen on 127.0.0.1:{port}"), r.stderr
