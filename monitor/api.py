@@ -1,4 +1,4 @@
-"""The daemon's HTTP API (FastAPI): health, metrics, trigger a check, active calibrations.
+"""The daemon's HTTP API (FastAPI): health, metrics, trigger a check, picks, active calibrations.
 
 Every route needs ``Authorization: Bearer <token>`` when a token is configured (401 otherwise,
 compared in constant time); request bodies over ``max_request_bytes`` get 413 before they are
@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from monitor.check_store import Trigger
 from monitor.daemon_state import DaemonState
+from monitor.pick_api import add_pick_route
 from monitor.sim.cell import Fault, FaultKind
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.rotations import R_from_rotvec
@@ -167,6 +168,8 @@ def make_app(state: DaemonState) -> Any:
                 raise HTTPException(422, f"T_base_flange: {exc}") from exc
         result = runner.run(Trigger.API, frames=req.frames, T_base_flange=pose)
         return result.record.to_json()
+
+    add_pick_route(app, state)
 
     @app.get("/v1/calibrations/active")
     def active() -> dict[str, Any]:

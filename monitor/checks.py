@@ -36,7 +36,14 @@ from registry.core.frames import FramedTransform
 from registry.errors import CalwatchError, InvalidInput
 from registry.store import Registry
 
-__all__ = ["CheckResult", "CheckRunner", "TornFrames", "record_from", "torn_rows"]
+__all__ = [
+    "CheckCapture",
+    "CheckResult",
+    "CheckRunner",
+    "TornFrames",
+    "record_from",
+    "torn_rows",
+]
 
 log = logging.getLogger(__name__)
 
@@ -76,6 +83,19 @@ class CheckResult:
     record: CheckRecord
     outcome: CheckOutcome
     measurement: FiducialMeasurement | None = None
+
+
+@dataclass(frozen=True)
+class CheckCapture:
+    """What a finished check saw, for the pick log: the grabbed frames ((H, W) uint8 grey, in
+    grab order), the calibration it went through, the robot pose used (eye-in-hand) and the
+    result."""
+
+    camera: str
+    images: tuple[NDArray[np.uint8], ...]
+    snapshot: CalibrationSnapshot | None
+    T_base_flange: FramedTransform | None
+    result: CheckResult
 
 
 def record_from(
@@ -145,6 +165,8 @@ class CheckRunner:
     metrics: MonitorMetrics | None = None
     snapshot: CalibrationSnapshot | None = None
     db_fault: str | None = None
+    frame_sink: Callable[[CheckCapture], None] | None = None
+    """Receives every finished check's frames (the daemon's pick log); must not raise."""
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     def refresh(self) -> CalibrationSnapshot | None:
@@ -194,6 +216,8 @@ class CheckRunner:
         n = frames or self.cfg.frames_per_check
         snap = self.refresh()
         measured: FiducialMeasurement | None = None
+        grabbed: list[NDArray[np.uint8]] = []
+        pose: FramedTransform | None = None
         try:
             grabbed = [self.camera.frames.grab().image for _ in range(n)]
             images = [im for im in grabbed if torn_rows(im) == 0]
@@ -239,7 +263,14 @@ class CheckRunner:
         if self.metrics is not None:
             self.metrics.observe_check(self.cfg.serial, outcome, finished, duration)
         _log_line(self.cfg.serial, trigger, outcome, duration)
-        return CheckResult(record, outcome, measured)
+        result = CheckResult(record, outcome, measured)
+        if self.frame_sink is not None and grabbed:
+            capture = CheckCapture(self.cfg.serial, tuple(grabbed), snap, pose, result)
+            try:
+                self.frame_sink(capture)
+            except Exception:  # the check is stored; its frames are a by-product
+                log.exception("camera %s: check frames not logged", self.cfg.serial)
+        return result
 
 
 def _with_id(record: CheckRecord, row_id: int) -> CheckRecord:

@@ -1,8 +1,9 @@
-"""Monitor and daemon configuration: TOML sections ``[monitor]`` and ``[daemon]``.
+"""Monitor and daemon configuration: TOML sections ``[monitor]``, ``[daemon]`` and ``[picklog]``.
 
-Precedence, highest first: environment (``CALWATCH_MONITOR_<KEY>``, ``CALWATCH_DAEMON_<KEY>``;
-lists and tables as JSON), the config file's section, defaults. Unknown keys are refused; a
-config file that is named but missing is an error, never silent defaults.
+Precedence, highest first: environment (``CALWATCH_MONITOR_<KEY>``, ``CALWATCH_DAEMON_<KEY>``,
+``CALWATCH_PICKLOG_<KEY>``; lists and tables as JSON), the config file's section, defaults.
+Unknown keys are refused; a config file that is named but missing is an error, never silent
+defaults.
 
 A camera (``[[monitor.cameras]]``) names its registry key (``serial``, ``lens``), its frame
 source URI (``opencv:<index|device|pipeline>``, ``files:<glob>``, ``sim:<scenario>``), its
@@ -17,7 +18,7 @@ from __future__ import annotations
 import tomllib
 import zoneinfo
 from pathlib import Path
-from typing import Annotated, TypeVar
+from typing import Annotated, Literal, TypeVar
 
 import numpy as np
 from apscheduler.triggers.cron import CronTrigger
@@ -49,6 +50,7 @@ __all__ = [
     "CameraConfig",
     "DaemonSettings",
     "MonitorSettings",
+    "PickLogSettings",
     "ShiftConfig",
     "load_section",
     "parse_fiducial",
@@ -237,6 +239,51 @@ class DaemonSettings(_Section):
     check_every_s: float | None = Field(
         None, gt=0, description="demo/accelerated: check every camera every N s instead of shifts"
     )
+
+
+class PickLogSettings(_Section):
+    """``[picklog]``: the daemon's MCAP pick log (``POST /v1/picks`` and every check's frames)."""
+
+    model_config = SettingsConfigDict(
+        env_prefix="CALWATCH_PICKLOG_", extra="forbid", toml_table_header=("picklog",)
+    )
+    enabled: bool = Field(True, description="log picks (and check frames) to MCAP files")
+    directory: Path | None = Field(None, description="MCAP directory; default <data_dir>/picks")
+    cell: str = Field("cell", pattern=_TOKEN, description="cell name in every file header")
+    frame_format: Literal["png", "jpeg"] = Field("png", description="frame encoding: png|jpeg")
+    jpeg_quality: int = Field(95, ge=1, le=100, description="JPEG quality (frame_format jpeg)")
+    max_queued_frames: int = Field(
+        8, ge=1, description="frames waiting for the encoder before new frames are dropped"
+    )
+    max_queued_picks: int = Field(
+        4096, ge=1, description="picks waiting for the writer before new picks are dropped"
+    )
+    max_frame_wait_s: float | None = Field(
+        0.4, gt=0, description="a pick is written without its frame past this; keep < fsync"
+    )
+    fsync_interval_s: float = Field(0.5, gt=0, description="fsync the open file this often")
+    rotation_max_bytes: int = Field(
+        512 * 1024 * 1024, gt=0, description="start a new file past this size"
+    )
+    rotation_max_duration_s: float = Field(
+        3600.0, gt=0, description="start a new file past this age"
+    )
+    retention_max_age_s: float | None = Field(
+        90 * 24 * 3600.0, gt=0, description="delete finished files older than this (none: keep)"
+    )
+    retention_max_total_bytes: int | None = Field(
+        None, gt=0, description="keep at most this many bytes of finished files (none: no cap)"
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> PickLogSettings:
+        if self.max_frame_wait_s is not None and self.max_frame_wait_s >= self.fsync_interval_s:
+            raise ValueError(
+                f"max_frame_wait_s ({self.max_frame_wait_s}) must be below fsync_interval_s "
+                f"({self.fsync_interval_s}) so a pick is on disk one fsync interval after it is "
+                "acknowledged"
+            )
+        return self
 
 
 S = TypeVar("S", bound=BaseSettings)

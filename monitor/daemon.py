@@ -10,8 +10,11 @@ serve; tell systemd ``READY=1`` and ping the watchdog while the scheduler runs.
 SIGTERM/SIGINT: stop serving, stop the scheduler (the running check finishes), ``STOPPING=1``,
 close the cameras and the registry, exit 0. Logs go to stderr (journald).
 
-The pick log (``monitor.picklog``) plugs in here: the daemon will construct its ``PickLogger``
-from the ``[picklog]`` section on the same ``CollectorRegistry`` and close it on shutdown.
+The pick log (``[picklog]``, when enabled): one ``PickLogger`` over the configured cameras'
+active calibration sets, on the same ``CollectorRegistry``; it takes ``POST /v1/picks`` and every
+check's frames, follows calibration changes, and on SIGTERM drains its queue and finishes the
+MCAP file (after the scheduler stopped) before exit 0. A leftover file of an unclean stop is
+repaired at start-up; an unwritable directory is a one-line error and exit 1.
 """
 
 from __future__ import annotations
@@ -34,9 +37,10 @@ from monitor.capture import open_camera
 from monitor.check_store import DB_ERRORS, last_check, last_success_ns
 from monitor.checks import CheckRunner
 from monitor.commission import predicted_floor
-from monitor.config import DaemonSettings, MonitorSettings, load_section
+from monitor.config import DaemonSettings, MonitorSettings, PickLogSettings, load_section
 from monitor.daemon_state import DaemonState
 from monitor.metrics import SUCCESSFUL, MonitorMetrics, RestoredCheck
+from monitor.pick_service import PickLogService, pick_directory
 from monitor.scheduler import MonitorScheduler
 from monitor.shifts import longest_gap_s
 from monitor.systemd import Notifier, watchdog_interval_s
@@ -154,6 +158,7 @@ def run_daemon(
     reg_settings = load_registry_settings(config_path)
     monitor = load_section(MonitorSettings, config_path)
     daemon = load_section(DaemonSettings, config_path)
+    picklog = load_section(PickLogSettings, config_path)
     token = None if daemon.token is None else daemon.token.get_secret_value()
     if not _is_loopback(daemon.host) and not token:
         raise InsecureBind(daemon.host)
@@ -192,7 +197,21 @@ def run_daemon(
             daemon.max_request_bytes,
             software_version(),
         )
+        if picklog.enabled:
+            pick_log = PickLogService(
+                picklog,
+                pick_directory(picklog, reg_settings.data_dir, env),
+                monitor.cameras,
+                registry,
+                metrics_registry,
+            )
+            stack.callback(pick_log.close)  # after the scheduler stopped (LIFO), before cameras
+            state.pick_log = pick_log
+            for r in runners:
+                r.frame_sink = pick_log.log_check
         try:
+            if state.pick_log is not None:
+                state.pick_log.refresh()  # an unwritable directory: one-line error, exit 1
             state.refresh_calibrations()
             for r in runners:
                 _restore(r, metrics, interval_s)

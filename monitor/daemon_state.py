@@ -19,6 +19,8 @@ from sqlalchemy import text
 from monitor.check_store import DB_ERRORS, last_check
 from monitor.checks import CheckRunner
 from monitor.metrics import CalibrationInfo, MonitorMetrics
+from monitor.pick_service import PickLogService
+from monitor.picklog.errors import PickLogError
 from monitor.scheduler import MonitorScheduler
 from registry.store import Registry
 
@@ -40,6 +42,7 @@ class DaemonState:
     max_request_bytes: int
     version: str
     clock: Callable[[], int] = time.time_ns
+    pick_log: PickLogService | None = None
     db_error: str | None = None
     db_up: Gauge = field(init=False)
 
@@ -93,6 +96,14 @@ class DaemonState:
         except LookupError:  # a camera without any stream yet
             pass
         self.metrics.set_calibrations(infos)
+        if self.pick_log is not None:
+            try:
+                self.pick_log.refresh()
+            except DB_ERRORS as exc:
+                log.warning("pick log calibration not refreshed: %s", exc)
+            except PickLogError as exc:  # e.g. the directory became unwritable: keep serving
+                log.error("pick log not started: %s", exc)
+                self.pick_log.error = str(exc)
 
     def health(self) -> dict[str, Any]:
         db_ok = self.probe_db()
@@ -131,7 +142,7 @@ class DaemonState:
             "database": {"ok": db_ok, "error": self.db_error},
             "scheduler": {"running": sched_ok, "next_run_ns": self.scheduler.next_run_ns()},
             "cameras": cameras,
-            "pick_log": None,
+            "pick_log": None if self.pick_log is None else self.pick_log.health(),
         }
 
     def active_calibrations(self) -> dict[str, Any]:

@@ -141,6 +141,10 @@ cron = "0 6 * * *"
 host = "127.0.0.1"
 port = {port}
 check_every_s = {CHECK_EVERY_S}
+
+[picklog]
+# The daemon's own pick log (every check's frames); the demo's picks go to picks/.
+directory = "{workdir / "daemon-picks"}"
 """
     )
     return path

@@ -11,7 +11,14 @@ from pathlib import Path
 import pytest
 from pydantic import BaseModel
 
-from monitor.config import CameraConfig, DaemonSettings, MonitorSettings, ShiftConfig, load_section
+from monitor.config import (
+    CameraConfig,
+    DaemonSettings,
+    MonitorSettings,
+    PickLogSettings,
+    ShiftConfig,
+    load_section,
+)
 from registry.errors import InvalidInput
 from registry.settings import RegistrySettings, load_registry_settings
 from tests.conftest import REPO, require_service
@@ -23,6 +30,7 @@ SECTIONS: dict[str, type[BaseModel]] = {
     "registry": RegistrySettings,
     "monitor": MonitorSettings,
     "daemon": DaemonSettings,
+    "picklog": PickLogSettings,
 }
 
 
@@ -33,6 +41,8 @@ def test_example_parses_with_every_section() -> None:
     assert reg.db_url and mon.cameras[0].T_base_flange() is not None
     assert [s.name for s in mon.shifts] == ["early", "late"]
     assert dae.token is not None and dae.port == 9468
+    pl = load_section(PickLogSettings, EXAMPLE)
+    assert pl.enabled and pl.directory is not None and pl.max_frame_wait_s == 0.4
 
 
 def test_example_covers_every_setting() -> None:

@@ -50,6 +50,9 @@ host = "127.0.0.1"
 port = {port}
 token = "{token}"
 max_request_bytes = 65536
+
+[picklog]
+directory = "{picks}"
 """
 
 
@@ -74,7 +77,13 @@ def write_config(tmp: Path, url: str, cfg: CameraConfig, port: int, token: str =
     path = tmp / "calwatch.toml"
     path.write_text(
         CONFIG.format(
-            url=url, serial=cfg.serial, lens=cfg.lens, fiducial=cfg.fiducial, port=port, token=token
+            url=url,
+            serial=cfg.serial,
+            lens=cfg.lens,
+            fiducial=cfg.fiducial,
+            port=port,
+            token=token,
+            picks=tmp / "picks",
         ),
         encoding="utf-8",
     )

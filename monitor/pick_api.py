@@ -1,0 +1,128 @@
+"""``POST /v1/picks``: a pick over HTTP, through the same :class:`PickLogger` as in-process.
+
+Multipart form: ``record`` (the JSON :class:`PickPost`) and ``frame`` (optional: the PNG or JPEG
+bytes, decoded with ``cv2.imdecode``). 202 with the pick id once it is queued; 422 for a record
+or frame that cannot be logged (nothing of it reaches the log); 503 while the pick log is
+disabled or has no calibrated camera. Token (401) and size (413) are the app's ``Guard``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any
+
+import cv2
+import numpy as np
+from fastapi import FastAPI, File, Form, HTTPException, UploadFile
+from fastapi.responses import JSONResponse
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from starlette.concurrency import run_in_threadpool
+
+from monitor.daemon_state import DaemonState
+from monitor.pick_service import PickLogUnavailable
+from monitor.picklog.errors import PickLogClosed
+from monitor.picklog.record import Pick, PickOutcome
+from registry.artefacts import describe_validation_error
+from registry.core.frames import FramedTransform
+from registry.errors import CalwatchError
+
+__all__ = ["PickPost", "add_pick_route", "decode_frame", "pick_from_post"]
+
+MAX_POINTS = 100_000
+
+_Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class PickPost(BaseModel):
+    """The JSON record of ``POST /v1/picks`` (lengths metres, pixels ``_px``, time int ns UTC)."""
+
+    model_config = ConfigDict(extra="forbid")
+    pick_id: str = Field(min_length=1, max_length=256)
+    time_ns: int = Field(ge=0, description="capture time, ns since the Unix epoch, UTC")
+    camera: str = Field(min_length=1, max_length=128, description="camera serial")
+    T_cam_obj: list[_Finite] = Field(
+        min_length=16, max_length=16, description="object pose in the camera, 4x4 row-major, m"
+    )
+    uv_px: list[tuple[_Finite, _Finite]] = Field([], max_length=MAX_POINTS)
+    P_obj: list[tuple[_Finite, _Finite, _Finite]] | None = Field(
+        None, max_length=MAX_POINTS, description="model points of uv_px, object frame, m"
+    )
+    inliers: int = Field(0, ge=0)
+    reprojection_rms_px: float | None = Field(None, ge=0)
+    outcome: PickOutcome = PickOutcome.UNKNOWN
+    T_base_flange: list[_Finite] | None = Field(
+        None, min_length=16, max_length=16, description="eye-in-hand robot pose, 4x4 row-major, m"
+    )
+    application: dict[str, Any] = Field(default_factory=dict)
+
+
+def decode_frame(data: bytes) -> NDArray[Any]:
+    """PNG/JPEG bytes -> (H, W) or (H, W, 3) uint8/uint16; ValueError when not decodable."""
+    if not data:
+        raise ValueError("frame: empty part (omit it for a pick without a frame)")
+    img = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise ValueError("frame: not a PNG or JPEG image cv2.imdecode can read")
+    if img.ndim == 3 and img.shape[2] == 4:
+        raise ValueError("frame: 4 channels (alpha): expected grey or BGR")
+    return np.asarray(img)
+
+
+def _T(name: str, parent: str, child: str, values: list[float]) -> FramedTransform:
+    try:
+        return FramedTransform(parent, child, np.array(values, dtype=np.float64).reshape(4, 4))
+    except CalwatchError as exc:
+        raise ValueError(f"{name}: {exc}") from exc
+
+
+def pick_from_post(post: PickPost, frame: NDArray[Any] | None) -> Pick:
+    """The :class:`Pick` of one request; ValueError (InvalidPick included) when invalid."""
+    P = None if post.P_obj is None else np.array(post.P_obj, dtype=np.float64).reshape(-1, 3)
+    rms = post.reprojection_rms_px
+    return Pick(
+        pick_id=post.pick_id,
+        time_ns=post.time_ns,
+        camera_serial=post.camera,
+        T_cam_obj=_T("T_cam_obj", "cam", "obj", post.T_cam_obj),
+        frame=frame,
+        uv_px=np.array(post.uv_px, dtype=np.float64).reshape(-1, 2),
+        P_obj=P,
+        inliers=post.inliers,
+        reprojection_rms_px=math.nan if rms is None else rms,
+        outcome=post.outcome,
+        T_base_flange=None
+        if post.T_base_flange is None
+        else _T("T_base_flange", "base", "flange", post.T_base_flange),
+        application=post.application,
+    )
+
+
+def add_pick_route(app: FastAPI, state: DaemonState) -> None:
+    """Register ``POST /v1/picks`` on ``app``."""
+
+    @app.post("/v1/picks", status_code=202)
+    async def post_pick(
+        record: Annotated[str, Form(description="the JSON pick record (PickPost)")],
+        frame: Annotated[UploadFile | None, File(description="PNG or JPEG frame")] = None,
+    ) -> JSONResponse:
+        service = state.pick_log
+        if service is None:
+            raise HTTPException(503, "the pick log is disabled ([picklog] enabled = false)")
+        try:
+            post = PickPost.model_validate_json(record)
+        except ValidationError as exc:
+            raise HTTPException(422, f"record: {describe_validation_error(exc)}") from exc
+        data = None if frame is None else await frame.read()
+
+        def build() -> Pick:
+            return pick_from_post(post, None if data is None else decode_frame(data))
+
+        try:
+            pick = await run_in_threadpool(build)
+            service.log(pick)
+        except (PickLogUnavailable, PickLogClosed) as exc:
+            raise HTTPException(503, str(exc)) from exc
+        except ValueError as exc:  # InvalidPick, a bad transform or frame
+            raise HTTPException(422, str(exc)) from exc
+        return JSONResponse({"pick_id": pick.pick_id, "queued": True}, status_code=202)

@@ -1,0 +1,292 @@
+"""The daemon's pick log: one :class:`~monitor.picklog.PickLogger` over the configured cameras.
+
+Built from ``[picklog]`` and the active calibration set of each configured camera (intrinsics
+K/distortion/size and hand-eye X from the registry, with their versions). A camera without an
+active intrinsics or hand-eye version is not logged (its picks get :class:`PickLogUnavailable`);
+the logger starts once one camera has both. :meth:`PickLogService.refresh` follows activations
+and rollbacks (``PickLogger.set_calibrations``: the next pick starts a new file). Every fiducial
+check's frames are logged too, as picks of kind ``fiducial-check``
+(:meth:`PickLogService.log_check`): the observed object is the fiducial (``obj`` = ``fid``).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from prometheus_client import CollectorRegistry
+
+from monitor.checks import CheckCapture
+from monitor.config import CameraConfig, PickLogSettings
+from monitor.picklog.calibration import CalibrationSet, DistortionModel
+from monitor.picklog.encoder import FrameFormat
+from monitor.picklog.errors import PickLogError
+from monitor.picklog.logger import PickIndexEntry, PickLogger
+from monitor.picklog.record import Pick, PickOutcome
+from monitor.picklog.retention import Retention
+from monitor.picklog.writer import Rotation
+from registry.artefacts import ArtefactKind, HandEyePayload, IntrinsicsPayload, StreamKey
+from registry.core.distortion import DistortionModel as RegistryDistortion
+from registry.core.frames import FramedTransform
+from registry.errors import StreamNotFound
+from registry.store import Registry
+
+__all__ = [
+    "CHECK_KIND",
+    "PickLogService",
+    "PickLogUnavailable",
+    "calibration_set",
+    "pick_directory",
+]
+
+log = logging.getLogger(__name__)
+
+CHECK_KIND = "fiducial-check"
+"""``application["kind"]`` of the picks that carry a fiducial check's frames."""
+
+
+class PickLogUnavailable(PickLogError, RuntimeError):
+    """The pick log cannot take picks now (disabled, or no camera has an active calibration)."""
+
+    def __init__(self, problem: str) -> None:
+        self.problem = problem
+        super().__init__(f"the pick log is not available: {problem}")
+
+
+def pick_directory(
+    settings: PickLogSettings, data_dir: Path | None, env: Mapping[str, str]
+) -> Path:
+    """``[picklog] directory``, else ``<data_dir>/picks`` with data_dir as the registry resolves
+    it (``CALWATCH_DATA_DIR``, ``[registry] data_dir``, ``$XDG_DATA_HOME/calwatch``)."""
+    if settings.directory is not None:
+        return settings.directory.expanduser()
+    base: str | Path | None = env.get("CALWATCH_DATA_DIR") or data_dir
+    if not base:
+        xdg = env.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+        base = Path(xdg) / "calwatch"
+    return Path(base).expanduser() / "picks"
+
+
+def _model(m: RegistryDistortion) -> DistortionModel:
+    if m is RegistryDistortion.FISHEYE:
+        return DistortionModel.FISHEYE
+    if m is RegistryDistortion.RADTAN5:
+        return DistortionModel.PLUMB_BOB
+    return DistortionModel.RATIONAL_POLYNOMIAL
+
+
+def calibration_set(registry: Registry, serial: str, lens: str) -> CalibrationSet | None:
+    """The active intrinsics and hand-eye of ``serial`` + ``lens`` as the pick log's set, or
+    ``None`` when either has no active version (raises on database errors)."""
+    found = {}
+    for kind in (ArtefactKind.INTRINSICS, ArtefactKind.HAND_EYE):
+        try:
+            v = registry.active(StreamKey(kind=kind, camera=serial, lens=lens))
+        except StreamNotFound:
+            v = None
+        if v is None:
+            return None
+        found[kind] = v
+    vi, vh = found[ArtefactKind.INTRINSICS], found[ArtefactKind.HAND_EYE]
+    pi, ph = vi.artefact.payload, vh.artefact.payload
+    assert isinstance(pi, IntrinsicsPayload) and isinstance(ph, HandEyePayload)
+    return CalibrationSet(
+        camera_serial=serial,
+        K=pi.K_array,
+        distortion=np.array(pi.distortion, dtype=np.float64),
+        image_size_px=(pi.image_width_px, pi.image_height_px),
+        hand_eye=ph.transform,
+        versions={
+            ArtefactKind.INTRINSICS.value: vi.version,
+            ArtefactKind.HAND_EYE.value: vh.version,
+        },
+        model=_model(pi.distortion_model),
+        lens=lens,
+    )
+
+
+def _key(cal: CalibrationSet) -> tuple[str, tuple[tuple[str, int], ...]]:
+    return cal.camera_serial, tuple(sorted(cal.versions.items()))
+
+
+class PickLogService:
+    """The daemon's pick logger and what it logs through; thread-safe.
+
+    ``directory``: the resolved ``[picklog] directory``. ``clock``: int ns UTC.
+    """
+
+    def __init__(
+        self,
+        settings: PickLogSettings,
+        directory: Path,
+        cameras: Sequence[CameraConfig],
+        registry: Registry,
+        metrics_registry: CollectorRegistry,
+        *,
+        clock: Callable[[], int] = time.time_ns,
+        index_sink: Callable[[PickIndexEntry], None] | None = None,
+    ) -> None:
+        self.settings = settings
+        self.directory = directory
+        self.cameras = tuple(cameras)
+        self.registry = registry
+        self.metrics_registry = metrics_registry
+        self.clock = clock
+        self.index_sink = index_sink
+        self.logger: PickLogger | None = None
+        self.error: str | None = None
+        self._keys: set[tuple[str, tuple[tuple[str, int], ...]]] = set()
+        self._sets: dict[str, CalibrationSet] = {}
+        self._lock = threading.Lock()
+        self._closed = False
+
+    def _open(self, sets: list[CalibrationSet]) -> PickLogger:
+        s = self.settings
+        retention = Retention(s.retention_max_age_s, s.retention_max_total_bytes)
+        logger = PickLogger(
+            self.directory,
+            sets,
+            registry=self.metrics_registry,
+            cell=s.cell,
+            frame_format=FrameFormat(s.frame_format),
+            jpeg_quality=s.jpeg_quality,
+            max_queued_frames=s.max_queued_frames,
+            max_queued_picks=s.max_queued_picks,
+            max_frame_wait_s=s.max_frame_wait_s,
+            rotation=Rotation(s.rotation_max_bytes, s.rotation_max_duration_s),
+            fsync_interval_s=s.fsync_interval_s,
+            retention=retention,
+            clock=self.clock,
+            index_sink=self.index_sink,
+        )
+        for r in logger.repaired:
+            log.warning("pick log: repaired a file left by an unclean stop: %s", r)
+        return logger
+
+    def refresh(self) -> None:
+        """Reload the calibration sets; start the logger or switch its calibration when they
+        changed. Raises PickLogWriteError when the directory cannot be written (start-up) and
+        database errors (callers keep the sets they had)."""
+        sets = []
+        for c in self.cameras:
+            cal = calibration_set(self.registry, c.serial, c.lens)
+            if cal is None:
+                log.debug("pick log: camera %s has no active intrinsics + hand-eye", c.serial)
+            else:
+                sets.append(cal)
+        keys = {_key(c) for c in sets}
+        with self._lock:
+            if self._closed or not sets or keys == self._keys:
+                return
+            if self.logger is None:
+                self.logger = self._open(sets)
+                log.info(
+                    "pick log: writing to %s for camera(s) %s",
+                    self.directory,
+                    ", ".join(c.camera_serial for c in sets),
+                )
+            else:
+                self.logger.set_calibrations(sets)
+                log.info("pick log: calibration changed; the next pick starts a new file")
+            self._keys = keys
+            self._sets = {c.camera_serial: c for c in sets}
+
+    def log(self, pick: Pick) -> None:
+        """Enqueue ``pick`` (returns at once); InvalidPick / PickLogUnavailable otherwise."""
+        with self._lock:
+            logger = self.logger
+        if logger is None:
+            raise PickLogUnavailable(
+                "no configured camera has an active intrinsics and hand-eye version"
+            )
+        logger.log(pick)
+
+    def log_check(self, capture: CheckCapture) -> None:
+        """Log a check's frames, one pick per frame (``CheckRunner.frame_sink``).
+
+        ``T_cam_obj`` is the fiducial as measured by the check (``pose_source: measured``), else
+        the commissioned reference (``reference``: a failed check); without either, or for a
+        camera not in the pick log, the frames are not logged."""
+        with self._lock:
+            logger, cal = self.logger, self._sets.get(capture.camera)
+        if logger is None or cal is None:
+            return
+        result = capture.result
+        snap = capture.snapshot
+        T_base_fid, source = None, None
+        if result.measurement is not None and result.measurement.T.parent == "base":
+            T_base_fid, source = result.measurement.T, "measured"
+        elif snap is not None and snap.reference is not None:
+            T_base_fid, source = snap.reference.T, "reference"
+        pose = capture.T_base_flange
+        if T_base_fid is None or (cal.hand_eye.parent == "flange" and pose is None):
+            log.debug("camera %s: check frames not logged (no fiducial pose)", capture.camera)
+            return
+        T_cam_fid = cal.T_base_cam(pose).inverse() @ T_base_fid
+        T_cam_obj = FramedTransform("cam", "obj", T_cam_fid.matrix)
+        rec = result.record
+        outcome = result.outcome
+        app: dict[str, Any] = {
+            "kind": CHECK_KIND,
+            "object_frame": "fid",
+            "pose_source": source,
+            "check_id": rec.id,
+            "trigger": rec.trigger.value,
+            "verdict": outcome.verdict.value,
+            "reason": None if outcome.reason is None else outcome.reason.value,
+            "frames": len(capture.images),
+        }
+        rms = float("nan") if outcome.rms_px is None else float(outcome.rms_px)
+        for i, image in enumerate(capture.images):
+            logger.log(
+                Pick(
+                    pick_id=f"check-{capture.camera}-{rec.started_ns}-{i}",
+                    time_ns=rec.started_ns + i,
+                    camera_serial=capture.camera,
+                    T_cam_obj=T_cam_obj,
+                    frame=image,
+                    reprojection_rms_px=rms,
+                    outcome=PickOutcome.UNKNOWN,
+                    T_base_flange=pose,
+                    application={**app, "frame_index": i},
+                )
+            )
+
+    def health(self) -> dict[str, Any]:
+        """``/healthz``'s ``pick_log``."""
+        with self._lock:
+            logger = self.logger
+            cameras = sorted(self._sets)
+        if logger is None:
+            return {
+                "enabled": True,
+                "writing": False,
+                "directory": str(self.directory),
+                "cameras": [],
+                "problem": self.error
+                or "no configured camera has an active intrinsics and hand-eye version",
+            }
+        err = logger.last_error
+        writable = self.metrics_registry.get_sample_value("calwatch_pick_log_writable") == 1
+        return {
+            "enabled": True,
+            "writing": writable,
+            "directory": str(self.directory),
+            "cameras": cameras,
+            "queue_depth": logger.queue_depth,
+            "problem": None if writable or err is None else str(err),
+        }
+
+    def close(self) -> None:
+        """Drain the queue and finish the open file (SIGTERM). Idempotent."""
+        with self._lock:
+            self._closed = True
+            logger, self.logger = self.logger, None
+        if logger is not None:
+            logger.close()
+            log.info("pick log: drained and finished in %s", self.directory)
