@@ -239,3 +239,55 @@ def test_both_readers_open_the_file(run: Run) -> None:
             assert sorted(entry["topics"]) == sorted(entry["expected_topics"]), entry
             ids.add(entry["pick_id"])
     assert ids == {p.record.pick_id for p in picks}
+
+
+def test_sigkill_under_load_loses_no_acknowledged_pick(tmp_path: Path) -> None:
+    """SIGKILL while picks stream in; the restarted daemon repairs the leftover file, and every
+    pick acknowledged (202) more than one fsync interval (0.5 s) before the kill is in it,
+    complete."""
+    url, cfg = commissioned_db(tmp_path)
+    port = free_port()
+    path = write_config(tmp_path, url, cfg, port)
+    path.write_text(
+        path.read_text().replace("max_request_bytes = 65536", f"max_request_bytes = {MAX_BYTES}")
+    )
+    d = start_daemon(path, port)
+    cam = open_camera(cfg.source, time.time_ns, serial=cfg.serial, fiducial=cfg.fiducial)
+    assert cam.cell is not None
+    pngs = [
+        cv2.imencode(".png", cam.cell.render(time.time_ns() + i))[1].tobytes() for i in range(3)
+    ]
+    acked: dict[str, float] = {}  # pick id -> time.monotonic() of the 202
+    killed_at = 0.0
+    with d.client() as c:
+        i = 0
+        start = time.monotonic()
+        while time.monotonic() - start < 3.0:
+            rec = record(i % 50, pick_id=f"load-{i:05d}")
+            files = {
+                "record": (None, json.dumps(rec), "application/json"),
+                "frame": ("f.png", pngs[i % 3], "image/png"),
+            }
+            r = c.post("/v1/picks", files=files)
+            assert r.status_code == 202, r.text
+            acked[rec["pick_id"]] = time.monotonic()
+            i += 1
+        d.proc.kill()
+        killed_at = time.monotonic()
+    d.proc.wait(10)
+    picks_dir = tmp_path / "picks"
+    assert list(picks_dir.glob("*.mcap.active")), "the kill should leave an unfinished file"
+    again = start_daemon(path, port)
+    assert again.stop() == 0
+    out = again.output()
+    assert "repaired a file left by an unclean stop" in out, out
+    assert not list(picks_dir.glob("*.active"))
+    stored_ids = set()
+    for f in sorted(picks_dir.glob("*.mcap")):
+        for p in read_picks(f):
+            if p.record.pick_id.startswith("load-"):
+                assert p.complete, (p.record.pick_id, p.topics)
+                stored_ids.add(p.record.pick_id)
+    must = {pid for pid, t in acked.items() if killed_at - t > 0.5}
+    assert len(acked) > 10 and must, len(acked)
+    assert must <= stored_ids, sorted(must - stored_ids)[:5]
