@@ -291,3 +291,19 @@ def test_sigkill_under_load_loses_no_acknowledged_pick(tmp_path: Path) -> None:
     must = {pid for pid, t in acked.items() if killed_at - t > 0.5}
     assert len(acked) > 10 and must, len(acked)
     assert must <= stored_ids, sorted(must - stored_ids)[:5]
+
+
+def test_disabled_pick_log(tmp_path: Path) -> None:
+    url, cfg = commissioned_db(tmp_path)
+    port = free_port()
+    path = write_config(tmp_path, url, cfg, port)
+    path.write_text(path.read_text().replace("[picklog]\n", "[picklog]\nenabled = false\n"))
+    d = start_daemon(path, port)
+    try:
+        with d.client() as c:
+            assert c.get("/healthz").json()["pick_log"] is None
+        r = post(d, record(1), None)
+        assert r.status_code == 503 and "disabled" in r.json()["detail"], r.text
+    finally:
+        assert d.stop() == 0
+    assert not (tmp_path / "picks").exists()

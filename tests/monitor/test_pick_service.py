@@ -1,0 +1,111 @@
+"""The daemon's pick-log service in-process on a real SQLite registry and the virtual cell:
+calibration sets from the registry, a calibration change starting a new file, the [picklog]
+settings' refusals, and the daemon's start-up refusal of an unwritable directory."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from prometheus_client import CollectorRegistry
+
+from monitor.capture import open_camera
+from monitor.config import PickLogSettings, load_section
+from monitor.pick_service import PickLogService, PickLogUnavailable, calibration_set, pick_directory
+from monitor.picklog.calibration import DistortionModel
+from monitor.picklog.errors import InvalidPick
+from monitor.picklog.reader import read_picks
+from monitor.picklog.record import Pick
+from monitor.sim.scenarios import register_truth
+from registry.core.frames import FramedTransform, T_from_R_t
+from registry.errors import InvalidInput
+from registry.store import Registry
+from tests.cli.helpers import calwatch
+from tests.monitor.cellkit import camera_config, migrated_sqlite
+from tests.monitor.daemonkit import commissioned_db, free_port, write_config
+
+
+def pick(i: int, serial: str = "SIM-DEMO") -> Pick:
+    T = FramedTransform("cam", "obj", T_from_R_t(np.eye(3), np.array([0.0, 0.01 * i, 0.5])))
+    return Pick(f"p-{i}", 1_760_000_000_000_000_000 + i, serial, T)
+
+
+def test_calibration_change_starts_a_new_file(tmp_path: Path) -> None:
+    url = migrated_sqlite(tmp_path / "c.db")
+    cfg = camera_config()
+    cam = open_camera(cfg.source, time.time_ns, serial=cfg.serial, fiducial=cfg.fiducial)
+    assert cam.cell is not None
+    with Registry.open(url) as reg:
+        settings = PickLogSettings(max_frame_wait_s=None)
+        svc = PickLogService(settings, tmp_path / "picks", [cfg], reg, CollectorRegistry())
+        assert calibration_set(reg, cfg.serial, cfg.lens) is None
+        svc.refresh()  # nothing registered yet: no logger
+        with pytest.raises(PickLogUnavailable, match="no configured camera"):
+            svc.log(pick(0))
+        assert svc.health()["writing"] is False
+        register_truth(reg, cam.cell, cfg.lens)
+        cal = calibration_set(reg, cfg.serial, cfg.lens)
+        assert cal is not None and cal.versions == {"intrinsics": 1, "hand-eye": 1}
+        assert np.allclose(cal.hand_eye.matrix, cam.cell.rig.X.matrix)
+        assert np.allclose(cal.K, cam.cell.camera.intrinsics.K)
+        assert cal.model is DistortionModel.PLUMB_BOB and cal.lens == cfg.lens
+        svc.refresh()
+        svc.log(pick(1))
+        with pytest.raises(InvalidPick, match="no calibration set for camera 'OTHER'"):
+            svc.log(pick(2, "OTHER"))
+        svc.refresh()  # unchanged: same file
+        register_truth(reg, cam.cell, cfg.lens)  # a recalibration: v2 of both
+        svc.refresh()
+        svc.log(pick(3))
+        h = svc.health()
+        assert h["writing"] and h["cameras"] == ["SIM-DEMO"]
+        svc.close()
+        svc.close()  # idempotent
+    files = sorted((tmp_path / "picks").glob("*.mcap"))
+    assert len(files) == 2, files
+    got = [
+        [(p.record.pick_id, p.record.calibration_versions) for p in read_picks(f)] for f in files
+    ]
+    assert got == [
+        [("p-1", {"intrinsics": 1, "hand-eye": 1})],
+        [("p-3", {"intrinsics": 2, "hand-eye": 2})],
+    ]
+
+
+def test_directory_defaults_to_data_dir(tmp_path: Path) -> None:
+    s = PickLogSettings()
+    assert pick_directory(s, None, {"CALWATCH_DATA_DIR": str(tmp_path)}) == tmp_path / "picks"
+    assert pick_directory(s, tmp_path / "d", {}) == tmp_path / "d" / "picks"
+    assert pick_directory(s, None, {"XDG_DATA_HOME": "/x"}) == Path("/x/calwatch/picks")
+    explicit = PickLogSettings(directory=tmp_path / "mine")
+    assert pick_directory(explicit, None, {"CALWATCH_DATA_DIR": "/y"}) == tmp_path / "mine"
+
+
+@pytest.mark.parametrize(
+    ("body", "expected"),
+    [
+        ("max_frame_wait_s = 0.6\nfsync_interval_s = 0.5", "must be below fsync_interval_s"),
+        ('frame_format = "gif"', "frame_format"),
+        ("jpeg_quality = 0", "jpeg_quality"),
+        ("colour = 1", "colour"),
+        ("max_queued_picks = 0", "max_queued_picks"),
+    ],
+)
+def test_bad_picklog_settings_are_refused(tmp_path: Path, body: str, expected: str) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text(f"[picklog]\n{body}\n")
+    with pytest.raises(InvalidInput, match=expected) as info:
+        load_section(PickLogSettings, path)
+    assert "[picklog]" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_daemon_refuses_an_unwritable_pick_directory(tmp_path: Path) -> None:
+    url, cfg = commissioned_db(tmp_path)
+    path = write_config(tmp_path, url, cfg, free_port())
+    (tmp_path / "picks").write_text("a file, not a directory")
+    r = calwatch("--config", str(path), "daemon")
+    assert r.code == 1, r.err
+    assert r.err.startswith("calwatch: error: cannot write the pick log at "), r.err
+    assert r.err.count("\n") == 1, r.err
