@@ -135,14 +135,16 @@ class DaemonState:
                 }
             )
         sched_ok = self.scheduler.running
-        status = "ok" if db_ok and sched_ok else "degraded"
+        pick_log = None if self.pick_log is None else self.pick_log.health()
+        picks_ok = pick_log is None or pick_log["ok"]
+        status = "ok" if db_ok and sched_ok and picks_ok else "degraded"
         return {
             "status": status,
             "version": self.version,
             "database": {"ok": db_ok, "error": self.db_error},
             "scheduler": {"running": sched_ok, "next_run_ns": self.scheduler.next_run_ns()},
             "cameras": cameras,
-            "pick_log": None if self.pick_log is None else self.pick_log.health(),
+            "pick_log": pick_log,
         }
 
     def active_calibrations(self) -> dict[str, Any]:

@@ -258,13 +258,15 @@ class PickLogService:
             )
 
     def health(self) -> dict[str, Any]:
-        """``/healthz``'s ``pick_log``."""
+        """``/healthz``'s ``pick_log``; ``ok`` is false while the log cannot write (the daemon
+        then reports ``degraded``)."""
         with self._lock:
             logger = self.logger
             cameras = sorted(self._sets)
         if logger is None:
             return {
                 "enabled": True,
+                "ok": self.error is None,  # not started for want of a calibration is no fault
                 "writing": False,
                 "directory": str(self.directory),
                 "cameras": [],
@@ -275,6 +277,7 @@ class PickLogService:
         writable = self.metrics_registry.get_sample_value("calwatch_pick_log_writable") == 1
         return {
             "enabled": True,
+            "ok": writable,
             "writing": writable,
             "directory": str(self.directory),
             "cameras": cameras,

@@ -97,7 +97,7 @@ def test_healthz_reports_the_pick_log(run: Run) -> None:
     with run.daemon.client() as c:
         h = c.get("/healthz").json()
     pl = h["pick_log"]
-    assert pl["enabled"] and pl["writing"] and pl["cameras"] == [SERIAL], pl
+    assert pl["enabled"] and pl["ok"] and pl["writing"] and pl["cameras"] == [SERIAL], pl
     assert Path(pl["directory"]) == run.picks_dir and pl["problem"] is None
 
 

@@ -44,7 +44,7 @@ def test_calibration_change_starts_a_new_file(tmp_path: Path) -> None:
         svc.refresh()  # nothing registered yet: no logger
         with pytest.raises(PickLogUnavailable, match="no configured camera"):
             svc.log(pick(0))
-        assert svc.health()["writing"] is False
+        assert svc.health()["writing"] is False and svc.health()["ok"]  # no fault: uncalibrated
         register_truth(reg, cam.cell, cfg.lens)
         cal = calibration_set(reg, cfg.serial, cfg.lens)
         assert cal is not None and cal.versions == {"intrinsics": 1, "hand-eye": 1}
