@@ -23,14 +23,6 @@ from registry.report.intrinsics import add_intrinsics_section
 
 __all__ = ["calibrate"]
 
-MODELS = {
-    "radtan5": "radtan5",
-    "radtan8": "radtan8",
-    "radtan12": "radtan12",
-    "radtan14": "radtan14",
-    "fisheye": "fisheye",
-}
-
 
 @click.group()
 def calibrate() -> None:
@@ -108,7 +100,12 @@ def _intrinsics_text(run: IntrinsicsRun) -> str:
     help="Target spec, e.g. chessboard:9x6:0.025 or charuco:5x7:0.04:0.02:DICT_6X6_250.",
 )
 @click.option("--images", required=True, help="Folder of images, or a glob in quotes.")
-@click.option("--model", type=click.Choice(list(MODELS)), default="radtan5", show_default=True)
+@click.option(
+    "--model",
+    type=click.Choice([m.value for m in DistortionModel]),
+    default="radtan5",
+    show_default=True,
+)
 @click.option(
     "--fix-aspect-ratio", is_flag=True, help="Solve with fx = fy (CALIB_FIX_ASPECT_RATIO)."
 )

@@ -342,7 +342,8 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
 
         say("5. recalibrating the hand-eye under the nudged camera")
         nudge = _nudge_fault()
-        nudged_X = cell.rig.X.matrix @ nudge.delta.matrix  # type: ignore[union-attr]
+        assert nudge.delta is not None
+        nudged_X = cell.rig.X.matrix @ nudge.delta.matrix  # T_base_cam @ T_cam_camnew
         new_rig = Rig(Setup.EYE_TO_HAND, FramedTransform("base", "cam", nudged_X), rig.T_fixed)
         before_ns = time.time_ns()
         with Registry.open(db_url) as reg:

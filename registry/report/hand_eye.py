@@ -14,13 +14,13 @@ __all__ = ["add_hand_eye_section"]
 
 
 def _methods_figure(run: HandEyeRun) -> Figure:
-    ok = [m for m in run.result.methods if m.residuals is not None]
+    ok = [(m.method, m.residuals) for m in run.result.methods if m.residuals is not None]
     fig = Figure(figsize=(8, 3))
     ax = fig.add_subplot()
     x = np.arange(len(ok))
-    ax.bar(x - 0.2, [m.residuals.consistency_mean_mm for m in ok], 0.4, label="mean mm")  # type: ignore[union-attr]
-    ax.bar(x + 0.2, [m.residuals.consistency_mean_deg * 10 for m in ok], 0.4, label="mean deg x10")  # type: ignore[union-attr]
-    ax.set_xticks(x, [m.method for m in ok], rotation=30, ha="right")
+    ax.bar(x - 0.2, [r.consistency_mean_mm for _, r in ok], 0.4, label="mean mm")
+    ax.bar(x + 0.2, [r.consistency_mean_deg * 10 for _, r in ok], 0.4, label="mean deg x10")
+    ax.set_xticks(x, [name for name, _ in ok], rotation=30, ha="right")
     ax.set_ylabel("fixed-target consistency")
     ax.set_yscale("log")
     ax.legend()
