@@ -230,6 +230,22 @@ def test_the_brief_panels_are_there() -> None:
     assert "STALE" in json.dumps(stale)
 
 
+BUILTIN_PANELS = {"row", "stat", "timeseries", "state-timeline", "table"}
+
+
+def test_layout_uses_builtin_panels_without_overlap() -> None:
+    """Only core panel plugins (no plugin to install), inside the 24-column grid, no overlap."""
+    cells: dict[tuple[int, int], str] = {}
+    for p in all_panels(dashboard()["panels"]):
+        assert p["type"] in BUILTIN_PANELS, p["title"]
+        g = p["gridPos"]
+        assert g["x"] >= 0 and g["w"] > 0 and g["x"] + g["w"] <= 24, p["title"]
+        for x in range(g["x"], g["x"] + g["w"]):
+            for y in range(g["y"], g["y"] + g["h"]):
+                other = cells.setdefault((x, y), p["title"])
+                assert other == p["title"], f"{p['title']!r} overlaps {other!r}"
+
+
 def test_verdict_value_mappings_cover_every_verdict() -> None:
     for p in query_panels():
         if "calwatch_check_verdict" not in p["targets"][0]["expr"]:
@@ -260,6 +276,8 @@ def test_every_metric_used_exists_in_the_exposition() -> None:
         missing = names - exposed
         assert not missing, f"{where}: {sorted(missing)} not exported by calwatch"
         used |= names
+    # the check can fail: a counter's bare name (without _total) is not a series Prometheus has
+    assert "calwatch_picks_logged" not in exposed and "calwatch_checks" not in exposed
     # and the dashboard covers the contract's headline series
     assert {"calwatch_drift_translation_meters", "calwatch_calibration_info", "up"} <= used
 
