@@ -118,7 +118,7 @@ def _intrinsics_text(run: IntrinsicsRun) -> str:
     help="calwatch: unbiased saddle refinement; opencv: OpenCV's cornerSubPix pipeline (as "
     "published reference calibrations were made).",
 )
-@click.option("--workers", type=int, default=None, help="Detection processes (default: cores).")
+@click.option("--workers", type=int, default=None, help="Detection threads (default: cores).")
 @click.option("--register", "do_register", is_flag=True, help="Store the result in the registry.")
 @click.option("--no-activate", is_flag=True, help="With --register: store without activating.")
 @click.option("--force", is_flag=True, help="Register despite error diagnostics (needs --reason).")

@@ -134,7 +134,7 @@ def _text(run: HandEyeRun) -> str:
 @click.option("--robot-noise-deg", type=float, default=0.02, show_default=True)
 @click.option("--robot", default="robot", show_default=True, help="Robot name (artefact).")
 @click.option("--cell", default="cell", show_default=True, help="Cell name (artefact).")
-@click.option("--workers", type=int, default=None, help="Detection processes (default: cores).")
+@click.option("--workers", type=int, default=None, help="Detection threads (default: cores).")
 @click.option("--register", "do_register", is_flag=True, help="Store the result in the registry.")
 @click.option("--no-activate", is_flag=True)
 @click.option("--force", is_flag=True, help="Register despite error diagnostics (needs --reason).")

@@ -1,21 +1,19 @@
 """Target detection over many image files, in parallel across cores.
 
-Each image is read and detected in a worker process (OpenCV's detectors release little of the
-GIL and do not parallelise across threads on small machines), with OpenCV's own threading
-switched off in the workers so that N workers use N cores. A file that cannot be read is
-reported, not fatal: the calibration decides what too few views means.
+A thread pool: OpenCV's detectors release the GIL, so threads run on all cores with no process
+start-up or result pickling. Measured on this 2-core machine (12 5 MP ChArUco views, load ~2):
+serial 4.17 s, 2 threads 2.96 s (1.4x), a 2-process pool 4.33 s (the processes' start-up and
+OpenCV imports eat the gain). A file that cannot be read is reported, not fatal: the calibration
+decides what too few views means.
 """
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-
-import cv2
 
 from registry.core.detect import CornerRefinement, Detection, detect_target
 from registry.core.targets import TargetSpec, parse_target_spec
@@ -33,10 +31,6 @@ class ImageDetection:
     detection: Detection | None
     image_size: tuple[int, int] | None
     error: str | None = None
-
-
-def _init_worker() -> None:
-    cv2.setNumThreads(1)
 
 
 def _detect_one(
@@ -63,7 +57,7 @@ def detect_images(
 ) -> list[ImageDetection]:
     """Detect ``spec`` in every file of ``paths``; results in the order of ``paths``.
 
-    ``workers`` defaults to the number of cores; 1 runs in this process (no pool).
+    ``workers`` defaults to the number of cores; 1 runs in the calling thread (no pool).
     ``on_progress(n)`` is called with the number of files finished since the last call.
     """
     n_workers = workers or os.cpu_count() or 1
@@ -75,10 +69,7 @@ def detect_images(
             if on_progress:
                 on_progress(1)
         return out
-    # forkserver, not fork: forking a process that already runs OpenCV's (or anyone's) threads
-    # can deadlock the child on a lock held by a thread that was not copied.
-    ctx = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_init_worker) as pool:
+    with ThreadPoolExecutor(max_workers=n_workers, thread_name_prefix="detect") as pool:
         futures = [pool.submit(_detect_one, p, text, min_corners, refinement) for p in paths]
         results = []
         for f in futures:

@@ -1,4 +1,4 @@
-"""Detection of 25 5 MP ChArUco views: serial vs parallel (one process per core).
+"""Detection of 25 5 MP ChArUco views: serial vs parallel (a thread per core).
 
 Run: ``python -m tests.benchmarks.bench_detect``. Renders the views once (virtual cell,
 industrial-5mp preset), then times ``detect_images`` with 1 worker and with one per core, and a
