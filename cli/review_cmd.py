@@ -1,6 +1,7 @@
 """``calwatch review``: forensic review of the pick log (file-level tools: verify, repair).
 
-The DB-backed commands (list, show, export, replay, timeline) need the registry's pick index.
+The DB-backed commands (list, show, export, replay, timeline, reindex) are in
+:mod:`cli.review_db` and read the registry's pick index.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import click
 
+from cli import review_db
 from monitor.picklog import CorruptMcapFile, directory_in_use, repair_file, verify_file
 from registry.errors import CalwatchError
 
@@ -21,7 +23,7 @@ _ACTIVE = ".mcap.active"
 
 @click.group()
 def review() -> None:
-    """Review pick-log MCAP files (verify, repair)."""
+    """Review the pick log: find, show, export and replay picks; verify and repair files."""
 
 
 @review.command("verify")
@@ -108,3 +110,14 @@ class _Failed(CalwatchError):
 
 def _emit(as_json: bool, obj: dict[str, object], text: str) -> None:
     click.echo(json.dumps(obj, sort_keys=True) if as_json else text)
+
+
+for _cmd in (
+    review_db.list_cmd,
+    review_db.show_cmd,
+    review_db.export_cmd,
+    review_db.replay_cmd,
+    review_db.timeline_cmd,
+    review_db.reindex_cmd,
+):
+    review.add_command(_cmd)

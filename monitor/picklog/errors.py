@@ -8,14 +8,26 @@
     └── PickLogError                             the pick log itself
         ├── PickLogClosed (RuntimeError)         log() after close()
         ├── PickLogWriteError (OSError)          directory or file not writable (ENOSPC, EACCES)
-        └── CorruptMcapFile (ValueError)         a file that is not, or no longer, a readable MCAP
+        ├── CorruptMcapFile (ValueError)         a file that is not, or no longer, a readable MCAP
+        ├── DuplicatePick (ValueError)           a pick id indexed twice for one camera
+        ├── AmbiguousPick (ValueError)           a pick id on several cameras: say which one
+        └── PickNotFound (LookupError)           no such pick in the index, or not in its file
 """
 
 from __future__ import annotations
 
 from registry.errors import CalwatchError, InvalidInput
 
-__all__ = ["CorruptMcapFile", "InvalidPick", "PickLogClosed", "PickLogError", "PickLogWriteError"]
+__all__ = [
+    "AmbiguousPick",
+    "CorruptMcapFile",
+    "DuplicatePick",
+    "InvalidPick",
+    "PickLogClosed",
+    "PickLogError",
+    "PickLogWriteError",
+    "PickNotFound",
+]
 
 
 class InvalidPick(InvalidInput):
@@ -59,3 +71,34 @@ class CorruptMcapFile(PickLogError, ValueError):
         self.offset = offset
         where = f" at byte {offset}" if offset is not None else ""
         super().__init__(f"{path}: {problem}{where}")
+
+
+class DuplicatePick(PickLogError, ValueError):
+    """A second pick with the id of an indexed one on the same camera (both stay in the files)."""
+
+    def __init__(self, camera: str, pick_id: str, path: str) -> None:
+        self.camera = camera
+        self.pick_id = pick_id
+        self.path = path
+        super().__init__(
+            f"duplicate pick id {pick_id!r} for camera {camera!r} in {path}: the index keeps the "
+            "first one; the pick is still in its file"
+        )
+
+
+class AmbiguousPick(PickLogError, ValueError):
+    """A pick id indexed for several cameras, asked for without ``camera``."""
+
+    def __init__(self, pick_id: str, cameras: list[str]) -> None:
+        self.pick_id = pick_id
+        self.cameras = cameras
+        super().__init__(f"pick {pick_id!r} exists for cameras {', '.join(cameras)}: give --camera")
+
+
+class PickNotFound(PickLogError, LookupError):
+    """No pick of that id (and camera) in the index, or the indexed file no longer has it."""
+
+    def __init__(self, pick_id: str, where: str) -> None:
+        self.pick_id = pick_id
+        self.where = where
+        super().__init__(f"pick {pick_id!r} not found {where}")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import threading
 import time
 from collections import deque
@@ -57,6 +58,7 @@ class PickIndexEntry:
     inliers: int
     path: Path  # the finished (``.mcap``) name of the file
     sequence: int  # the MCAP message ``sequence`` of the pick's messages in that file
+    reprojection_rms_px: float | None = None  # None when the vision app gave none
 
 
 @dataclass
@@ -346,8 +348,16 @@ class PickLogger:
         if self._writer.finished:
             self._after_rotation()
         if self._index_sink is not None:
+            rms = pick.reprojection_rms_px
             entry = PickIndexEntry(
-                pick.pick_id, serial, pick.time_ns, pick.outcome.value, pick.inliers, path, seq
+                pick.pick_id,
+                serial,
+                pick.time_ns,
+                pick.outcome.value,
+                pick.inliers,
+                path,
+                seq,
+                None if math.isnan(rms) else float(rms),  # NaN: not given
             )
             try:
                 self._index_sink(entry)

@@ -64,8 +64,10 @@ picks = Table(
     Column("outcome", String(32), nullable=False),
     Column("inliers", Integer, nullable=True),
     Column("reprojection_rms_px", Double, nullable=True),
-    # The MCAP file (name relative to the pick-log directory, as finished after rotation).
+    # The MCAP file: its absolute path as finished after rotation (``*.mcap``).
     Column("file", String(512), nullable=False),
+    # The MCAP message ``sequence`` shared by the pick's messages in that file (migration 0004).
+    Column("sequence", Integer, nullable=False, server_default="0"),
     UniqueConstraint("camera", "pick_id", name="uq_picks_camera_pick_id"),
 )
 Index("ix_picks_time", picks.c.time_ns)

@@ -1,0 +1,216 @@
+"""Find picks through the index and read them back from their MCAP files.
+
+:func:`lookup_pick` reads one index row (camera, pick id: the unique key); :func:`load_pick`
+opens the indexed file and seeks to the pick by its capture time through the chunk index (only
+the chunk(s) at that time are read, never the whole file), then selects it by its sequence.
+:func:`file_calibration` reads the calibration set recorded at the start of that file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, SeekingReader
+from sqlalchemy import Engine, Row, select
+
+from monitor.picklog.calibration import CalibrationSet, DistortionModel
+from monitor.picklog.errors import AmbiguousPick, CorruptMcapFile, PickNotFound
+from monitor.picklog.pickfile import ACTIVE_SUFFIX
+from monitor.picklog.reader import StoredPick, has_trailing_magic, read_picks
+from registry.core.frames import FramedTransform
+from registry.db.engine import unavailable
+from registry.db.monitor_tables import checks, picks
+from registry.errors import InvalidInput
+
+__all__ = [
+    "IndexedPick",
+    "file_calibration",
+    "last_check_before",
+    "list_picks",
+    "load_pick",
+    "lookup_pick",
+]
+
+
+@dataclass(frozen=True)
+class IndexedPick:
+    """One row of the pick index. ``time_ns``: capture time, ns UTC; ``file``: finished path."""
+
+    pick_id: str
+    camera: str
+    time_ns: int
+    outcome: str
+    inliers: int | None
+    reprojection_rms_px: float | None
+    file: Path
+    sequence: int
+
+    @classmethod
+    def from_row(cls, r: Any) -> IndexedPick:
+        return cls(
+            r.pick_id,
+            r.camera,
+            int(r.time_ns),
+            r.outcome,
+            r.inliers,
+            r.reprojection_rms_px,
+            Path(r.file),
+            int(r.sequence),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "pick_id": self.pick_id,
+            "camera": self.camera,
+            "time_ns": self.time_ns,
+            "outcome": self.outcome,
+            "inliers": self.inliers,
+            "reprojection_rms_px": self.reprojection_rms_px,
+            "file": str(self.file),
+            "sequence": self.sequence,
+        }
+
+
+_COLUMNS = (
+    picks.c.pick_id,
+    picks.c.camera,
+    picks.c.time_ns,
+    picks.c.outcome,
+    picks.c.inliers,
+    picks.c.reprojection_rms_px,
+    picks.c.file,
+    picks.c.sequence,
+)
+
+
+def lookup_pick(engine: Engine, pick_id: str, camera: str | None = None) -> IndexedPick:
+    """The index row of ``pick_id`` (on ``camera``).
+
+    Raises :class:`PickNotFound` or :class:`AmbiguousPick` (several cameras, none given)."""
+    query = select(*_COLUMNS).where(picks.c.pick_id == pick_id)
+    if camera is not None:
+        query = query.where(picks.c.camera == camera)
+    with unavailable(engine), engine.connect() as conn:
+        rows = conn.execute(query.limit(10)).all()
+    if not rows:
+        where = "in the pick index" + (f" for camera {camera!r}" if camera else "")
+        raise PickNotFound(pick_id, where + " (a lost index is rebuilt by `review reindex`)")
+    if len(rows) > 1:
+        raise AmbiguousPick(pick_id, sorted(r.camera for r in rows))
+    return IndexedPick.from_row(rows[0])
+
+
+def list_picks(
+    engine: Engine,
+    *,
+    since_ns: int | None = None,
+    until_ns: int | None = None,
+    camera: str | None = None,
+    outcome: str | None = None,
+    max_inliers: int | None = None,
+    limit: int | None = None,
+) -> list[IndexedPick]:
+    """Index rows with capture time in ``[since_ns, until_ns)``, oldest first (a range scan of
+    ``ix_picks_time`` / ``ix_picks_camera_time``)."""
+    query = select(*_COLUMNS)
+    if since_ns is not None:
+        query = query.where(picks.c.time_ns >= since_ns)
+    if until_ns is not None:
+        query = query.where(picks.c.time_ns < until_ns)
+    if camera is not None:
+        query = query.where(picks.c.camera == camera)
+    if outcome is not None:
+        query = query.where(picks.c.outcome == outcome)
+    if max_inliers is not None:
+        query = query.where(picks.c.inliers <= max_inliers)
+    query = query.order_by(picks.c.time_ns, picks.c.camera, picks.c.pick_id)
+    if limit is not None:
+        query = query.limit(limit)
+    with unavailable(engine), engine.connect() as conn:
+        return [IndexedPick.from_row(r) for r in conn.execute(query)]
+
+
+def _existing(path: Path) -> Path:
+    """The file as indexed, or its ``.mcap.active`` name while it is still being written."""
+    if path.exists():
+        return path
+    active = path.with_name(path.name.removesuffix(".mcap") + ACTIVE_SUFFIX)
+    if active.exists():
+        return active
+    raise CorruptMcapFile(str(path), "the indexed pick-log file does not exist (moved or deleted?)")
+
+
+def load_pick(entry: IndexedPick) -> StoredPick:
+    """The stored pick at ``entry``: one seek through the chunk index to its capture time."""
+    path = _existing(entry.file)
+    for stored in read_picks(path, entry.time_ns, entry.time_ns + 1):
+        if stored.sequence == entry.sequence and stored.record.pick_id == entry.pick_id:
+            return stored
+    raise PickNotFound(
+        entry.pick_id, f"in {path} at sequence {entry.sequence} (the index does not match the file)"
+    )
+
+
+def _model(name: str) -> DistortionModel:
+    try:
+        return DistortionModel(name)
+    except ValueError:
+        raise InvalidInput(f"unknown distortion model {name!r} in the pick-log file") from None
+
+
+def file_calibration(path: Path, camera: str) -> CalibrationSet:
+    """The calibration set of ``camera`` recorded at the start of the pick-log file ``path``."""
+    path = _existing(path)
+    name = f"calibration/{camera}.json"
+    try:
+        with open(path, "rb") as f:
+            reader = SeekingReader(f) if has_trailing_magic(path) else NonSeekingReader(f)
+            data = next((a.data for a in reader.iter_attachments() if a.name == name), None)
+    except (McapError, EOFError, struct.error, ValueError) as exc:
+        raise CorruptMcapFile(str(path), f"attachments do not parse ({exc})") from exc
+    if data is None:
+        raise CorruptMcapFile(str(path), f"no calibration attachment {name!r}")
+    try:
+        d = json.loads(data)
+        grasp = d.get("T_obj_grasp")
+        return CalibrationSet(
+            camera_serial=d["camera_serial"],
+            K=np.array(d["K"], dtype=np.float64),
+            distortion=np.array(d["distortion"], dtype=np.float64),
+            image_size_px=(int(d["image_size_px"][0]), int(d["image_size_px"][1])),
+            hand_eye=FramedTransform.from_dict(d["hand_eye"]),
+            versions={str(k): int(v) for k, v in d["versions"].items()},
+            model=_model(d["distortion_model"]),
+            T_obj_grasp=None if grasp is None else FramedTransform.from_dict(grasp),
+            lens=str(d.get("lens", "")),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CorruptMcapFile(str(path), f"calibration attachment {name!r}: {exc}") from exc
+
+
+def last_check_before(engine: Engine, camera: str, t_ns: int) -> dict[str, Any] | None:
+    """The last fiducial check of ``camera`` finished at or before ``t_ns``, or ``None``."""
+    query = (
+        select(checks)
+        .where(checks.c.camera == camera, checks.c.finished_ns <= t_ns)
+        .order_by(checks.c.finished_ns.desc())
+        .limit(1)
+    )
+    with unavailable(engine), engine.connect() as conn:
+        row = conn.execute(query).first()
+    return None if row is None else check_dict(row)
+
+
+def check_dict(row: Row[Any]) -> dict[str, Any]:
+    """A ``checks`` row as JSON-ready fields (``detail`` parsed)."""
+    out = dict(row._mapping)
+    with contextlib.suppress(ValueError):  # else keep the text as stored
+        out["detail"] = json.loads(out.get("detail") or "{}")
+    return out
