@@ -172,30 +172,39 @@ class PickIndex:
     def _write(self, batch: list[PickIndexEntry]) -> bool:
         """Insert ``batch``; ``False`` when the database is unreachable (retry later)."""
         try:
-            with self.engine.begin() as conn:
-                conn.execute(insert(picks), [_row(e) for e in batch])
-            self.metrics.indexed.inc(len(batch))
-            return True
-        except IntegrityError:
-            pass  # a duplicate somewhere in the batch: find it row by row
-        except (OperationalError, InterfaceError) as exc:
-            self.metrics.errors.labels(IndexErrorReason.DB_UNAVAILABLE).inc()
-            log.error("pick index: database unavailable (%s); retrying", _first_line(exc))
-            return False
+            conn = self.engine.connect()
         except DBAPIError as exc:
-            self._db_error(exc, len(batch))
-            return True
-        for e in batch:
+            return self._unavailable(exc)
+        with conn:
             try:
-                with self.engine.begin() as conn:
-                    conn.execute(insert(picks), [_row(e)])
-                self.metrics.indexed.inc()
+                with conn.begin():
+                    conn.execute(insert(picks), [_row(e) for e in batch])
+                self.metrics.indexed.inc(len(batch))
+                return True
             except IntegrityError:
-                self.metrics.errors.labels(IndexErrorReason.DUPLICATE).inc()
-                log.error("pick index: %s", DuplicatePick(e.camera_serial, e.pick_id, str(e.path)))
+                pass  # a duplicate somewhere in the batch: find it row by row
             except DBAPIError as exc:
-                self._db_error(exc, 1)
+                if _transient(exc):
+                    return self._unavailable(exc)
+                self._db_error(exc, len(batch))
+                return True
+            for e in batch:
+                try:
+                    with conn.begin():
+                        conn.execute(insert(picks), [_row(e)])
+                    self.metrics.indexed.inc()
+                except IntegrityError:
+                    self.metrics.errors.labels(IndexErrorReason.DUPLICATE).inc()
+                    dup = DuplicatePick(e.camera_serial, e.pick_id, str(e.path))
+                    log.error("pick index: %s", dup)
+                except DBAPIError as exc:
+                    self._db_error(exc, 1)
         return True
+
+    def _unavailable(self, exc: DBAPIError) -> bool:
+        self.metrics.errors.labels(IndexErrorReason.DB_UNAVAILABLE).inc()
+        log.error("pick index: database unavailable (%s); retrying", _first_line(exc))
+        return False
 
     def _db_error(self, exc: DBAPIError, n: int) -> None:
         self.metrics.errors.labels(IndexErrorReason.DB_ERROR).inc(n)
@@ -204,6 +213,13 @@ class PickIndex:
             n,
             _first_line(exc),
         )
+
+
+def _transient(exc: DBAPIError) -> bool:
+    """A lost connection or a locked SQLite file: worth retrying (not a schema problem)."""
+    if exc.connection_invalidated or isinstance(exc, InterfaceError):
+        return True
+    return isinstance(exc, OperationalError) and "locked" in str(exc.orig)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -240,12 +256,15 @@ class ReindexReport:
 def _records(path: Path) -> Iterator[tuple[int, PickRecord]]:
     """(sequence, record) of every pick in ``path``; an unfinished file up to its torn tail."""
     with open(path, "rb") as f:
+        torn_ok = path.name.endswith(ACTIVE_SUFFIX)  # unfinished: read up to the torn tail
         if has_trailing_magic(path):
             it = SeekingReader(f).iter_messages(topics=[Topics.RECORD], log_time_order=False)
-            torn_ok = False
-        else:
+        elif torn_ok:
             it = NonSeekingReader(f).iter_messages(topics=[Topics.RECORD], log_time_order=False)
-            torn_ok = True
+        else:
+            raise CorruptMcapFile(
+                str(path), "no summary: truncated or not MCAP (`calwatch review repair` it)"
+            )
         try:
             for _s, _c, msg in it:
                 try:

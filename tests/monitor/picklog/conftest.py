@@ -11,6 +11,7 @@ from typing import Any
 import pytest
 
 from tests.conftest import REPO, require_service
+from tests.registry.dbs import db_url, migrated_url  # noqa: F401 (the pick-index tests)
 
 JS = REPO / "tests" / "js"
 
