@@ -2,7 +2,8 @@
 
 :func:`lookup_pick` reads one index row (camera, pick id: the unique key); :func:`load_pick`
 opens the indexed file and seeks to the pick by its capture time through the chunk index (only
-the chunk(s) at that time are read, never the whole file), then selects it by its sequence.
+the chunk(s) at that time are read, never the whole file: :mod:`monitor.review.seek`), then
+selects it by its sequence.
 :func:`file_calibration` reads the calibration set recorded at the start of that file.
 """
 
@@ -17,13 +18,14 @@ from typing import Any
 
 import numpy as np
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, SeekingReader
+from mcap.reader import NonSeekingReader
 from sqlalchemy import Engine, Row, select
 
 from monitor.picklog.calibration import CalibrationSet, DistortionModel
 from monitor.picklog.errors import AmbiguousPick, CorruptMcapFile, PickNotFound
 from monitor.picklog.pickfile import ACTIVE_SUFFIX
-from monitor.picklog.reader import StoredPick, has_trailing_magic, read_picks
+from monitor.picklog.reader import StoredPick, read_picks
+from monitor.review.seek import read_attachment, seek_pick
 from registry.core.frames import FramedTransform
 from registry.db.engine import unavailable
 from registry.db.monitor_tables import checks, picks
@@ -150,9 +152,22 @@ def _existing(path: Path) -> Path:
 def load_pick(entry: IndexedPick) -> StoredPick:
     """The stored pick at ``entry``: one seek through the chunk index to its capture time."""
     path = _existing(entry.file)
-    for stored in read_picks(path, entry.time_ns, entry.time_ns + 1):
-        if stored.sequence == entry.sequence and stored.record.pick_id == entry.pick_id:
-            return stored
+    try:
+        found = seek_pick(path, entry.time_ns, entry.sequence)
+    except LookupError:
+        found = None
+    else:
+        if found is None:  # no summary (still being written, torn) or compressed: the library
+            found = next(
+                (
+                    p
+                    for p in read_picks(path, entry.time_ns, entry.time_ns + 1)
+                    if p.sequence == entry.sequence
+                ),
+                None,
+            )
+    if found is not None and found.record.pick_id == entry.pick_id:
+        return found
     raise PickNotFound(
         entry.pick_id, f"in {path} at sequence {entry.sequence} (the index does not match the file)"
     )
@@ -169,12 +184,16 @@ def file_calibration(path: Path, camera: str) -> CalibrationSet:
     """The calibration set of ``camera`` recorded at the start of the pick-log file ``path``."""
     path = _existing(path)
     name = f"calibration/{camera}.json"
-    try:
-        with open(path, "rb") as f:
-            reader = SeekingReader(f) if has_trailing_magic(path) else NonSeekingReader(f)
-            data = next((a.data for a in reader.iter_attachments() if a.name == name), None)
-    except (McapError, EOFError, struct.error, ValueError) as exc:
-        raise CorruptMcapFile(str(path), f"attachments do not parse ({exc})") from exc
+    data = read_attachment(path, name)
+    if data is None:
+        try:
+            with open(path, "rb") as f:  # no summary: scan from the start (the header has it)
+                data = next(
+                    (a.data for a in NonSeekingReader(f).iter_attachments() if a.name == name),
+                    None,
+                )
+        except (McapError, EOFError, struct.error, ValueError) as exc:
+            raise CorruptMcapFile(str(path), f"attachments do not parse ({exc})") from exc
     if data is None:
         raise CorruptMcapFile(str(path), f"no calibration attachment {name!r}")
     try:
