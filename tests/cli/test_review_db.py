@@ -250,3 +250,16 @@ def test_reindex_rebuilds_a_lost_index(sc: Scenario, tmp_path: Path) -> None:
     assert json.loads(after) == json.loads(before)
     code, out, _ = run(sc, "reindex", str(sc.directory))
     assert out.strip().endswith("0 added, 6 already indexed, 0 duplicates")
+
+
+def test_every_review_command_is_in_the_readme() -> None:
+    import click
+
+    from cli.main import cli
+    from tests.conftest import REPO
+
+    readme = (REPO / "README.md").read_text()
+    group = cli.commands["review"]
+    assert isinstance(group, click.Group)
+    for name in group.commands:
+        assert f"`calwatch review {name}" in readme, name
