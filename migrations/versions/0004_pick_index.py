@@ -1,4 +1,5 @@
-"""The pick index: where a pick's messages are in its file (MCAP message sequence).
+"""The pick index: where a pick's messages are in its file (MCAP message sequence), and an
+index on the pick id alone (``review show PICK_ID`` without ``--camera``).
 
 Revision ID: 0004
 Revises: 0003
@@ -21,8 +22,10 @@ depends_on: str | Sequence[str] | None = None
 def upgrade() -> None:
     with op.batch_alter_table("picks") as batch:
         batch.add_column(sa.Column("sequence", sa.Integer(), server_default="0", nullable=False))
+    op.create_index("ix_picks_pick_id", "picks", ["pick_id"])
 
 
 def downgrade() -> None:
+    op.drop_index("ix_picks_pick_id", table_name="picks")
     with op.batch_alter_table("picks") as batch:
         batch.drop_column("sequence")

@@ -72,3 +72,5 @@ picks = Table(
 )
 Index("ix_picks_time", picks.c.time_ns)
 Index("ix_picks_camera_time", picks.c.camera, picks.c.time_ns)
+# "review show PICK_ID" without the camera (the unique key leads with the camera; migration 0004).
+Index("ix_picks_pick_id", picks.c.pick_id)

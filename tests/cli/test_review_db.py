@@ -263,3 +263,42 @@ def test_every_review_command_is_in_the_readme() -> None:
     assert isinstance(group, click.Group)
     for name in group.commands:
         assert f"`calwatch review {name}" in readme, name
+
+
+def test_show_and_replay_of_an_unfinished_file(sc: Scenario) -> None:
+    """A crash before rotation leaves ``*.mcap.active``: the indexed (finished) name falls back
+    to it and the stream reader reads up to the torn tail."""
+    (f,) = sc.directory.glob("*.mcap")
+    active = f.with_name(f.name.removesuffix(".mcap") + ".mcap.active")
+    f.rename(active)
+    data = active.read_bytes()
+    active.write_bytes(data[: len(data) - 200])  # summary gone
+    code, out, err = run(sc, "show", "pick-0-1", "--json")
+    assert code == 0, err
+    assert json.loads(out)["record"]["pick_id"] == "pick-0-1"
+    code, out, err = run(sc, "replay", "pick-0-1", "--hand-eye-version", "1", "--json")
+    assert code == 0, err
+    A = sc.X1.matrix @ sc.picks[1].T_cam_obj.matrix
+    np.testing.assert_allclose(json.loads(out)["T_base_obj"]["matrix"], A, atol=1e-12)
+
+
+def test_ambiguous_pick_id_needs_camera(sc: Scenario) -> None:
+    from sqlalchemy import insert
+
+    from registry.db.engine import make_engine
+    from registry.db.monitor_tables import picks
+
+    engine = make_engine(sc.url)
+    with engine.begin() as conn:
+        row = {"pick_id": "pick-0-0", "camera": "other-cam", "time_ns": T0, "outcome": "miss"}
+        conn.execute(insert(picks), [row | {"inliers": 1, "file": "/nowhere.mcap", "sequence": 1}])
+    engine.dispose()
+    code, _, err = run(sc, "show", "pick-0-0")
+    assert code == 1
+    assert err.strip() == (
+        f"calwatch: error: pick 'pick-0-0' exists for cameras {sc.serial}, other-cam: give --camera"
+    )
+    code, out, err = run(sc, "show", "pick-0-0", "--camera", sc.serial, "--json")
+    assert code == 0, err
+    code, out, _ = run(sc, "timeline", "--json", "--camera", "other-cam")
+    assert [e["kind"] for e in json.loads(out)] == ["pick"]
