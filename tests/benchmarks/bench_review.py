@@ -1,12 +1,13 @@
 """Review benchmark: ``review show`` by pick id in a 100,000-pick archive, and ``review list`` for
 a one-minute window at 10,000 vs 100,000 picks.
 
-    python -m tests.benchmarks.bench_review [--picks 100000] [--small 10000] [--db URL]
+    python -m tests.benchmarks.bench_review [--picks 100000] [--small 10000] [--pg URL]
 
 The archives are written by a real ``PickLogger`` (small 64x48 frames, 10 ms apart, files
-rotated every 8 MiB) feeding a real ``PickIndex`` in a fresh SQLite file (or ``--db``, e.g. a
-PostgreSQL schema). Baseline, measured in the same run: a ``SELECT 1`` round trip on the same
-engine. Targets (issue 6): show <= 50 ms; list(1 min) at 100k within 1.5x of list(1 min) at 10k.
+rotated every 8 MiB) feeding a real ``PickIndex`` in a fresh SQLite file (or, with ``--pg URL``, a
+fresh schema in that PostgreSQL database, dropped afterwards). Baseline, measured in the same
+run: a ``SELECT 1`` round trip on the same engine. Targets (issue 6): show <= 50 ms; list (1 min)
+at 100k within 1.5x of list (1 min) at 10k.
 """
 
 from __future__ import annotations
@@ -15,12 +16,13 @@ import argparse
 import statistics
 import tempfile
 import time
+import uuid
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from prometheus_client import CollectorRegistry
-from sqlalchemy import text
+from sqlalchemy import create_engine, text
 
 from monitor.picklog import Pick, PickLogger, PickOutcome, Rotation
 from monitor.picklog.index import PickIndex
@@ -90,25 +92,52 @@ def ms(xs: list[float]) -> str:
     return f"median {statistics.median(xs) * 1e3:.2f} ms, max {max(xs) * 1e3:.2f} ms"
 
 
-def fresh_url(base: str | None, directory: Path, name: str) -> str:
-    if base is None:
+def fresh_url(pg: str | None, directory: Path, name: str, schemas: list[str]) -> str:
+    """A new SQLite file, or a new schema in the PostgreSQL database ``pg``."""
+    if pg is None:
         return f"sqlite:///{directory}/{name}.db"
-    return base
+    schema = f"calwatch_bench_{uuid.uuid4().hex[:8]}_{name}"
+    admin = create_engine(pg)
+    with admin.begin() as conn:
+        conn.execute(text(f'CREATE SCHEMA "{schema}"'))
+    admin.dispose()
+    schemas.append(schema)
+    return f"{pg}{'&' if '?' in pg else '?'}options=-csearch_path%3D{schema}"
+
+
+def drop_schemas(pg: str | None, schemas: list[str]) -> None:
+    if pg is None or not schemas:
+        return
+    admin = create_engine(pg)
+    with admin.begin() as conn:
+        for schema in schemas:
+            conn.execute(text(f'DROP SCHEMA "{schema}" CASCADE'))
+    admin.dispose()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--picks", type=int, default=100_000)
     ap.add_argument("--small", type=int, default=10_000)
-    ap.add_argument("--db", default=None, help="an empty database URL (default: SQLite files)")
+    ap.add_argument(
+        "--pg", default=None, help="a PostgreSQL URL: archives in new schemas (default: SQLite)"
+    )
     ap.add_argument("--repeat", type=int, default=30)
     args = ap.parse_args()
     rng = np.random.default_rng(5)
+    schemas: list[str] = []
+    try:
+        run(args, rng, schemas)
+    finally:
+        drop_schemas(args.pg, schemas)
+
+
+def run(args: argparse.Namespace, rng: np.random.Generator, schemas: list[str]) -> None:
     with tempfile.TemporaryDirectory(dir="/tmp") as tmp:
         root = Path(tmp)
         urls = {}
         for n in (args.small, args.picks):
-            url = fresh_url(args.db if n == args.picks else None, root, f"idx{n}")
+            url = fresh_url(args.pg, root, f"idx{n}", schemas)
             engine = make_engine(url)
             migrate.upgrade(engine)
             engine.dispose()
@@ -149,17 +178,20 @@ def main() -> None:
             max(5, args.repeat // 3),
         )
         print(f"review show (whole CLI command in-process, registry open included): {ms(cli)}")
-        window = {}
         since = T0 + 20 * 1_000_000_000  # the same minute in both archives: 6,000 picks
         until = since + 60 * 1_000_000_000
-        for n, url in urls.items():
-            eng = make_engine(url)
-            rows = list_picks(eng, since_ns=since, until_ns=until)
-            lst = timed(
-                lambda eng=eng: list_picks(eng, since_ns=since, until_ns=until), args.repeat
-            )
-            window[n] = statistics.median(lst)
-            print(f"review list 1-minute window ({len(rows)} rows) at {n} picks: {ms(lst)}")
+        engines = {n: make_engine(url) for n, url in urls.items()}
+        times: dict[int, list[float]] = {n: [] for n in urls}
+        for _ in range(args.repeat + 1):  # interleaved, so load on the shared CPU hits both
+            for n, eng in engines.items():
+                t = time.perf_counter()
+                rows = list_picks(eng, since_ns=since, until_ns=until)
+                times[n].append(time.perf_counter() - t)
+                assert len(rows) == 6000
+        window = {}
+        for n, eng in engines.items():
+            window[n] = statistics.median(times[n][1:])
+            print(f"review list 1-minute window (6000 rows) at {n} picks: {ms(times[n][1:])}")
             eng.dispose()
         ratio = window[args.picks] / window[args.small]
         print(
