@@ -1,18 +1,23 @@
 """The pick log: every pick's inputs to crash-safe, Foxglove-native MCAP, and file-level review.
 
 ``PickLogger`` (in-process API) -> encoder pool -> ``PickLogWriter`` (one chunk per pick,
-``*.mcap.active`` until finished) ; ``repair_file`` / ``verify_file`` / ``read_picks`` for review.
+``*.mcap.active`` until finished) ; ``repair_file`` / ``verify_file`` / ``read_picks`` for review;
+``PickIndex`` (the logger's ``index_sink``) and ``reindex`` keep the registry DB's pick index.
 """
 
 from monitor.picklog.calibration import CalibrationSet, DistortionModel, HandEyeSetup
 from monitor.picklog.encoder import EncoderKind, FrameEncoder, FrameFormat, encode_frame
 from monitor.picklog.errors import (
+    AmbiguousPick,
     CorruptMcapFile,
+    DuplicatePick,
     InvalidPick,
     PickLogClosed,
     PickLogError,
     PickLogWriteError,
+    PickNotFound,
 )
+from monitor.picklog.index import PickIndex, ReindexReport, reindex
 from monitor.picklog.lock import DirectoryLock, directory_in_use
 from monitor.picklog.logger import PickIndexEntry, PickLogger
 from monitor.picklog.metrics import DropReason, PickLogMetrics
@@ -26,11 +31,13 @@ from monitor.picklog.verify import VerifyReport, verify_file
 from monitor.picklog.writer import PickLogWriter, Rotation
 
 __all__ = [
+    "AmbiguousPick",
     "CalibrationSet",
     "CorruptMcapFile",
     "DirectoryLock",
     "DistortionModel",
     "DropReason",
+    "DuplicatePick",
     "EncoderKind",
     "FileHeader",
     "FrameEncoder",
@@ -40,6 +47,7 @@ __all__ = [
     "InvalidPick",
     "Pick",
     "PickFile",
+    "PickIndex",
     "PickIndexEntry",
     "PickLogClosed",
     "PickLogError",
@@ -47,8 +55,10 @@ __all__ = [
     "PickLogWriteError",
     "PickLogWriter",
     "PickLogger",
+    "PickNotFound",
     "PickOutcome",
     "PickRecord",
+    "ReindexReport",
     "RepairReport",
     "Retention",
     "Rotation",
@@ -60,6 +70,7 @@ __all__ = [
     "encode_frame",
     "find_picks",
     "read_picks",
+    "reindex",
     "repair_file",
     "repair_leftovers",
     "verify_file",
