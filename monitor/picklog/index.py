@@ -83,7 +83,8 @@ class PickIndex:
     """Batched writer of :class:`PickIndexEntry` rows; call it as the logger's ``index_sink``.
 
     ``db``: a URL (an engine of its own is made and disposed) or an engine. A context manager;
-    :meth:`close` indexes what is pending (bounded by ``close_timeout_s``) and stops.
+    :meth:`close` indexes what is pending (bounded by ``close_timeout_s``) and stops: close the
+    logger first (it calls the sink until its queue is drained).
     """
 
     def __init__(
