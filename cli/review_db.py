@@ -93,7 +93,7 @@ def list_cmd(
             limit=limit,
         )
     emit(
-        [r.to_dict() for r in rows],
+        [r.to_dict() | {"time_utc": format_ns(r.time_ns)} for r in rows],
         as_json,
         lambda: (
             table(
@@ -148,7 +148,7 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
         k for k, v in rec.calibration_versions.items() if k in by_kind and by_kind[k] != v
     )
     data: dict[str, Any] = {
-        "index": entry.to_dict(),
+        "index": entry.to_dict() | {"time_utc": format_ns(entry.time_ns)},
         "record": rec.model_dump(mode="json"),
         "complete": stored.complete,
         "active_calibration": active_rows,
@@ -280,7 +280,7 @@ def timeline_cmd(
     with open_registry(ctx) as reg:
         events = timeline(reg, since_ns=s, until_ns=u, camera=camera)
     emit(
-        [e.to_dict() for e in events],
+        [e.to_dict() | {"time_utc": format_ns(e.time_ns)} for e in events],
         as_json,
         lambda: (
             table(

@@ -38,6 +38,7 @@ def test_list_filters_and_json(sc: Scenario) -> None:
     rows = json.loads(out)
     assert [r["pick_id"] for r in rows] == [p.pick_id for p in sc.picks]
     assert all(Path(r["file"]).exists() for r in rows)
+    assert rows[0]["time_utc"] == format_ns(sc.picks[0].time_ns) and rows[0]["time_utc"][-1] == "Z"
     code, out, _ = run(sc, "list", "--json", "--outcome", "miss")
     assert {r["pick_id"] for r in json.loads(out)} == {"pick-0-1", "pick-1-0", "pick-2-1"}
     code, out, _ = run(sc, "list", "--json", "--max-inliers", "3")
