@@ -34,12 +34,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from prometheus_client import CollectorRegistry
 
 from monitor.capture import open_camera
 from monitor.commission import commission
 from monitor.config import MonitorSettings, load_section
 from monitor.demo_picks import log_demo_picks
 from monitor.picklog.calibration import CalibrationSet
+from monitor.picklog.index import PickIndex
 from monitor.sim.cell import Fault, FaultKind
 from monitor.sim.dataset import (
     HandEyeOptions,
@@ -395,7 +397,8 @@ def _log_picks(reg: Registry, work: Path, cell: Any, say: Callable[[str], None])
         lens=LENS,
     )
     d = work / "picks"
-    n = log_demo_picks(d, cell, cal)
+    with PickIndex(reg.engine, registry=CollectorRegistry()) as index:  # `calwatch review list`
+        n = log_demo_picks(d, cell, cal, index_sink=index)
     say(
         f"   logged {n} simulated picks to {d} (intrinsics v{intr.version}, hand-eye v{he.version})"
     )

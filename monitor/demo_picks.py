@@ -4,6 +4,7 @@ their keypoints, and logged to MCAP through :class:`~monitor.picklog.logger.Pick
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +13,7 @@ import numpy as np
 from prometheus_client import CollectorRegistry
 
 from monitor.picklog.calibration import CalibrationSet
-from monitor.picklog.logger import PickLogger
+from monitor.picklog.logger import PickIndexEntry, PickLogger
 from monitor.picklog.record import Pick, PickOutcome
 from monitor.sim.cell import VirtualCell
 from registry.core.frames import FramedTransform, T_from_R_t
@@ -22,16 +23,28 @@ __all__ = ["log_demo_picks"]
 PICKS = 6
 
 
-def log_demo_picks(directory: Path, cell: VirtualCell, cal: CalibrationSet, n: int = PICKS) -> int:
+def log_demo_picks(
+    directory: Path,
+    cell: VirtualCell,
+    cal: CalibrationSet,
+    n: int = PICKS,
+    index_sink: Callable[[PickIndexEntry], None] | None = None,
+) -> int:
     """Log ``n`` picks of the cell's parts (alternating), located through the calibration set
     ``cal`` (the registry's active versions); returns how many were logged. The files are
-    finished when this returns."""
+    finished when this returns; ``index_sink`` (a :class:`~monitor.picklog.PickIndex`) gets
+    each written pick."""
     serial = cal.camera_serial
     K, dist = np.asarray(cal.K), np.asarray(cal.distortion)
     rng = np.random.default_rng(3)
     logged = 0
     with PickLogger(
-        directory, [cal], registry=CollectorRegistry(), cell="demo-cell", max_frame_wait_s=None
+        directory,
+        [cal],
+        registry=CollectorRegistry(),
+        cell="demo-cell",
+        max_frame_wait_s=None,
+        index_sink=index_sink,
     ) as logger:
         for i in range(n):
             obj = cell.objects[i % len(cell.objects)]

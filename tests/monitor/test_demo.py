@@ -54,6 +54,17 @@ def test_demo_tells_the_whole_story(tmp_path: Path) -> None:
     assert verify.returncode == 0, verify.stdout + verify.stderr
     reports = [json.loads(line) for line in verify.stdout.splitlines() if line.strip()]
     assert sum(r["picks"] for r in reports) == 6 and all(r["ok"] for r in reports)
+    db = f"sqlite:///{work / 'calwatch.db'}"
+    listed = subprocess.run(
+        [sys.executable, "-m", "cli", "--db", db, "review", "list", "--json"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert listed.returncode == 0, listed.stderr
+    assert len(json.loads(listed.stdout)) == 6  # the demo's picks are in the pick index
     # Running again replaces the earlier demo; a foreign directory is refused.
     foreign = tmp_path / "mine"
     foreign.mkdir()
