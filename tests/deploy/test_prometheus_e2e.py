@@ -81,11 +81,13 @@ def test_nudge_fires_the_drift_alarm(tmp_path: Path, prometheus_bin: str) -> Non
     try:
 
         def up() -> bool:
-            r = api.get("/api/v1/query", params={"query": 'up{job="calwatch"}'}).json()
-            res = r["data"]["result"]
+            resp = api.get("/api/v1/query", params={"query": 'up{job="calwatch"}'})
+            if resp.status_code != 200:  # 503 "Service Unavailable" until the TSDB is ready
+                return False
+            res = resp.json()["data"]["result"]
             return bool(res) and res[0]["value"][1] == "1"
 
-        wait_for("the daemon scraped (up == 1)", up, 40, prom)
+        wait_for("the daemon scraped (up == 1)", up, 60, prom)
 
         def alerts() -> list[dict[str, Any]]:
             return list(api.get("/api/v1/alerts").json()["data"]["alerts"])
@@ -107,7 +109,7 @@ def test_nudge_fires_the_drift_alarm(tmp_path: Path, prometheus_bin: str) -> Non
                 if a["labels"]["alertname"] == "CalwatchDriftAlarm" and a["state"] == "firing"
             ]
 
-        (alert,) = wait_for("CalwatchDriftAlarm firing", firing, 40, prom)
+        (alert,) = wait_for("CalwatchDriftAlarm firing", firing, 60, prom)
         assert alert["labels"]["camera"] == cfg.serial
         assert alert["labels"]["severity"] == "critical"
         assert " mm" in alert["annotations"]["description"]

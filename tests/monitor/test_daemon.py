@@ -4,6 +4,10 @@ and its start-up refusals."""
 from __future__ import annotations
 
 import json
+import os
+import socket
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -11,9 +15,10 @@ from pathlib import Path
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
-from monitor.check_store import Trigger, list_checks
+from monitor.check_store import Trigger, last_success_ns, list_checks
 from registry.db.engine import make_engine
 from tests.cli.helpers import calwatch
+from tests.conftest import REPO
 from tests.monitor.cellkit import camera_config, migrated_sqlite
 from tests.monitor.daemonkit import (
     TOKEN,
@@ -157,6 +162,27 @@ def test_sigterm_exits_zero(daemon: Daemon, notify: NotifySocket) -> None:
     assert "Traceback" not in out
 
 
+def test_restart_restores_last_success_from_the_database(daemon: Daemon) -> None:
+    """After the SIGTERM above: a new daemon exports the last successful check of the DB (no
+    false overdue alert), before it has run a check of its own."""
+    assert daemon.proc.poll() is not None and daemon.config is not None
+    engine = make_engine(daemon.db_url)
+    try:
+        last_ok = last_success_ns(engine, "SIM-DEMO")
+    finally:
+        engine.dispose()
+    assert last_ok is not None
+    again = start_daemon(daemon.config, daemon.port)  # shifts only: no check runs right away
+    try:
+        m = metrics(again)
+        key = ("calwatch_last_successful_check_timestamp_seconds", (("camera", "SIM-DEMO"),))
+        assert m[key] == pytest.approx(last_ok / 1e9)
+        assert m[("calwatch_checks_total", (("camera", "SIM-DEMO"), ("result", "ok")))] == 0.0
+        assert m[("calwatch_check_verdict", (("camera", "SIM-DEMO"), ("verdict", "ok")))] == 1.0
+    finally:
+        assert again.stop() == 0
+
+
 def test_start_up_refusals(tmp_path: Path) -> None:
     empty = f"sqlite:///{tmp_path}/empty.db"
     url = migrated_sqlite(tmp_path / "ok.db")
@@ -174,3 +200,24 @@ def test_start_up_refusals(tmp_path: Path) -> None:
     path.write_text(write_config(tmp_path, pg, cfg, free_port()).read_text())
     r = calwatch("--config", str(path), "daemon")
     assert r.code == 1 and "unreachable at start-up" in r.err and r.err.count("\n") == 1, r.err
+
+
+def test_port_in_use_is_a_one_line_error(tmp_path: Path) -> None:
+    url = migrated_sqlite(tmp_path / "ok.db")
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        path = write_config(tmp_path, url, camera_config(), port)
+        r = subprocess.run(
+            [sys.executable, "-m", "cli", "--config", str(path), "daemon"],
+            cwd=REPO,
+            env={**os.environ, "PYTHONPATH": str(REPO)},
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+    assert r.returncode == 1, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"calwatch: error: cannot listen on 127.0.0.1:{port}"), r.stderr
