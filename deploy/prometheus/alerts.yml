@@ -95,7 +95,8 @@ groups:
           summary: "Pick log on {{ $labels.instance }} is dropping frames"
           description: >-
             The pick log on {{ $labels.instance }} dropped {{ $value | printf "%.0f" }} frames in the
-            last 10 minutes (its queue was full); pick records are kept, their images are not.
+            last 10 minutes (queue full, or a frame not encoded within max_frame_wait_s); pick
+            records are kept, their images are not.
           runbook: "README.md#calwatchpicklogdroppingframes"
 
       - alert: CalwatchDaemonDown

@@ -168,7 +168,7 @@ tests:
           - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468"}
             exp_annotations:
               summary: "Pick log on cell1:9468 is dropping frames"
-              description: "The pick log on cell1:9468 dropped 50 frames in the last 10 minutes (its queue was full); pick records are kept, their images are not."
+              description: "The pick log on cell1:9468 dropped 50 frames in the last 10 minutes (queue full, or a frame not encoded within max_frame_wait_s); pick records are kept, their images are not."
               runbook: "README.md#calwatchpicklogdroppingframes"
       - eval_time: 55m
         alertname: CalwatchPickLogDroppingFrames
