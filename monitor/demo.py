@@ -34,12 +34,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from prometheus_client import CollectorRegistry
 
 from monitor.capture import open_camera
 from monitor.commission import commission
 from monitor.config import MonitorSettings, load_section
 from monitor.demo_picks import log_demo_picks
 from monitor.picklog.calibration import CalibrationSet
+from monitor.picklog.index import PickIndex
 from monitor.sim.cell import Fault, FaultKind
 from monitor.sim.dataset import (
     HandEyeOptions,
@@ -346,7 +348,8 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
 
         say("5. recalibrating the hand-eye under the nudged camera")
         nudge = _nudge_fault()
-        nudged_X = cell.rig.X.matrix @ nudge.delta.matrix  # type: ignore[union-attr]
+        assert nudge.delta is not None
+        nudged_X = cell.rig.X.matrix @ nudge.delta.matrix  # T_base_cam @ T_cam_camnew
         new_rig = Rig(Setup.EYE_TO_HAND, FramedTransform("base", "cam", nudged_X), rig.T_fixed)
         before_ns = time.time_ns()
         with Registry.open(db_url) as reg:
@@ -399,7 +402,8 @@ def _log_picks(reg: Registry, work: Path, cell: Any, say: Callable[[str], None])
         lens=LENS,
     )
     d = work / "picks"
-    n = log_demo_picks(d, cell, cal)
+    with PickIndex(reg.engine, registry=CollectorRegistry()) as index:  # `calwatch review list`
+        n = log_demo_picks(d, cell, cal, index_sink=index)
     say(
         f"   logged {n} simulated picks to {d} (intrinsics v{intr.version}, hand-eye v{he.version})"
     )
