@@ -7,12 +7,14 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from prometheus_client import CollectorRegistry
 
 from monitor.capture import open_camera
 from monitor.config import PickLogSettings, load_section
+from monitor.pick_api import PickPost, decode_frame, pick_from_post
 from monitor.pick_service import PickLogService, PickLogUnavailable, calibration_set, pick_directory
 from monitor.picklog.calibration import DistortionModel
 from monitor.picklog.errors import InvalidPick
@@ -109,3 +111,51 @@ def test_daemon_refuses_an_unwritable_pick_directory(tmp_path: Path) -> None:
     assert r.code == 1, r.err
     assert r.err.startswith("calwatch: error: cannot write the pick log at "), r.err
     assert r.err.count("\n") == 1, r.err
+
+
+def test_eye_in_hand_pick_from_http_form(tmp_path: Path) -> None:
+    """An eye-in-hand pick as POST /v1/picks parses it: without T_base_flange it is refused;
+    with it, T_base_obj = T_base_flange @ X @ T_cam_obj (X the registered truth)."""
+    url = migrated_sqlite(tmp_path / "e.db")
+    cfg = camera_config(source="sim:demo-eye-in-hand")
+    cam = open_camera(cfg.source, time.time_ns, serial=cfg.serial, fiducial=cfg.fiducial)
+    assert cam.cell is not None
+    X = cam.cell.rig.X
+    assert X.parent == "flange"
+    T_bf = cam.cell.check_pose
+    frame = cam.cell.render(time.time_ns())
+    jpeg = cv2.imencode(".jpg", cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))[1].tobytes()
+    T_co = T_from_R_t(np.eye(3), np.array([0.01, 0.02, 0.4])).reshape(-1).tolist()
+    base = {"pick_id": "eih-1", "time_ns": 5, "camera": cfg.serial, "T_cam_obj": T_co}
+    with Registry.open(url) as reg:
+        register_truth(reg, cam.cell, cfg.lens)
+        svc = PickLogService(
+            PickLogSettings(max_frame_wait_s=None), tmp_path / "p", [cfg], reg, CollectorRegistry()
+        )
+        svc.refresh()
+        with pytest.raises(InvalidPick, match="eye-in-hand: the pick needs T_base_flange"):
+            svc.log(pick_from_post(PickPost.model_validate(base), decode_frame(jpeg)))
+        post = PickPost.model_validate({**base, "T_base_flange": T_bf.matrix.reshape(-1).tolist()})
+        decoded = decode_frame(jpeg)
+        assert decoded.shape == (*frame.shape, 3)
+        svc.log(pick_from_post(post, decoded))
+        svc.close()
+    (stored,) = [p for f in (tmp_path / "p").glob("*.mcap") for p in read_picks(f)]
+    rec = stored.record
+    expected = T_bf @ X @ FramedTransform("cam", "obj", np.array(T_co).reshape(4, 4))
+    assert np.allclose(rec.T_base_obj.matrix, expected.matrix, atol=1e-12)
+    assert rec.T_base_flange is not None and rec.frame.encoding == "png"
+    assert (rec.frame.width_px, rec.frame.height_px) == (frame.shape[1], frame.shape[0])
+
+
+@pytest.mark.parametrize(
+    ("data", "expected"),
+    [
+        (b"", "empty part"),
+        (b"GIF89a....", "not a PNG or JPEG"),
+        (cv2.imencode(".png", np.zeros((4, 4, 4), np.uint8))[1].tobytes(), "4 channels"),
+    ],
+)
+def test_undecodable_frames_are_refused(data: bytes, expected: str) -> None:
+    with pytest.raises(ValueError, match=expected):
+        decode_frame(data)
