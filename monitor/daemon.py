@@ -13,7 +13,8 @@ close the cameras and the registry, exit 0. Logs go to stderr (journald).
 The pick log (``[picklog]``, when enabled): one ``PickLogger`` over the configured cameras'
 active calibration sets, on the same ``CollectorRegistry``; it takes ``POST /v1/picks`` and every
 check's frames, follows calibration changes, and on SIGTERM drains its queue and finishes the
-MCAP file (after the scheduler stopped) before exit 0. A leftover file of an unclean stop is
+MCAP file (after the scheduler stopped) before exit 0; every written pick goes into the registry's
+pick index (``PickIndex``, ``calwatch review list``). A leftover file of an unclean stop is
 repaired at start-up; an unwritable directory is a one-line error and exit 1.
 """
 
@@ -41,6 +42,7 @@ from monitor.config import DaemonSettings, MonitorSettings, PickLogSettings, loa
 from monitor.daemon_state import DaemonState
 from monitor.metrics import SUCCESSFUL, MonitorMetrics, RestoredCheck
 from monitor.pick_service import PickLogService, pick_directory
+from monitor.picklog.index import PickIndex
 from monitor.scheduler import MonitorScheduler
 from monitor.shifts import longest_gap_s
 from monitor.systemd import Notifier, watchdog_interval_s
@@ -198,12 +200,15 @@ def run_daemon(
             software_version(),
         )
         if picklog.enabled:
+            index = PickIndex(registry.engine, registry=metrics_registry)
+            stack.callback(index.close)  # after the logger drained into it (LIFO)
             pick_log = PickLogService(
                 picklog,
                 pick_directory(picklog, reg_settings.data_dir, env),
                 monitor.cameras,
                 registry,
                 metrics_registry,
+                index_sink=index,
             )
             stack.callback(pick_log.close)  # after the scheduler stopped (LIFO), before cameras
             state.pick_log = pick_log

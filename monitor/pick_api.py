@@ -38,7 +38,7 @@ class PickPost(BaseModel):
     """The JSON record of ``POST /v1/picks`` (lengths metres, pixels ``_px``, time int ns UTC)."""
 
     model_config = ConfigDict(extra="forbid")
-    pick_id: str = Field(min_length=1, max_length=256)
+    pick_id: str = Field(min_length=1, max_length=128, description="unique per camera")
     time_ns: int = Field(ge=0, description="capture time, ns since the Unix epoch, UTC")
     camera: str = Field(min_length=1, max_length=128, description="camera serial")
     T_cam_obj: list[_Finite] = Field(

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 import pytest
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+from sqlalchemy import select
 
 from monitor.capture import open_camera
 from monitor.pick_service import CHECK_KIND
@@ -24,6 +25,8 @@ from monitor.picklog.schemas import Topics
 from monitor.sim.cell import VirtualCell
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.rotations import R_from_rotvec
+from registry.db.engine import make_engine
+from registry.db.monitor_tables import picks as picks_table
 from tests.conftest import require_service
 from tests.monitor.daemonkit import Daemon, commissioned_db, free_port, start_daemon, write_config
 from tests.monitor.picklog.conftest import JS, node_available
@@ -189,6 +192,16 @@ def test_sigterm_finishes_the_file_with_every_pick(run: Run) -> None:
             assert msg.format == "png" and np.array_equal(decoded, run.frames[pid])
         else:
             assert rec.frame.encoding is None and Topics.image(SERIAL) not in p.topics
+    engine = make_engine(run.daemon.db_url)
+    try:
+        with engine.connect() as conn:
+            rows = conn.execute(
+                select(picks_table.c.pick_id, picks_table.c.file, picks_table.c.sequence)
+            ).all()
+    finally:
+        engine.dispose()
+    indexed = {r.pick_id: (Path(r.file).name, r.sequence) for r in rows}
+    assert indexed == {pid: (p.path.name, p.sequence) for pid, p in by_id.items()}
 
 
 def test_check_frames_in_the_file(run: Run) -> None:
