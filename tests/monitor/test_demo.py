@@ -64,7 +64,12 @@ def test_demo_tells_the_whole_story(tmp_path: Path) -> None:
         check=False,
     )
     assert listed.returncode == 0, listed.stderr
-    assert len(json.loads(listed.stdout)) == 6  # the demo's picks are in the pick index
+    ids = [row["pick_id"] for row in json.loads(listed.stdout)]
+    assert sum(i.startswith("demo-") for i in ids) == 6  # the demo's picks are in the pick index
+    # and the daemon's pick log indexed every check's frames (daemon-picks/)
+    checks = [i for i in ids if i.startswith("check-")]
+    assert checks and len(checks) + 6 == len(ids), ids
+    assert list((work / "daemon-picks").glob("*.mcap"))
     # Running again replaces the earlier demo; a foreign directory is refused.
     foreign = tmp_path / "mine"
     foreign.mkdir()
