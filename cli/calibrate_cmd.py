@@ -10,13 +10,12 @@ import click
 
 from cli.context import CliContext
 from cli.hand_eye_cmd import hand_eye
-from cli.render import emit, json_option, short_hash, table
-from cli.solved import register_solved
+from cli.render import json_option, table
+from cli.solved import finish, register_solved
 from registry.calibrate.intrinsics import IntrinsicsRun, intrinsics_artefact, run_intrinsics
 from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
 from registry.core.targets import parse_target_spec
-from registry.errors import CalibrationRefused
 from registry.io.images import list_images
 from registry.report.html import HtmlReport
 from registry.report.intrinsics import add_intrinsics_section
@@ -183,22 +182,13 @@ def intrinsics(
             dataset_hash=run.dataset_hash,
         )
 
-    def human() -> str:
-        text = _intrinsics_text(run)
-        if "registered" in out:
-            r = out["registered"]
-            text += (
-                f"\nregistered intrinsics version {r['version']} "
-                f"{short_hash(r['content_hash'])} ({r['status']})"
-            )
-        if "report" in out:
-            text += f"\nreport: {out['report']}"
-        return text
-
-    emit(out, as_json, human)
-    if refused is not None:
-        raise refused
-    if errors and not force:
-        raise CalibrationRefused(
-            [d["code"] for d in errors], "nothing registered" if do_register else "not trustworthy"
-        )
+    finish(
+        out,
+        as_json,
+        lambda: _intrinsics_text(run),
+        kind="intrinsics",
+        refused=refused,
+        error_codes=[d["code"] for d in errors],
+        registered_asked=do_register,
+        force=force,
+    )

@@ -10,8 +10,8 @@ import click
 
 from cli.context import CliContext
 from cli.registry_opts import open_registry
-from cli.render import emit, json_option, short_hash, table
-from cli.solved import register_solved
+from cli.render import json_option, table
+from cli.solved import finish, register_solved
 from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
 from registry.calibrate.hand_eye import (
     HandEyeInputs,
@@ -25,9 +25,9 @@ from registry.core.camera import CameraModel
 from registry.core.handeye import RobotNoise, Setup
 from registry.core.poses import PoseFormat
 from registry.core.targets import parse_target_spec
-from registry.errors import CalibrationRefused, InvalidInput
+from registry.errors import InvalidInput
 from registry.io.intrinsics_file import camera_model_from_payload, load_intrinsics_file
-from registry.report.hand_eye import add_hand_eye_section
+from registry.report.hand_eye import METHOD_HEADER, add_hand_eye_section, method_rows
 from registry.report.html import HtmlReport
 from registry.store import Registry
 
@@ -66,23 +66,7 @@ def _text(run: HandEyeRun) -> str:
         f"  method spread {r.method_spread.max_mm:.2f} mm / {r.method_spread.max_deg:.3f} deg; "
         f"rotation diversity {r.diversity.ratio:.3f} (range {r.diversity.range_deg:.0f} deg)",
     ]
-    rows = []
-    for m in r.methods:
-        if m.residuals is None:
-            rows.append([m.method, "failed", "", "", m.failure or ""])
-        else:
-            mr = m.residuals
-            rpx = "-" if mr.reprojection_rms_px is None else f"{mr.reprojection_rms_px:.3f}"
-            rows.append(
-                [
-                    m.method,
-                    f"{mr.consistency_mean_mm:.2f}",
-                    f"{mr.consistency_mean_deg:.3f}",
-                    rpx,
-                    "",
-                ]
-            )
-    lines.append(table(["method", "mean mm", "mean deg", "rms px", "failure"], rows))
+    lines.append(table(METHOD_HEADER, method_rows(run)))
     if r.diagnostics:
         lines.append(
             table(
@@ -248,23 +232,13 @@ def hand_eye(
             dataset_hash=run.dataset_hash,
         )
 
-    def human() -> str:
-        text = _text(run)
-        if "registered" in out:
-            reg_ = out["registered"]
-            text += (
-                f"\nregistered hand-eye version {reg_['version']} "
-                f"{short_hash(reg_['content_hash'])} ({reg_['status']})"
-            )
-        if "report" in out:
-            text += f"\nreport: {out['report']}"
-        return text
-
-    emit(out, as_json, human)
-    if refused is not None:
-        raise refused
-    if not r.ok and not force:
-        raise CalibrationRefused(
-            [d.code.value for d in r.errors],
-            "nothing registered" if do_register else "not trustworthy",
-        )
+    finish(
+        out,
+        as_json,
+        lambda: _text(run),
+        kind="hand-eye",
+        refused=refused,
+        error_codes=[d.code.value for d in r.errors],
+        registered_asked=do_register,
+        force=force,
+    )

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from cli.context import CliContext
 from cli.registry_opts import open_registry
+from cli.render import emit, short_hash
 from registry.artefacts import Artefact
-from registry.errors import AcceptanceGateFailed
+from registry.errors import AcceptanceGateFailed, CalibrationRefused
 
-__all__ = ["register_solved"]
+__all__ = ["finish", "register_solved"]
 
 
 def register_solved(
@@ -48,3 +50,38 @@ def register_solved(
             "stored as rejected, not activated (activate --force --reason TEXT to use it)",
         )
     return shown, refused
+
+
+def finish(
+    out: dict[str, Any],
+    as_json: bool,
+    summary: Callable[[], str],
+    *,
+    kind: str,
+    refused: AcceptanceGateFailed | None,
+    error_codes: list[str],
+    registered_asked: bool,
+    force: bool,
+) -> None:
+    """Print the result (then what was registered and the report path), and only then raise:
+    a gate that stored the version as rejected, or error diagnostics without ``--force``."""
+
+    def human() -> str:
+        text = summary()
+        if "registered" in out:
+            r = out["registered"]
+            text += (
+                f"\nregistered {kind} version {r['version']} "
+                f"{short_hash(r['content_hash'])} ({r['status']})"
+            )
+        if "report" in out:
+            text += f"\nreport: {out['report']}"
+        return text
+
+    emit(out, as_json, human)
+    if refused is not None:
+        raise refused
+    if error_codes and not force:
+        raise CalibrationRefused(
+            error_codes, "nothing registered" if registered_asked else "not trustworthy"
+        )

@@ -10,7 +10,24 @@ from registry.calibrate.hand_eye import HandEyeRun
 from registry.core.handeye import Setup
 from registry.report.html import HtmlReport
 
-__all__ = ["add_hand_eye_section"]
+__all__ = ["METHOD_HEADER", "add_hand_eye_section", "method_rows"]
+
+METHOD_HEADER = ["method", "mean mm", "mean deg", "RMS px", "failure"]
+
+
+def method_rows(run: HandEyeRun) -> list[list[str]]:
+    """One row per solver: consistency (mm, deg) and reprojection RMS, or why it failed."""
+    rows = []
+    for m in run.result.methods:
+        if m.residuals is None:
+            rows.append([m.method, "failed", "", "", m.failure or ""])
+            continue
+        r = m.residuals
+        px = "-" if r.reprojection_rms_px is None else f"{r.reprojection_rms_px:.3f}"
+        rows.append(
+            [m.method, f"{r.consistency_mean_mm:.3f}", f"{r.consistency_mean_deg:.4f}", px, ""]
+        )
+    return rows
 
 
 def _methods_figure(run: HandEyeRun) -> Figure:
@@ -134,23 +151,7 @@ def add_hand_eye_section(report: HtmlReport, run: HandEyeRun) -> None:
             ["poses used / given", f"{len(r.views_used)} / {len(run.inputs.poses)}"],
         ],
     )
-    rows = []
-    for m in r.methods:
-        if m.residuals is None:
-            rows.append([m.method, "failed", "", "", m.failure or ""])
-        else:
-            mr = m.residuals
-            mpx = "-" if mr.reprojection_rms_px is None else f"{mr.reprojection_rms_px:.3f}"
-            rows.append(
-                [
-                    m.method,
-                    f"{mr.consistency_mean_mm:.3f}",
-                    f"{mr.consistency_mean_deg:.4f}",
-                    mpx,
-                    "",
-                ]
-            )
-    report.table(["method", "mean mm", "mean deg", "RMS px", "failure"], rows)
+    report.table(METHOD_HEADER, method_rows(run))
     if r.rejected_samples:
         report.table(["rejected pose", "reason"], [[s.index, s.reason] for s in r.rejected_samples])
     if r.diagnostics:
