@@ -54,7 +54,7 @@ from registry.calibrate.hand_eye import hand_eye_artefact, inputs_from_files, ru
 from registry.calibrate.intrinsics import intrinsics_artefact, run_intrinsics
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.handeye import RobotNoise
-from registry.core.handeye import Setup as HandEyeSetup
+from registry.core.handeye import Setup as SolverSetup
 from registry.core.poses import PoseFormat, Units
 from registry.core.rotations import R_from_rotvec
 from registry.core.targets import parse_target_spec
@@ -256,7 +256,7 @@ def _calibrate(
     assert active is not None and isinstance(active.artefact.payload, IntrinsicsPayload)
     camera = camera_model_from_payload(active.artefact.payload)
     inputs = inputs_from_files(
-        HandEyeSetup.EYE_TO_HAND, he_dir, he_dir / "poses.csv", fmt, Units.MM, spec, camera
+        SolverSetup.EYE_TO_HAND, he_dir, he_dir / "poses.csv", fmt, Units.MM, spec, camera
     )
     run_he = run_hand_eye(inputs, robot_noise=RobotNoise(0.05, 0.01))
     r = run_he.result
