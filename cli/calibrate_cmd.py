@@ -11,7 +11,7 @@ import click
 from cli.context import CliContext
 from cli.hand_eye_cmd import hand_eye
 from cli.render import json_option, table
-from cli.solved import finish, register_solved
+from cli.solved import finish, register_solved, solve_options
 from registry.calibrate.intrinsics import IntrinsicsRun, intrinsics_artefact, run_intrinsics
 from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
@@ -117,18 +117,7 @@ def _intrinsics_text(run: IntrinsicsRun) -> str:
     help="calwatch: unbiased saddle refinement; opencv: OpenCV's cornerSubPix pipeline (as "
     "published reference calibrations were made).",
 )
-@click.option("--workers", type=int, default=None, help="Detection threads (default: cores).")
-@click.option("--register", "do_register", is_flag=True, help="Store the result in the registry.")
-@click.option("--no-activate", is_flag=True, help="With --register: store without activating.")
-@click.option("--force", is_flag=True, help="Register despite error diagnostics (needs --reason).")
-@click.option("--reason", default=None, help="Why this calibration (recorded with --register).")
-@click.option(
-    "--report",
-    "report_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Write a self-contained HTML report here.",
-)
+@solve_options
 @json_option
 @click.pass_obj
 def intrinsics(

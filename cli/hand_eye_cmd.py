@@ -11,7 +11,7 @@ import click
 from cli.context import CliContext
 from cli.registry_opts import open_registry
 from cli.render import json_option, table
-from cli.solved import finish, register_solved
+from cli.solved import finish, register_solved, solve_options
 from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
 from registry.calibrate.hand_eye import (
     HandEyeInputs,
@@ -118,18 +118,7 @@ def _text(run: HandEyeRun) -> str:
 @click.option("--robot-noise-deg", type=float, default=0.02, show_default=True)
 @click.option("--robot", default="robot", show_default=True, help="Robot name (artefact).")
 @click.option("--cell", default="cell", show_default=True, help="Cell name (artefact).")
-@click.option("--workers", type=int, default=None, help="Detection threads (default: cores).")
-@click.option("--register", "do_register", is_flag=True, help="Store the result in the registry.")
-@click.option("--no-activate", is_flag=True)
-@click.option("--force", is_flag=True, help="Register despite error diagnostics (needs --reason).")
-@click.option("--reason", default=None)
-@click.option(
-    "--report",
-    "report_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Write a self-contained HTML report here.",
-)
+@solve_options
 @json_option
 @click.pass_obj
 def hand_eye(

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
 
 from cli.context import CliContext
 from cli.registry_opts import open_registry
@@ -11,7 +14,41 @@ from cli.render import emit, short_hash
 from registry.artefacts import Artefact
 from registry.errors import AcceptanceGateFailed, CalibrationRefused
 
-__all__ = ["finish", "register_solved"]
+__all__ = ["finish", "register_solved", "solve_options"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def solve_options(fn: F) -> F:
+    """The options every ``calibrate`` command shares: detection threads, registering, report."""
+    for opt in reversed(
+        [
+            click.option(
+                "--workers", type=int, default=None, help="Detection threads (default: cores)."
+            ),
+            click.option(
+                "--register", "do_register", is_flag=True, help="Store the result in the registry."
+            ),
+            click.option(
+                "--no-activate", is_flag=True, help="With --register: store without activating."
+            ),
+            click.option(
+                "--force", is_flag=True, help="Register despite error diagnostics (needs --reason)."
+            ),
+            click.option(
+                "--reason", default=None, help="Why this calibration (recorded with --register)."
+            ),
+            click.option(
+                "--report",
+                "report_path",
+                default=None,
+                type=click.Path(dir_okay=False, path_type=Path),
+                help="Write a self-contained HTML report here.",
+            ),
+        ]
+    ):
+        fn = opt(fn)
+    return fn
 
 
 def register_solved(
