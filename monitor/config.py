@@ -15,10 +15,9 @@ expressions read in the explicit IANA ``timezone``.
 
 from __future__ import annotations
 
-import tomllib
 import zoneinfo
 from pathlib import Path
-from typing import Annotated, Literal, TypeVar
+from typing import Annotated, Literal
 
 import numpy as np
 from apscheduler.triggers.cron import CronTrigger
@@ -27,24 +26,20 @@ from pydantic import (
     ConfigDict,
     Field,
     SecretStr,
-    ValidationError,
     field_validator,
     model_validator,
 )
 from pydantic_settings import (
-    BaseSettings,
-    PydanticBaseSettingsSource,
     SettingsConfigDict,
-    TomlConfigSettingsSource,
 )
 
-from registry.artefacts import describe_validation_error
 from registry.core.drift import DriftThresholds
 from registry.core.fiducial import MarkerFiducial
 from registry.core.frames import FramedTransform
 from registry.core.poses import PoseFormat, T_from_pose
 from registry.core.targets import ArucoSpec, parse_target_spec
 from registry.errors import CalwatchError, InvalidInput
+from registry.settings import ConfigSection, load_section
 
 __all__ = [
     "CameraConfig",
@@ -166,20 +161,7 @@ class ShiftConfig(BaseModel):
         return v
 
 
-class _Section(BaseSettings):
-    @classmethod
-    def settings_customise_sources(
-        cls,
-        settings_cls: type[BaseSettings],
-        init_settings: PydanticBaseSettingsSource,
-        env_settings: PydanticBaseSettingsSource,
-        dotenv_settings: PydanticBaseSettingsSource,
-        file_secret_settings: PydanticBaseSettingsSource,
-    ) -> tuple[PydanticBaseSettingsSource, ...]:
-        return (init_settings, env_settings, TomlConfigSettingsSource(settings_cls))
-
-
-class MonitorSettings(_Section):
+class MonitorSettings(ConfigSection):
     """``[monitor]``: cameras, shifts and their time zone."""
 
     model_config = SettingsConfigDict(
@@ -224,7 +206,7 @@ class MonitorSettings(_Section):
         raise InvalidInput(f"camera {serial!r} is not in [monitor] cameras (configured: {known})")
 
 
-class DaemonSettings(_Section):
+class DaemonSettings(ConfigSection):
     """``[daemon]``: the HTTP API and the service."""
 
     model_config = SettingsConfigDict(
@@ -241,7 +223,7 @@ class DaemonSettings(_Section):
     )
 
 
-class PickLogSettings(_Section):
+class PickLogSettings(ConfigSection):
     """``[picklog]``: the daemon's MCAP pick log (``POST /v1/picks`` and every check's frames)."""
 
     model_config = SettingsConfigDict(
@@ -284,34 +266,3 @@ class PickLogSettings(_Section):
                 "acknowledged"
             )
         return self
-
-
-S = TypeVar("S", bound=BaseSettings)
-
-
-def load_section(cls: type[S], config_path: str | Path | None) -> S:
-    """Read one section ``cls`` from ``config_path`` (must exist when given) plus environment."""
-    name = cls.model_config.get("toml_table_header", ("?",))[0]
-    if config_path is None:
-        try:
-            return cls()
-        except ValidationError as exc:
-            raise InvalidInput(f"[{name}] settings: {describe_validation_error(exc)}") from exc
-    path = Path(config_path)
-    if not path.is_file():
-        raise InvalidInput(f"config file {path} does not exist (given by --config/CALWATCH_CONFIG)")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidInput(f"config file {path} is not valid TOML: {exc}") from exc
-    if name not in data:  # an absent section is all defaults (pydantic-settings would KeyError)
-        return load_section(cls, None)
-
-    config = SettingsConfigDict(**{**cls.model_config, "toml_file": path})
-    bound: type[S] = type(f"_{cls.__name__}FromFile", (cls,), {"model_config": config})
-    try:
-        return bound()
-    except ValidationError as exc:
-        raise InvalidInput(
-            f"config file {path} [{name}]: {describe_validation_error(exc)}"
-        ) from exc

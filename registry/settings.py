@@ -13,7 +13,7 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import Field, ValidationError
 from pydantic_settings import (
@@ -27,10 +27,65 @@ from registry.artefacts import describe_validation_error
 from registry.errors import InvalidInput
 from registry.gates import GateThresholds
 
-__all__ = ["DbTarget", "RegistrySettings", "load_registry_settings", "resolve_db"]
+__all__ = [
+    "ConfigSection",
+    "DbTarget",
+    "RegistrySettings",
+    "load_registry_settings",
+    "load_section",
+    "resolve_db",
+]
 
 
-class RegistrySettings(BaseSettings):
+class ConfigSection(BaseSettings):
+    """One ``[section]`` of the calwatch TOML file: init arguments, then the environment, then the
+    file (the precedence documented above). Subclasses set ``toml_table_header``."""
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        return (init_settings, env_settings, TomlConfigSettingsSource(settings_cls))
+
+
+S = TypeVar("S", bound=ConfigSection)
+
+
+def load_section(cls: type[S], config_path: str | Path | None) -> S:
+    """Read section ``cls`` from ``config_path`` (must exist when given) plus the environment.
+
+    A file without the section gives its defaults (pydantic-settings would raise KeyError)."""
+    name = cls.model_config.get("toml_table_header", ("?",))[0]
+    if config_path is None:
+        try:
+            return cls()
+        except ValidationError as exc:
+            raise InvalidInput(f"[{name}] settings: {describe_validation_error(exc)}") from exc
+    path = Path(config_path)
+    if not path.is_file():
+        raise InvalidInput(f"config file {path} does not exist (given by --config/CALWATCH_CONFIG)")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInput(f"config file {path} is not valid TOML: {exc}") from exc
+    if name not in data:
+        return load_section(cls, None)
+    config = SettingsConfigDict(**{**cls.model_config, "toml_file": path})
+    bound: type[S] = type(f"_{cls.__name__}FromFile", (cls,), {"model_config": config})
+    try:
+        return bound()
+    except ValidationError as exc:
+        raise InvalidInput(
+            f"config file {path} [{name}]: {describe_validation_error(exc)}"
+        ) from exc
+
+
+class RegistrySettings(ConfigSection):
     """``[registry]`` keys. Gate thresholds are documented in :mod:`registry.gates`."""
 
     model_config = SettingsConfigDict(
@@ -49,45 +104,13 @@ class RegistrySettings(BaseSettings):
     grasp_error_max_mm: float | None = None
     fiducial_noise_max_mm: float | None = None
 
-    @classmethod
-    def settings_customise_sources(
-        cls,
-        settings_cls: type[BaseSettings],
-        init_settings: PydanticBaseSettingsSource,
-        env_settings: PydanticBaseSettingsSource,
-        dotenv_settings: PydanticBaseSettingsSource,
-        file_secret_settings: PydanticBaseSettingsSource,
-    ) -> tuple[PydanticBaseSettingsSource, ...]:
-        return (init_settings, env_settings, TomlConfigSettingsSource(settings_cls))
-
     def gates(self) -> GateThresholds:
         return GateThresholds(**{k: getattr(self, k) for k in GateThresholds.model_fields})
 
 
 def load_registry_settings(config_path: str | Path | None) -> RegistrySettings:
     """Read ``[registry]`` from ``config_path`` (must exist when given) plus the environment."""
-    if config_path is None:
-        try:
-            return RegistrySettings()
-        except ValidationError as exc:
-            raise InvalidInput(f"registry settings: {describe_validation_error(exc)}") from exc
-    path = Path(config_path)
-    if not path.is_file():
-        raise InvalidInput(f"config file {path} does not exist (given by --config/CALWATCH_CONFIG)")
-    try:
-        tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InvalidInput(f"config file {path} is not valid TOML: {exc}") from exc
-
-    class _FromFile(RegistrySettings):
-        model_config = SettingsConfigDict(toml_file=path)
-
-    try:
-        return _FromFile()
-    except ValidationError as exc:
-        raise InvalidInput(
-            f"config file {path} [registry]: {describe_validation_error(exc)}"
-        ) from exc
+    return load_section(RegistrySettings, config_path)
 
 
 @dataclass(frozen=True)

@@ -48,3 +48,10 @@ def test_db_url_resolution(tmp_path: Path) -> None:
     assert got.url == f"sqlite:///{tmp_path}/cfg/calwatch.db" and got.embedded_default
     xdg = resolve_db(None, RegistrySettings(), {"XDG_DATA_HOME": str(tmp_path / "xdg")})
     assert xdg.url == f"sqlite:///{tmp_path}/xdg/calwatch/calwatch.db"
+
+
+def test_a_config_file_without_a_registry_section_gives_its_defaults(tmp_path: Path) -> None:
+    # A cell's config may hold only [monitor]/[daemon]: every command reads [registry] from it.
+    cfg = tmp_path / "calwatch.toml"
+    cfg.write_text("[daemon]\nport = 9999\n")
+    assert load_registry_settings(cfg) == RegistrySettings()
