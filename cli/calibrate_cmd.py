@@ -109,14 +109,6 @@ def _intrinsics_text(run: IntrinsicsRun) -> str:
     "--fix-aspect-ratio", is_flag=True, help="Solve with fx = fy (CALIB_FIX_ASPECT_RATIO)."
 )
 @click.option("--keep-outliers", is_flag=True, help="Do not reject outlier views.")
-@click.option(
-    "--corner-refinement",
-    type=click.Choice([r.value for r in CornerRefinement]),
-    default="calwatch",
-    show_default=True,
-    help="calwatch: unbiased saddle refinement; opencv: OpenCV's cornerSubPix pipeline (as "
-    "published reference calibrations were made).",
-)
 @solve_options
 @json_option
 @click.pass_obj

@@ -22,6 +22,7 @@ from registry.calibrate.hand_eye import (
     run_hand_eye,
 )
 from registry.core.camera import CameraModel
+from registry.core.detect import CornerRefinement
 from registry.core.handeye import RobotNoise, Setup
 from registry.core.poses import PoseFormat
 from registry.core.targets import parse_target_spec
@@ -66,6 +67,15 @@ def _text(run: HandEyeRun) -> str:
         f"  method spread {r.method_spread.max_mm:.2f} mm / {r.method_spread.max_deg:.3f} deg; "
         f"rotation diversity {r.diversity.ratio:.3f} (range {r.diversity.range_deg:.0f} deg)",
     ]
+    if r.refinement is not None and r.selected.method == "refined":
+        s_mm, s_deg = r.refinement.x_sigma_mm, r.refinement.x_sigma_deg
+        lines.append(
+            "  predicted 1-sigma of X along the camera axes x, y, z: "
+            + ", ".join(f"{v:.3f}" for v in s_mm)
+            + " mm; "
+            + ", ".join(f"{v:.4f}" for v in s_deg)
+            + " deg"
+        )
     lines.append(table(METHOD_HEADER, method_rows(run)))
     if r.diagnostics:
         lines.append(
@@ -138,6 +148,7 @@ def hand_eye(
     robot_noise_deg: float,
     robot: str,
     cell: str,
+    corner_refinement: str,
     workers: int | None,
     do_register: bool,
     no_activate: bool,
@@ -199,7 +210,13 @@ def hand_eye(
     with click.progressbar(
         length=len(inputs.images), label="detecting", file=sys.stderr, hidden=as_json
     ) as bar:
-        run = run_hand_eye(inputs, robot_noise=noise, workers=workers, on_progress=bar.update)
+        run = run_hand_eye(
+            inputs,
+            robot_noise=noise,
+            workers=workers,
+            refinement=CornerRefinement(corner_refinement),
+            on_progress=bar.update,
+        )
     r = run.result
     out: dict[str, Any] = {**r.to_dict(), "dataset_hash": run.dataset_hash}
     if report_path is not None:

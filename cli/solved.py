@@ -12,6 +12,7 @@ from cli.context import CliContext
 from cli.registry_opts import open_registry
 from cli.render import emit, short_hash
 from registry.artefacts import Artefact
+from registry.core.detect import CornerRefinement
 from registry.errors import AcceptanceGateFailed, CalibrationRefused
 
 __all__ = ["finish", "register_solved", "solve_options"]
@@ -20,9 +21,19 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def solve_options(fn: F) -> F:
-    """The options every ``calibrate`` command shares: detection threads, registering, report."""
+    """The options every ``calibrate`` command shares: corner refinement, detection threads,
+    registering, report."""
     for opt in reversed(
         [
+            click.option(
+                "--corner-refinement",
+                type=click.Choice([r.value for r in CornerRefinement]),
+                default=CornerRefinement.OPENCV.value,
+                show_default=True,
+                help="opencv: OpenCV's cornerSubPix pipeline (reproduces published "
+                "calibrations); calwatch: saddle refinement, less corner noise but a 1e-4 "
+                "scale bias (see README).",
+            ),
             click.option(
                 "--workers", type=int, default=None, help="Detection threads (default: cores)."
             ),

@@ -285,6 +285,14 @@ class HandEyeResiduals(BaseModel):
     poses_rejected: Count = Field(0, description="poses rejected (stale, outlier)")
     method: str = Field(description="the solver method chosen (e.g. park, horaud, refined)")
     method_reason: str = Field(description="why it was chosen, from observable evidence")
+    x_sigma_mm: NonNeg | None = Field(
+        None,
+        description="predicted 1-sigma of X's translation, largest axis, mm (refined X only)",
+    )
+    x_sigma_deg: NonNeg | None = Field(
+        None,
+        description="predicted 1-sigma of X's rotation, largest axis, deg (refined X only)",
+    )
 
 
 class GraspResiduals(BaseModel):

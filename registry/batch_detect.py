@@ -52,7 +52,7 @@ def detect_images(
     *,
     workers: int | None = None,
     min_corners: int | None = None,
-    refinement: CornerRefinement = CornerRefinement.CALWATCH,
+    refinement: CornerRefinement = CornerRefinement.OPENCV,
     on_progress: Callable[[int], None] | None = None,
 ) -> list[ImageDetection]:
     """Detect ``spec`` in every file of ``paths``; results in the order of ``paths``.

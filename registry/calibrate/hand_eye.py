@@ -21,6 +21,7 @@ from registry.artefacts import (
 from registry.batch_detect import ImageDetection, detect_images
 from registry.calibrate.dataset import dataset_hash
 from registry.core.camera import CameraModel
+from registry.core.detect import CornerRefinement
 from registry.core.frames import FramedTransform
 from registry.core.handeye import (
     HandEyeResult,
@@ -145,10 +146,13 @@ def run_hand_eye(
     *,
     robot_noise: RobotNoise | None = None,
     workers: int | None = None,
+    refinement: CornerRefinement = CornerRefinement.OPENCV,
     on_progress: Callable[[int], None] | None = None,
 ) -> HandEyeRun:
     """Detect the target in every image, estimate each view's pose, and solve X."""
-    found = detect_images(inputs.images, inputs.spec, workers=workers, on_progress=on_progress)
+    found = detect_images(
+        inputs.images, inputs.spec, workers=workers, refinement=refinement, on_progress=on_progress
+    )
     size = inputs.camera.image_size
     observations: list[ViewObservation | None] = []
     for d in found:
@@ -178,7 +182,8 @@ def run_hand_eye(
     settings = (
         f"hand-eye|{inputs.setup.value}|{inputs.spec.to_string()}|{inputs.fmt.name}|"
         f"{inputs.units.value}|noise={noise.sigma_mm}mm,{noise.sigma_deg}deg|"
-        f"K={inputs.camera.K.tolist()}|dist={inputs.camera.dist.tolist()}"
+        f"K={inputs.camera.K.tolist()}|dist={inputs.camera.dist.tolist()}|"
+        f"refinement={refinement.value}"
     )
     return HandEyeRun(
         inputs,
@@ -198,6 +203,9 @@ def hand_eye_artefact(
     if res.reprojection_rms_px is None:  # every image-based solve has corner pixels
         raise InvalidInput("hand-eye result has no reprojection residual: solved without corners")
     X = r.transform
+    refined = r.refinement if r.selected.method == "refined" else None
+    if refined is not None and not np.all(np.isfinite([*refined.x_sigma_mm, *refined.x_sigma_deg])):
+        refined = None  # a singular information matrix: no uncertainty to claim
     return Artefact(
         key=StreamKey(kind=ArtefactKind.HAND_EYE, camera=camera, lens=lens),
         payload=HandEyePayload(
@@ -219,6 +227,8 @@ def hand_eye_artefact(
             poses_rejected=len(run.inputs.poses) - len(r.views_used),
             method=r.selected.method,
             method_reason=r.selected.reason,
+            x_sigma_mm=None if refined is None else max(refined.x_sigma_mm),
+            x_sigma_deg=None if refined is None else max(refined.x_sigma_deg),
         ),
         lineage=Lineage(intrinsics_version=intrinsics_version),
     )

@@ -47,7 +47,7 @@ def run_intrinsics(
     fix_aspect_ratio: bool = False,
     reject_outliers: bool = True,
     workers: int | None = None,
-    refinement: CornerRefinement = CornerRefinement.CALWATCH,
+    refinement: CornerRefinement = CornerRefinement.OPENCV,
     on_progress: Callable[[int], None] | None = None,
 ) -> IntrinsicsRun:
     """Detect ``spec`` in ``images`` (in parallel), calibrate, and collect the diagnostics."""

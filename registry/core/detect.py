@@ -126,14 +126,17 @@ def _empty(spec: TargetSpec, min_corners: int) -> Detection:
 class CornerRefinement(StrEnum):
     """How chessboard and ChArUco corners are refined to sub-pixel.
 
-    ``calwatch`` (default): the saddle-point refinement of :mod:`registry.core.subpix`, unbiased
-    on exact renders (OpenCV's ``cornerSubPix`` is biased by up to ~0.1 px there). On the
-    virtual cell (6 rendered 10-view sets at 640x480, ``bench_corner_refinement``) the focal
-    length RMS error is 0.040 % vs OpenCV's 0.116 % for ChArUco, and a tie for chessboards
-    (0.026 % vs 0.025 %).
-    ``opencv``: OpenCV's own pipeline, as published reference calibrations were made —
-    ``cornerSubPix`` with an 11x11 half-window (OpenCV's calibration sample) for chessboards,
-    the ``CharucoDetector``'s corners as they come for ChArUco. Use it to reproduce them.
+    ``opencv`` (default): OpenCV's own pipeline, as published reference calibrations were made
+    — ``cornerSubPix`` with an 11x11 half-window (OpenCV's calibration sample) for chessboards,
+    the ``CharucoDetector``'s corners as they come for ChArUco. It reproduces the references in
+    ../shared/data, and on rendered hand-eye data its corners give an X whose error matches the
+    bundle adjustment's predicted covariance (``bench_handeye_rendered``).
+    ``calwatch``: the saddle-point refinement of :mod:`registry.core.subpix`: lower corner noise
+    (0.024 vs 0.037 px on the virtual cell's 640x480 renders) and a third of OpenCV's focal
+    length error for ChArUco intrinsics (0.040 % vs 0.116 %, ``bench_corner_refinement``), but
+    it shrinks each board's image by about 1e-4 (``cornerSubPix`` grows it by 0.8e-4), and on
+    rendered eye-in-hand data that bias doubles the translation error of X (0.124 vs 0.072 mm
+    median at 0.05 mm robot noise).
     """
 
     CALWATCH = "calwatch"
@@ -145,7 +148,7 @@ def detect_target(
     spec: TargetSpec,
     *,
     min_corners: int | None = None,
-    refinement: CornerRefinement = CornerRefinement.CALWATCH,
+    refinement: CornerRefinement = CornerRefinement.OPENCV,
 ) -> Detection:
     """Detect ``spec`` in a grey uint8 image (H, W); see the module docstring."""
     img = check_grey(image)

@@ -5,9 +5,13 @@
 For each setup and robot noise level (0.05 mm/0.01 deg and 0.5 mm/0.1 deg), 20 poses, 0.15 px
 corner noise: the median rotation and translation error of every OpenCV method, the best of
 them (the method with the lowest median, chosen with hindsight) and calwatch's selected X, as
-ratios to the best method. Then the time of one full solve_hand_eye (7 methods + leave-one-out +
-diagnostics + refinement) next to a baseline measured in the same run: one
-cv2.calibrateHandEye (PARK) call on the same 20 poses.
+ratios to the best method. Beside them, ``bound``: the median error predicted by the bundle
+adjustment's covariance of X (the Cramér-Rao bound when the noise model is right; sampled
+from each seed's covariance). No unbiased estimator's median can go much below it, so
+``bound / best`` is the most any method could gain over the best OpenCV method on that data,
+and ``calwatch / bound`` near 1 says the refinement gets all of it. Then the time of one full
+solve_hand_eye (7 methods + leave-one-out + diagnostics + refinement) next to a baseline
+measured in the same run: one cv2.calibrateHandEye (PARK) call on the same 20 poses.
 """
 
 from __future__ import annotations
@@ -29,17 +33,22 @@ from tests.registry.core.handeye.scenes import Array, make_scene, x_error
 NOISES = ((0.05, 0.01), (0.5, 0.1))
 
 
+BOUND_SAMPLES = 2000
+"""Draws from each seed's covariance of X for the ``bound`` row."""
+
+
 def print_table(title: str, errs: dict[str, list[tuple[float, float]]]) -> None:
-    """Median errors per method, the best method (hindsight) and calwatch's ratio to it."""
+    """Median errors per method, the best method (hindsight), the bound and calwatch's ratios."""
     med = {k: np.median(np.array(v), axis=0) for k, v in errs.items()}
     methods = [m.value for m in Method if m.value in med]
     best_t = min(methods, key=lambda m: med[m][0])
     best_r = min(methods, key=lambda m: med[m][1])
     print(f"\n{title}")
-    print(f"  {'method':<12} {'median mm':>10} {'median deg':>11} {'n':>4}")
-    for name in [*methods, "calwatch"]:
-        t, r = med[name]
-        print(f"  {name:<12} {t:10.4f} {r:11.5f} {len(errs[name]):4d}")
+    print(f"  {'method':<12} {'median mm':>10} {'median deg':>11} {'n':>6}")
+    for name in [*methods, "calwatch", "bound"]:
+        if name in med:
+            t, r = med[name]
+            print(f"  {name:<12} {t:10.4f} {r:11.5f} {len(errs[name]):6d}")
     cw_t, cw_r = med["calwatch"]
     print(
         f"  best method: translation {best_t} {med[best_t][0]:.4f} mm, rotation {best_r} "
@@ -49,14 +58,34 @@ def print_table(title: str, errs: dict[str, list[tuple[float, float]]]) -> None:
         f"  calwatch / best: translation {cw_t / med[best_t][0]:.2f}, "
         f"rotation {cw_r / med[best_r][1]:.2f}"
     )
+    if "bound" in med:
+        b_t, b_r = med["bound"]
+        print(
+            f"  bound / best:    translation {b_t / med[best_t][0]:.2f}, "
+            f"rotation {b_r / med[best_r][1]:.2f}"
+        )
+        print(f"  calwatch / bound: translation {cw_t / b_t:.2f}, rotation {cw_r / b_r:.2f}")
 
 
-def collect(errs: dict[str, list[tuple[float, float]]], res: HandEyeResult, X: Array) -> None:
-    """Add each method's and calwatch's (mm, deg) error against the true ``X`` to ``errs``."""
+def collect(
+    errs: dict[str, list[tuple[float, float]]],
+    res: HandEyeResult,
+    X: Array,
+    rng: np.random.Generator | None = None,
+) -> None:
+    """Add each method's and calwatch's (mm, deg) error against the true ``X`` to ``errs``, and
+    draws of the error predicted by the refinement's covariance to ``errs["bound"]``."""
     for m in res.methods:
         if m.transform is not None:
             errs.setdefault(m.method, []).append(x_error(m.transform.matrix, X))
     errs.setdefault("calwatch", []).append(x_error(res.transform.matrix, X))
+    if res.refinement is not None:
+        z = (rng or np.random.default_rng(0)).multivariate_normal(
+            np.zeros(6), np.array(res.refinement.x_covariance), BOUND_SAMPLES
+        )
+        mm = 1000.0 * np.linalg.norm(z[:, 3:], axis=1)
+        deg = np.degrees(np.linalg.norm(z[:, :3], axis=1))
+        errs.setdefault("bound", []).extend(zip(mm.tolist(), deg.tolist(), strict=True))
 
 
 def accuracy(setup: Setup, sigma_mm: float, sigma_deg: float, seeds: int) -> None:
@@ -77,7 +106,7 @@ def accuracy(setup: Setup, sigma_mm: float, sigma_deg: float, seeds: int) -> Non
             camera=sc.camera,
             robot_noise=RobotNoise(sigma_mm, sigma_deg),
         )
-        collect(errs, res, sc.X)
+        collect(errs, res, sc.X, np.random.default_rng(seed))
     print_table(f"{setup.value}, robot noise {sigma_mm} mm / {sigma_deg} deg, {seeds} seeds", errs)
 
 

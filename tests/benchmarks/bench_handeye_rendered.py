@@ -1,13 +1,15 @@
 """Hand-eye accuracy on rendered virtual-cell images (monitor.sim renderer + calwatch detector).
 
     python -m tests.benchmarks.bench_handeye_rendered [--seeds 30] [--views 20]
+        [--corner-refinement opencv|calwatch]
 
 Per seed: the sim's rig (random known X), 20 robot poses that see the ChArUco board, rendered
 views (blur, read and shot noise, vignetting) of the webcam-640 preset, corners detected by
 registry.core.detect, PnP by observation_from_corners. The same images serve both robot noise
 levels (robot noise does not change the images). Pixel noise is whatever the renderer and the
-detector produce. Prints the median error of every OpenCV method, the best of them and
-calwatch's selected X, as ratios to the best.
+detector produce (``--corner-refinement``, default the library's). Prints the median error of
+every OpenCV method, the best of them, calwatch's selected X and the bound predicted by the
+refinement's covariance (see bench_handeye), as ratios.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from monitor.sim.render import Placement, RayMap, make_background, render_scene
 from monitor.sim.robot import Setup as SimSetup
 from monitor.sim.robot import add_pose_noise, make_rig, sample_poses
 from monitor.sim.textures import make_texture
-from registry.core.detect import detect_target
+from registry.core.detect import CornerRefinement, detect_target
 from registry.core.handeye import RobotNoise, Setup, observation_from_corners, solve_hand_eye
 from registry.core.targets import parse_target_spec
 from tests.benchmarks.bench_handeye import NOISES, collect, print_table
@@ -31,7 +33,7 @@ from tests.benchmarks.bench_handeye import NOISES, collect, print_table
 TARGET = "charuco:7x5:0.03:0.022:DICT_5X5_100"
 
 
-def run(setup: Setup, seeds: int, n_views: int) -> None:
+def run(setup: Setup, seeds: int, n_views: int, refinement: CornerRefinement) -> None:
     sim_setup = SimSetup(setup.value)
     spec = parse_target_spec(TARGET)
     errs: dict[tuple[float, float], dict[str, list[tuple[float, float]]]] = {n: {} for n in NOISES}
@@ -57,7 +59,7 @@ def run(setup: Setup, seeds: int, n_views: int) -> None:
                 background=bg,
                 rays=rays,
             )
-            det = detect_target(img, spec)
+            det = detect_target(img, spec, refinement=refinement)
             observations.append(observation_from_corners(det.image_points, det.object_points, cam))
         for sigma_mm, sigma_deg in NOISES:
             samples = add_pose_noise(
@@ -72,9 +74,10 @@ def run(setup: Setup, seeds: int, n_views: int) -> None:
             )
             if res.refinement is not None:
                 sigmas.append(res.refinement.pixel_sigma_px)
-            collect(errs[(sigma_mm, sigma_deg)], res, rig.X.matrix)
+            collect(errs[(sigma_mm, sigma_deg)], res, rig.X.matrix, np.random.default_rng(seed))
     print(
-        f"\n{setup.value}: {seeds} seeds x {n_views} rendered views in "
+        f"\n{setup.value}: {seeds} seeds x {n_views} rendered views ({refinement.value} corner "
+        f"refinement) in "
         f"{time.perf_counter() - t0:.0f} s; corner noise from the PnP residuals: median "
         f"{np.median(sigmas):.3f} px"
     )
@@ -86,9 +89,14 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seeds", type=int, default=30)
     parser.add_argument("--views", type=int, default=20)
+    parser.add_argument(
+        "--corner-refinement",
+        choices=[r.value for r in CornerRefinement],
+        default=CornerRefinement.OPENCV.value,
+    )
     args = parser.parse_args()
     for setup in Setup:
-        run(setup, args.seeds, args.views)
+        run(setup, args.seeds, args.views, CornerRefinement(args.corner_refinement))
 
 
 if __name__ == "__main__":

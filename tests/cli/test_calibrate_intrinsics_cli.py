@@ -40,7 +40,9 @@ def test_calibrate_register_and_report_on_real_images(
     assert r.code == 0, r.err
     out = json.loads(r.out)
     assert out["registered"]["version"] == 1 and out["registered"]["activated"]
-    assert out["residuals"]["quality"] == "good"
+    # 0.392 px RMS, as the reference left_intrinsics.yml: "acceptable" (0.3 <= RMS < 0.5).
+    assert out["residuals"]["quality"] == "acceptable"
+    assert abs(out["residuals"]["rms_px"] - 0.3926) < 0.03
     assert len(out["residuals"]["views_used"]) == 13
     assert report.is_file() and "data:image/png;base64," in report.read_text()
     with Registry.open(migrated_url) as reg:

@@ -1,9 +1,9 @@
 """Intrinsics runs on the real datasets, against their published reference calibrations.
 
-The references were made with OpenCV's own corner refinement; with ``refinement=opencv`` calwatch
-reproduces them to the issue's tolerances. calwatch's default refinement is as accurate (chessboard)
-or more accurate (ChArUco) on the virtual cell's ground truth (bench_corner_refinement) and lands a
-little further from these references: both are pinned here so neither can drift unnoticed.
+The references were made with OpenCV's own corner refinement, calwatch's default; with default
+settings calwatch reproduces them to the issue's tolerances. The optional saddle refinement
+(``refinement=calwatch``) lands a little further from them: it is pinned here too so neither can
+drift unnoticed.
 """
 
 from __future__ import annotations
@@ -21,12 +21,11 @@ CHESS = "opencv_samples_chessboard_9x6"
 CHARUCO = "opencv_contrib_charuco_calib"
 
 
-def test_9x6_set_reproduces_left_intrinsics_yml_with_opencv_refinement(shared_data: Path) -> None:
+def test_9x6_set_reproduces_left_intrinsics_yml_with_default_settings(shared_data: Path) -> None:
     run = run_intrinsics(
         list_images(shared_data / CHESS / "left*.jpg"),
         parse_target_spec("chessboard:9x6:0.025"),
         fix_aspect_ratio=True,
-        refinement=CornerRefinement.OPENCV,
         workers=1,
     )
     K, rms = run.solution.K, run.solution.rms_px
@@ -37,11 +36,12 @@ def test_9x6_set_reproduces_left_intrinsics_yml_with_opencv_refinement(shared_da
     assert run.solution.views_rejected == ()
 
 
-def test_9x6_set_with_the_default_refinement(shared_data: Path) -> None:
+def test_9x6_set_with_the_saddle_refinement(shared_data: Path) -> None:
     run = run_intrinsics(
         list_images(shared_data / CHESS / "left*.jpg"),
         parse_target_spec("chessboard:9x6:0.025"),
         fix_aspect_ratio=True,
+        refinement=CornerRefinement.CALWATCH,
         workers=1,
     )
     K = run.solution.K
@@ -50,16 +50,16 @@ def test_9x6_set_with_the_default_refinement(shared_data: Path) -> None:
     assert K[0, 0] == pytest.approx(535.9157, rel=0.01)
 
 
-def test_charuco_tutorial_set_within_1p5_percent_with_opencv_refinement(
+def test_charuco_tutorial_set_within_1p5_percent_with_default_settings(
     shared_data: Path,
 ) -> None:
     spec = parse_target_spec("charuco:5x7:0.04:0.02:DICT_6X6_250")
-    run = run_intrinsics(
-        list_images(shared_data / CHARUCO), spec, refinement=CornerRefinement.OPENCV, workers=1
-    )
+    run = run_intrinsics(list_images(shared_data / CHARUCO), spec, workers=1)
     K = run.solution.K
     # tutorial_camera_charuco.yml: fx 452.5107, fy 456.7671 (4 views: +-1.5 %).
     assert abs(K[0, 0] / 452.5107 - 1) < 0.015
     assert abs(K[1, 1] / 456.7671 - 1) < 0.015
-    default = run_intrinsics(list_images(shared_data / CHARUCO), spec, workers=1)
-    assert default.solution.rms_px <= 0.182  # the reference's own RMS
+    saddle = run_intrinsics(
+        list_images(shared_data / CHARUCO), spec, refinement=CornerRefinement.CALWATCH, workers=1
+    )
+    assert saddle.solution.rms_px <= 0.182  # the reference's own RMS

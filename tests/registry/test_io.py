@@ -166,7 +166,12 @@ def test_calwatch_json_round_trip_is_lossless() -> None:
 @pytest.mark.parametrize(
     ("mutate", "problem"),
     [
-        (lambda t: t[: len(t) // 2], "malformed JSON at line .* \\(truncated\\?\\)"),
+        # Cut after an element, as a writer interrupted between lines leaves it (a cut inside
+        # a number can still parse as far as the end and fail elsewhere).
+        (
+            lambda t: t[: t.rindex(",", 0, len(t) // 2) + 1],
+            "malformed JSON at line .* \\(truncated\\?\\)",
+        ),
         (lambda t: "{]", "malformed JSON at line 1"),
         (lambda t: "[1]", "not a calwatch artefact file"),
         (lambda t: "", "empty"),

@@ -15,6 +15,12 @@ of each view's ``T_cam_target``) into that sparse pattern; ``analytic_jacobian=F
 finite differences with ``jac_sparsity`` instead (18 evaluations per Jacobian whatever the
 number of views; 2-4x slower, kept to check the analytic one). The trust-region steps are solved
 with LSMR on the sparse matrix.
+
+The Gauss-Newton covariance of X at the solution, ``(J^T J)^-1`` of the normalised residuals
+with the robot corrections and Y marginalised, is X's predicted uncertainty: with the noise
+model right it is the Cramér-Rao bound, which the refinement attains (``bench_handeye``).
+When the residuals are larger than the noise model says (reduced chi-square above 1) it is
+scaled up by the reduced chi-square.
 """
 
 from __future__ import annotations
@@ -60,7 +66,9 @@ class Refinement:
     robot pose correction in the flange frame, for the views in ``views``;
     ``T_base_flange`` (V, 4, 4) the corrected robot poses. ``rms_px``: reprojection RMS with the
     corrected poses; ``prior_rms``: RMS of the corrections in sigmas (about 1 when the stated
-    noise is right).
+    noise is right). ``x_covariance`` (6, 6): covariance of X's right perturbation
+    ``X @ exp(rotvec, t)`` (rad, m; in X's child frame) from the stated robot noise and the pixel
+    sigma, Y and the robot corrections marginalised, scaled by the reduced chi-square when > 1.
     """
 
     X: Array
@@ -74,6 +82,17 @@ class Refinement:
     rms_px: float
     prior_rms: float
     nfev: int
+    x_covariance: Array
+
+    @property
+    def x_sigma_deg(self) -> Array:
+        """(3,) predicted 1-sigma of X's rotation about its child frame's axes, degrees."""
+        return np.degrees(np.sqrt(np.diag(self.x_covariance)[:3]))
+
+    @property
+    def x_sigma_mm(self) -> Array:
+        """(3,) predicted 1-sigma of X's translation along its child frame's axes, mm."""
+        return 1000.0 * np.sqrt(np.diag(self.x_covariance)[3:])
 
 
 def estimate_pixel_sigma(camera: Camera, B: Array, corners: Corners) -> float:
@@ -249,6 +268,10 @@ def refine(
     )
     X, Y, Tbf_c, _ = state(sol.x)
     r = fun(sol.x)
+    # Scaled up by the reduced chi-square when the residuals exceed the noise model (never
+    # down): an honest uncertainty when the stated noise is too low.
+    chi2_dof = float(np.sum(r**2)) / max(m_pix - 12, 1)
+    x_cov = _x_covariance(jac(sol.x), scale[:6]) * max(chi2_dof, 1.0)
     return Refinement(
         X=X,
         Y=Y,
@@ -261,4 +284,19 @@ def refine(
         rms_px=float(np.sqrt(np.mean(r[:m_pix] ** 2) * 2.0) * pixel_sigma_px),
         prior_rms=float(np.sqrt(np.mean(r[m_pix:] ** 2))),
         nfev=int(sol.nfev),
+        x_covariance=x_cov,
     )
+
+
+def _x_covariance(J: csr_matrix, x_scale: Array) -> Array:
+    """(6, 6) covariance of X's first six parameters from the Jacobian ``J`` of the normalised
+    residuals (unweighted by the loss: the noise model's information), in rad and m.
+
+    Inverts only what is needed: the information matrix is small (12 + 6 V square), dense.
+    """
+    info = (J.T @ J).toarray()
+    try:
+        cov = np.linalg.inv(info)[:6, :6]
+    except np.linalg.LinAlgError:
+        return np.full((6, 6), np.inf)
+    return np.asarray(cov * np.outer(x_scale, x_scale))

@@ -60,7 +60,11 @@ class RefinementSummary:
 
     ``rms_px``: reprojection RMS with the corrected robot poses; ``prior_rms``: corrections in
     units of the stated noise (about 1 when the stated noise is right); ``max_correction_mm`` /
-    ``_deg``: the largest robot pose correction.
+    ``_deg``: the largest robot pose correction. ``x_sigma_mm`` / ``x_sigma_deg``: X's
+    predicted 1-sigma translation and rotation along / about the axes of X's child frame (the
+    camera frame eye-in-hand and eye-to-hand alike), from the Gauss-Newton covariance of the
+    bundle adjustment with the stated robot noise and the pixel sigma; ``x_covariance`` the
+    whole (6, 6) covariance of X's right perturbation ``X @ exp(rotvec, t)`` (rad, m).
     """
 
     start: str
@@ -71,6 +75,9 @@ class RefinementSummary:
     max_correction_mm: float
     max_correction_deg: float
     pixel_sigma_px: float
+    x_sigma_mm: tuple[float, float, float]
+    x_sigma_deg: tuple[float, float, float]
+    x_covariance: tuple[tuple[float, ...], ...]
 
 
 @dataclass(frozen=True)
@@ -140,7 +147,14 @@ class HandEyeResult:
                 {"index": r.index, "reason": r.reason} for r in self.rejected_samples
             ],
             "diagnostics": [d.to_dict() for d in self.diagnostics],
-            "refinement": None if ref is None else dict(ref.__dict__),
+            "refinement": None
+            if ref is None
+            else {
+                **ref.__dict__,
+                "x_sigma_mm": list(ref.x_sigma_mm),
+                "x_sigma_deg": list(ref.x_sigma_deg),
+                "x_covariance": [list(row) for row in ref.x_covariance],
+            },
             "rotation_diversity": {
                 "eigenvalues": list(self.diversity.eigenvalues),
                 "ratio": self.diversity.ratio,

@@ -78,6 +78,10 @@ def _robot_arrays(robot_poses: Sequence[FramedTransform | ArrayLike]) -> tuple[A
     return np.array(mats).reshape(-1, 4, 4), hands.pop() if hands else "flange"
 
 
+def _triple(v: Array) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
 def _rank_key(s: MethodSolution) -> float:
     assert s.residuals is not None
     r = s.residuals
@@ -212,6 +216,9 @@ def solve_hand_eye(
             max_correction_mm=float(corr_mm.max()),
             max_correction_deg=float(corr_deg.max()),
             pixel_sigma_px=sigma,
+            x_sigma_mm=_triple(ref.x_sigma_mm),
+            x_sigma_deg=_triple(ref.x_sigma_deg),
+            x_covariance=tuple(tuple(float(v) for v in row) for row in ref.x_covariance),
         )
         measured = ref_res.reprojection_rms_px or np.inf
         assert res.reprojection_rms_px is not None

@@ -1,7 +1,8 @@
 """The renderer is geometrically exact: detected corners agree with projected true corners.
 
 Rendered without blur and noise through a strongly distorted camera (k1 = -0.32: ~17 px of
-distortion at the image corners), calwatch's detectors must find every target's corners within
+distortion at the image corners), calwatch's detectors (with the saddle refinement, the one
+with the least corner noise) must find every target's corners within
 0.05 px RMS of the projection of the true 3-D corners, with a mean offset below 0.02 px per axis,
 over views that put the target into every image corner; the same for a fisheye camera. Measured
 on this machine: 0.008-0.019 px RMS, mean offsets below 0.003 px. A biased renderer (half-pixel
@@ -16,7 +17,7 @@ import pytest
 from monitor.sim.render import Placement, RayMap, RenderSettings, render_scene
 from monitor.sim.textures import make_texture
 from registry.core.camera import CameraModel, DistortionModel
-from registry.core.detect import detect_target
+from registry.core.detect import CornerRefinement, detect_target
 from registry.core.frames import FramedTransform
 from registry.core.rotations import R_from_rotvec
 from registry.core.targets import TargetSpec, parse_target_spec
@@ -94,7 +95,7 @@ def test_detected_corners_match_projection(case: str, camera: str, rays: dict[st
         ).all()
         assert inside, f"{case}: test view {aim} puts corners off the image"
         img = render_scene(cam, [Placement(tex, T)], rays=rays[camera], settings=RenderSettings())
-        det = detect_target(img, spec)
+        det = detect_target(img, spec, refinement=CornerRefinement.CALWATCH)
         assert det.n >= 0.7 * spec.n_corners, f"{case} view {aim}: {det.n}/{spec.n_corners}"
         errors.append(det.image_points - cam.project_target(det.object_points, T))
     E = np.vstack(errors)
@@ -119,7 +120,7 @@ def test_chessboard_order_is_stable_under_any_in_plane_turn(rays: dict[str, RayM
     for turn_deg in range(0, 360, 45):
         T = view(CAM, spec, (0.25, -0.15, np.radians(turn_deg)), 0.34, (320, 240))
         img = render_scene(CAM, [Placement(tex, T)], rays=rays["radtan"])
-        det = detect_target(img, spec)
+        det = detect_target(img, spec, refinement=CornerRefinement.CALWATCH)
         assert det.n == spec.n_corners, turn_deg
         truth = CAM.project_target(det.object_points, T)
         assert np.abs(det.image_points - truth).max() < 0.1, turn_deg

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from registry.core.detect import Detection, detect_markers, detect_target
+from registry.core.detect import CornerRefinement, Detection, detect_markers, detect_target
 from registry.core.targets import ArucoSpec, parse_target_spec
 from registry.errors import InvalidInput
 
@@ -20,13 +20,23 @@ def grey(path: Path) -> np.ndarray:
     return np.asarray(img)
 
 
-def test_chessboard_9x6_all_left_views(shared_data: Path) -> None:
+@pytest.mark.parametrize(
+    ("refinement", "rms_range"),
+    [
+        # left_intrinsics.yml's own avg error is 0.392591 px (OpenCV's pipeline, the default).
+        (CornerRefinement.OPENCV, (0.36, 0.42)),
+        (CornerRefinement.CALWATCH, (0.0, 0.3)),
+    ],
+)
+def test_chessboard_9x6_all_left_views(
+    shared_data: Path, refinement: CornerRefinement, rms_range: tuple[float, float]
+) -> None:
     spec = parse_target_spec("chessboard:9x6:0.025")
     files = sorted((shared_data / "opencv_samples_chessboard_9x6").glob("left*.jpg"))
     assert len(files) == 13
     obj, img = [], []
     for f in files:
-        det = detect_target(grey(f), spec)
+        det = detect_target(grey(f), spec, refinement=refinement)
         assert det.n == 54 and not det.weak, f.name
         obj.append(det.object_points.astype(np.float32))
         img.append(det.image_points.astype(np.float32))
@@ -34,7 +44,7 @@ def test_chessboard_9x6_all_left_views(shared_data: Path) -> None:
     rms, K, *_ = cv2.calibrateCamera(
         obj, img, (640, 480), np.eye(3), None, flags=cv2.CALIB_FIX_ASPECT_RATIO
     )
-    assert rms < 0.3
+    assert rms_range[0] < rms < rms_range[1]
     assert K[0, 0] == pytest.approx(535.9157, rel=0.01)
     assert K[0, 2] == pytest.approx(342.2832, abs=3) and K[1, 2] == pytest.approx(235.5708, abs=3)
 
@@ -47,14 +57,23 @@ def test_chessboard_order_does_not_flip_under_180_turn(shared_data: Path) -> Non
         a = detect_target(img, spec)
         b = detect_target(np.ascontiguousarray(img[::-1, ::-1]), spec)
         back = np.array([img.shape[1] - 1, img.shape[0] - 1]) - b.image_points
-        assert np.abs(back - a.image_points).max() < 0.01, name
+        # A flipped order would be a whole square (~25 px) off; cornerSubPix's iterations are
+        # not exactly symmetric under the turn (0.013 px here), the saddle fit is (< 0.005).
+        assert np.abs(back - a.image_points).max() < 0.05, name
 
 
-def test_charuco_tutorial_views(shared_data: Path) -> None:
+@pytest.mark.parametrize(
+    ("refinement", "max_rms"),
+    # The reference's RMS is 0.182 px; OpenCV 5's CharucoDetector corners give 0.188 here.
+    [(CornerRefinement.OPENCV, 0.19), (CornerRefinement.CALWATCH, 0.182)],
+)
+def test_charuco_tutorial_views(
+    shared_data: Path, refinement: CornerRefinement, max_rms: float
+) -> None:
     spec = parse_target_spec("charuco:5x7:0.04:0.02:DICT_6X6_250")
     obj, img = [], []
     for f in sorted((shared_data / "opencv_contrib_charuco_calib").glob("img_*.jpg")):
-        det = detect_target(grey(f), spec)
+        det = detect_target(grey(f), spec, refinement=refinement)
         assert det.n == 24 and not det.weak, f.name
         assert np.array_equal(det.ids, np.arange(24))
         obj.append(det.object_points.astype(np.float32))
@@ -63,7 +82,7 @@ def test_charuco_tutorial_views(shared_data: Path) -> None:
     # tutorial_camera_charuco.yml: fx 452.5107, RMS 0.182. Only 4 views and 5 free distortion
     # terms: f is poorly determined (OpenCV 5.1's own corners give 457-460, ours 468; with
     # CALIB_FIX_K3 OpenCV's give 325): the reprojection RMS is the meaningful check.
-    assert rms <= 0.182
+    assert rms <= max_rms
     assert K[0, 0] == pytest.approx(452.5107, rel=0.04)
 
 

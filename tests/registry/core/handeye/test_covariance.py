@@ -1,0 +1,82 @@
+"""X's predicted covariance (from the bundle adjustment) against the truth of synthetic scenes.
+
+With the noise model right, the squared Mahalanobis distance of the true X from the estimate
+under the predicted covariance is chi-square with 6 degrees of freedom: mean 6. Over 12 seeds
+the mean has a standard deviation of 1, so a covariance off by a factor of 1.5 in sigma (mean
+2.7 or 13.5) fails.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from registry.core.handeye import RobotNoise, Setup, solve_hand_eye
+from tests.registry.core.handeye.scenes import Array, make_scene
+
+SEEDS = 12
+
+
+def _mahalanobis2(X_est: Array, X_true: Array, cov: Array) -> float:
+    """z^T C^-1 z for the right perturbation z with X_true = X_est @ exp(z)."""
+    R = X_est[:3, :3]
+    z = np.concatenate(
+        [
+            Rotation.from_matrix(R.T @ X_true[:3, :3]).as_rotvec(),
+            R.T @ (X_true[:3, 3] - X_est[:3, 3]),
+        ]
+    )
+    return float(z @ np.linalg.solve(cov, z))
+
+
+@pytest.mark.parametrize("setup", list(Setup))
+@pytest.mark.parametrize(("sigma_mm", "sigma_deg"), [(0.05, 0.01), (0.5, 0.1)])
+def test_predicted_covariance_matches_the_error(
+    setup: Setup, sigma_mm: float, sigma_deg: float
+) -> None:
+    d2, sig_mm = [], []
+    for seed in range(SEEDS):
+        sc = make_scene(
+            np.random.default_rng(300 + seed),
+            setup,
+            20,
+            robot_sigma_mm=sigma_mm,
+            robot_sigma_deg=sigma_deg,
+        )
+        res = solve_hand_eye(
+            setup,
+            sc.T_base_flange,
+            sc.observations,
+            camera=sc.camera,
+            robot_noise=RobotNoise(sigma_mm, sigma_deg),
+        )
+        assert res.refinement is not None and res.selected.method == "refined"
+        cov = np.array(res.refinement.x_covariance)
+        d2.append(_mahalanobis2(res.transform.matrix, sc.X, cov))
+        sig_mm.append(res.refinement.x_sigma_mm)
+        assert np.allclose(res.refinement.x_sigma_mm, 1000 * np.sqrt(np.diag(cov)[3:]))
+    assert 3.5 < np.mean(d2) < 9.0, f"mean squared Mahalanobis distance {np.mean(d2):.2f}"
+    # The sigmas are the scale of the errors: sub-millimetre here, growing with robot noise.
+    assert 0.005 < np.median(sig_mm) < 1.0
+
+
+def test_understated_pixel_noise_inflates_the_covariance() -> None:
+    sc = make_scene(np.random.default_rng(7), Setup.EYE_IN_HAND, 20, pixel_sigma_px=0.15)
+    sig = []
+    for pixel_sigma in (0.15, 0.015):
+        res = solve_hand_eye(
+            Setup.EYE_IN_HAND,
+            sc.T_base_flange,
+            sc.observations,
+            camera=sc.camera,
+            robot_noise=RobotNoise(0.05, 0.01),
+            pixel_sigma_px=pixel_sigma,
+        )
+        assert res.refinement is not None
+        sig.append(max(res.refinement.x_sigma_mm))
+    # Stating a tenth of the true corner noise leaves residuals the noise model cannot explain
+    # (reduced chi-square ~100); the covariance is scaled up by it instead of claiming X is
+    # known better than it is (unscaled: 0.42x the honest sigma; scaled: 4x, conservative,
+    # since the mis-weighted fit moves the robot poses too).
+    assert sig[0] <= sig[1] < 10.0 * sig[0], sig
