@@ -187,4 +187,4 @@ def hand_eye_cmd(
         f"wrote {res.n_views} {setup} views and poses.csv ({fmt.name}, {stated.value}) "
         f"to {out} in {res.seconds:.1f} s"
     )
-    click.echo(f"ground truth: {out / 'ground_truth.json'}")
+    click.echo(f"ground truth: {out / 'ground_truth.json'}; intrinsics: {out / 'intrinsics.json'}")

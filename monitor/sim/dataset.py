@@ -1,7 +1,9 @@
 """Dataset generator: rendered calibration views, a robot pose file and ``ground_truth.json``.
 
 A dataset directory holds ``view_000.png`` ..., for hand-eye a poses file ``poses.csv`` in the
-requested format (written by :mod:`registry.io.poses`, the same module that reads it), and
+requested format (written by :mod:`registry.io.poses`, the same module that reads it) and the
+camera's true intrinsics ``intrinsics.json`` (what ``calwatch calibrate hand-eye --intrinsics``
+reads), and
 ``ground_truth.json``: camera (K, distortion, image size, serial, lens), target spec, X with its
 frames, ``T_base_target`` (eye-in-hand) or ``T_flange_target`` (eye-to-hand), per view
 ``T_cam_target`` and the true and reported ``T_base_flange``, and the noise levels. The
@@ -55,6 +57,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 GROUND_TRUTH = "ground_truth.json"
+INTRINSICS_FILE = "intrinsics.json"
 POSES_FILE = "poses.csv"
 
 
@@ -246,6 +249,7 @@ def generate_hand_eye_dataset(
     with _Staging(out) as tmp:
         names = _render_views(tmp, info.intrinsics, spec, views, rng, s)
         (tmp / POSES_FILE).write_text(pose_text)
+        (tmp / INTRINSICS_FILE).write_text(json.dumps(info.intrinsics.to_dict(), indent=1) + "\n")
         truth = {
             "calwatch_sim_dataset": 1,
             "kind": "hand-eye",

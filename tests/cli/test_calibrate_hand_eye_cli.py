@@ -134,6 +134,11 @@ def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
         v = reg.active(StreamKey(kind=ArtefactKind.HAND_EYE, camera="SIM", lens="L"))
         assert v is not None and v.artefact.lineage.intrinsics_version == 1
         assert v.provenance.dataset_hash == out["dataset_hash"]
+        # The refined X's predicted uncertainty is recorded with it (largest axis).
+        res = v.artefact.residuals
+        assert out["selected"]["method"] == "refined"
+        assert res.x_sigma_mm == max(out["refinement"]["x_sigma_mm"]) > 0  # type: ignore[union-attr]
+        assert res.x_sigma_deg == max(out["refinement"]["x_sigma_deg"]) > 0  # type: ignore[union-attr]
     b = calwatch(
         "--db",
         migrated_url,
@@ -157,11 +162,7 @@ def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
 
 def test_millimetres_declared_as_metres_are_refused(sim_sets: Path, tmp_path: Path) -> None:
     he = sim_sets / "he"
-    gt = json.loads((he / "ground_truth.json").read_text())["camera"]
-    cam = tmp_path / "cam.json"
-    cam.write_text(
-        json.dumps({"K": gt["K"], "dist": gt["distortion"], "image_size": gt["image_size"]})
-    )
+    cam = he / "intrinsics.json"  # the dataset's true intrinsics, as --intrinsics FILE reads
     # The file's header says mm; strip it so the wrong declaration is not caught by the header.
     rows = tmp_path / "poses.csv"
     rows.write_text("\n".join((he / "poses.csv").read_text().splitlines()[1:]) + "\n")
