@@ -192,6 +192,7 @@ def hand_eye(
         if missing:
             raise InvalidInput(f"without --dataset, {', '.join(missing)} are required")
         assert camera_model is not None and poses_file is not None and images is not None
+        assert setup is not None
         inputs = inputs_from_files(
             Setup(setup),
             images,

@@ -15,7 +15,8 @@ import click
 from cli.context import CliContext
 from cli.registry_opts import key_options, make_key, open_registry
 from cli.render import emit, json_option, short_hash
-from registry.artefacts import ArtefactKind, HandEyeSetup, Lineage, StreamKey
+from registry.artefacts import ArtefactKind, Lineage, StreamKey
+from registry.core.mount import Setup
 from registry.errors import AcceptanceGateFailed, InvalidArtefactFile, InvalidInput
 from registry.io.formats import FileFormat
 from registry.io.importer import ImportOptions, import_artefact, residual_fields
@@ -105,7 +106,7 @@ def _read(path: Path) -> str:
     show_default=True,
     help="File format (opencv reads FileStorage YAML and JSON).",
 )
-@click.option("--setup", type=click.Choice([s.value for s in HandEyeSetup]), default=None)
+@click.option("--setup", type=click.Choice([s.value for s in Setup]), default=None)
 @click.option("--robot", default=None, help="Robot name (hand-eye from a tf line or pose).")
 @click.option("--cell", default=None, help="Cell name (hand-eye from a tf line or pose).")
 @click.option(
@@ -165,7 +166,7 @@ def register(
                 intrinsics_version=intrinsics_version, hand_eye_version=hand_eye_version
             )
         opts = ImportOptions(
-            setup=HandEyeSetup(setup) if setup else None,
+            setup=Setup(setup) if setup else None,
             robot=robot,
             cell=cell,
             target_spec=target_spec,

@@ -15,7 +15,8 @@ from monitor.sim.dataset import (
     generate_intrinsics_dataset,
 )
 from monitor.sim.presets import CAMERA_PRESETS
-from monitor.sim.robot import Degenerate, Setup
+from monitor.sim.robot import Degenerate
+from registry.core.mount import Setup
 from registry.core.poses import PoseFormat
 from registry.core.targets import parse_target_spec
 

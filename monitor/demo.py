@@ -48,13 +48,13 @@ from monitor.sim.dataset import (
     generate_hand_eye_dataset,
     generate_intrinsics_dataset,
 )
-from monitor.sim.robot import Rig, Setup
+from monitor.sim.robot import Rig
 from registry.artefacts import ArtefactKind, HandEyePayload, IntrinsicsPayload, StreamKey
 from registry.calibrate.hand_eye import hand_eye_artefact, inputs_from_files, run_hand_eye
 from registry.calibrate.intrinsics import intrinsics_artefact, run_intrinsics
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.handeye import RobotNoise
-from registry.core.handeye import Setup as SolverSetup
+from registry.core.mount import Setup
 from registry.core.poses import PoseFormat, Units
 from registry.core.rotations import R_from_rotvec
 from registry.core.targets import parse_target_spec
@@ -256,7 +256,7 @@ def _calibrate(
     assert active is not None and isinstance(active.artefact.payload, IntrinsicsPayload)
     camera = camera_model_from_payload(active.artefact.payload)
     inputs = inputs_from_files(
-        SolverSetup.EYE_TO_HAND, he_dir, he_dir / "poses.csv", fmt, Units.MM, spec, camera
+        Setup.EYE_TO_HAND, he_dir, he_dir / "poses.csv", fmt, Units.MM, spec, camera
     )
     run_he = run_hand_eye(inputs, robot_noise=RobotNoise(0.05, 0.01))
     r = run_he.result

@@ -23,7 +23,7 @@ from prometheus_client import CollectorRegistry
 
 from monitor.checks import CheckCapture
 from monitor.config import CameraConfig, PickLogSettings
-from monitor.picklog.calibration import CalibrationSet, DistortionModel
+from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
 from monitor.picklog.encoder import FrameFormat
 from monitor.picklog.errors import PickLogError
 from monitor.picklog.logger import PickIndexEntry, PickLogger
@@ -31,7 +31,7 @@ from monitor.picklog.record import Pick, PickOutcome
 from monitor.picklog.retention import Retention
 from monitor.picklog.writer import Rotation
 from registry.artefacts import ArtefactKind, HandEyePayload, IntrinsicsPayload, StreamKey
-from registry.core.distortion import DistortionModel as RegistryDistortion
+from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
 from registry.errors import StreamNotFound
 from registry.store import Registry
@@ -72,12 +72,12 @@ def pick_directory(
     return Path(base).expanduser() / "picks"
 
 
-def _model(m: RegistryDistortion) -> DistortionModel:
-    if m is RegistryDistortion.FISHEYE:
-        return DistortionModel.FISHEYE
-    if m is RegistryDistortion.RADTAN5:
-        return DistortionModel.PLUMB_BOB
-    return DistortionModel.RATIONAL_POLYNOMIAL
+def _model(m: DistortionModel) -> RosDistortionModel:
+    if m is DistortionModel.FISHEYE:
+        return RosDistortionModel.FISHEYE
+    if m is DistortionModel.RADTAN5:
+        return RosDistortionModel.PLUMB_BOB
+    return RosDistortionModel.RATIONAL_POLYNOMIAL
 
 
 def calibration_set(registry: Registry, serial: str, lens: str) -> CalibrationSet | None:

@@ -4,7 +4,7 @@ Frozen pydantic models. Solvers build them directly::
 
     Artefact(
         key=StreamKey(kind=ArtefactKind.HAND_EYE, camera="21471234", lens="kowa-lm8hc-f4"),
-        payload=HandEyePayload(setup=HandEyeSetup.EYE_IN_HAND, transform=T_flange_cam,
+        payload=HandEyePayload(setup=Setup.EYE_IN_HAND, transform=T_flange_cam,
                                robot="ur10e", cell="cell-3"),
         residuals=HandEyeResiduals(...),
         lineage=Lineage(intrinsics_version=3),
@@ -37,6 +37,7 @@ from pydantic import (
 
 from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
+from registry.core.mount import Setup
 from registry.errors import HandEyeFrameMismatch, InvalidArtefact, InvalidInput
 
 __all__ = [
@@ -52,7 +53,6 @@ __all__ = [
     "GraspSource",
     "HandEyePayload",
     "HandEyeResiduals",
-    "HandEyeSetup",
     "IntrinsicsPayload",
     "IntrinsicsResiduals",
     "Lineage",
@@ -74,11 +74,6 @@ class ArtefactKind(StrEnum):
 
 
 DISTORTION_COUNTS: dict[DistortionModel, int] = {m: m.n_coefficients for m in DistortionModel}
-
-
-class HandEyeSetup(StrEnum):
-    EYE_IN_HAND = "eye-in-hand"
-    EYE_TO_HAND = "eye-to-hand"
 
 
 class GraspSource(StrEnum):
@@ -186,14 +181,14 @@ class HandEyePayload(BaseModel):
 
     model_config = _FROZEN
     kind: Literal[ArtefactKind.HAND_EYE] = ArtefactKind.HAND_EYE
-    setup: HandEyeSetup
+    setup: Setup
     transform: Transform
     robot: str
     cell: str
 
     @model_validator(mode="after")
     def _frames_fit_setup(self) -> HandEyePayload:
-        parent = "flange" if self.setup is HandEyeSetup.EYE_IN_HAND else "base"
+        parent = "flange" if self.setup is Setup.EYE_IN_HAND else "base"
         if (self.transform.parent, self.transform.child) != (parent, "cam"):
             raise HandEyeFrameMismatch(self.setup.value, self.transform.name, f"T_{parent}_cam")
         return self

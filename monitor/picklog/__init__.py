@@ -5,7 +5,7 @@
 ``PickIndex`` (the logger's ``index_sink``) and ``reindex`` keep the registry DB's pick index.
 """
 
-from monitor.picklog.calibration import CalibrationSet, DistortionModel, HandEyeSetup
+from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
 from monitor.picklog.encoder import EncoderKind, FrameEncoder, FrameFormat, encode_frame
 from monitor.picklog.errors import (
     AmbiguousPick,
@@ -35,7 +35,6 @@ __all__ = [
     "CalibrationSet",
     "CorruptMcapFile",
     "DirectoryLock",
-    "DistortionModel",
     "DropReason",
     "DuplicatePick",
     "EncoderKind",
@@ -43,7 +42,6 @@ __all__ = [
     "FrameEncoder",
     "FrameFormat",
     "FrameInfo",
-    "HandEyeSetup",
     "InvalidPick",
     "Pick",
     "PickFile",
@@ -61,6 +59,7 @@ __all__ = [
     "ReindexReport",
     "RepairReport",
     "Retention",
+    "RosDistortionModel",
     "Rotation",
     "StoredPick",
     "Topics",

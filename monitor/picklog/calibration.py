@@ -16,17 +16,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from registry.core.frames import FramedTransform
+from registry.core.mount import Setup
 from registry.errors import InvalidInput
 
-__all__ = ["CalibrationSet", "DistortionModel", "HandEyeSetup"]
+__all__ = ["CalibrationSet", "RosDistortionModel"]
 
 
-class HandEyeSetup(StrEnum):
-    EYE_IN_HAND = "eye-in-hand"
-    EYE_TO_HAND = "eye-to-hand"
-
-
-class DistortionModel(StrEnum):
+class RosDistortionModel(StrEnum):
     """OpenCV distortion models, named as ROS ``camera_info`` / Foxglove name them."""
 
     PLUMB_BOB = "plumb_bob"  # radial-tangential k1 k2 p1 p2 k3
@@ -35,9 +31,9 @@ class DistortionModel(StrEnum):
 
 
 _N_COEFFS = {
-    DistortionModel.PLUMB_BOB: (4, 5),
-    DistortionModel.RATIONAL_POLYNOMIAL: (8, 12, 14),
-    DistortionModel.FISHEYE: (4,),
+    RosDistortionModel.PLUMB_BOB: (4, 5),
+    RosDistortionModel.RATIONAL_POLYNOMIAL: (8, 12, 14),
+    RosDistortionModel.FISHEYE: (4,),
 }
 
 
@@ -58,7 +54,7 @@ class CalibrationSet:
     image_size_px: tuple[int, int]
     hand_eye: FramedTransform
     versions: dict[str, int]
-    model: DistortionModel = DistortionModel.PLUMB_BOB
+    model: RosDistortionModel = RosDistortionModel.PLUMB_BOB
     T_obj_grasp: FramedTransform | None = None
     lens: str = ""
     extra: dict[str, str] = field(default_factory=dict)
@@ -96,14 +92,14 @@ class CalibrationSet:
         object.__setattr__(self, "versions", dict(self.versions))
 
     @property
-    def setup(self) -> HandEyeSetup:
+    def setup(self) -> Setup:
         if self.hand_eye.parent == "base":
-            return HandEyeSetup.EYE_TO_HAND
-        return HandEyeSetup.EYE_IN_HAND
+            return Setup.EYE_TO_HAND
+        return Setup.EYE_IN_HAND
 
     def T_base_cam(self, T_base_flange: FramedTransform | None) -> FramedTransform:
         """The camera in the base frame at capture; eye-in-hand needs ``T_base_flange``."""
-        if self.setup is HandEyeSetup.EYE_TO_HAND:
+        if self.setup is Setup.EYE_TO_HAND:
             return self.hand_eye
         if T_base_flange is None:
             raise InvalidInput(

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from monitor.picklog.calibration import CalibrationSet, DistortionModel
+from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
 from monitor.picklog.encoder import EncodedFrame
 from monitor.picklog.errors import InvalidPick
 from monitor.picklog.record import FrameInfo, Pick, PickRecord
@@ -122,7 +122,7 @@ def _reproject(pick: Pick, cal: CalibrationSet) -> list[tuple[float, float]]:
     rvec, _ = cv2.Rodrigues(pick.T_cam_obj.R)
     tvec = pick.T_cam_obj.t.reshape(3, 1)
     P = pick.P_obj.reshape(-1, 1, 3)
-    if cal.model is DistortionModel.FISHEYE:
+    if cal.model is RosDistortionModel.FISHEYE:
         uv, _ = cv2.fisheye.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
     else:
         uv, _ = cv2.projectPoints(P, rvec, tvec, cal.K, cal.distortion)

@@ -22,7 +22,7 @@ from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from google.protobuf.message import DecodeError
 from numpy.typing import NDArray
 
-from monitor.picklog.calibration import CalibrationSet, DistortionModel
+from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
 from monitor.picklog.errors import CorruptMcapFile
 from monitor.picklog.reader import StoredPick
 from monitor.picklog.record import PickRecord
@@ -76,7 +76,7 @@ def project(P_obj: NDArray[np.float64], record: PickRecord, cal: CalibrationSet)
     rvec, _ = cv2.Rodrigues(record.T_cam_obj.R)
     tvec = record.T_cam_obj.t.reshape(3, 1)
     P = np.ascontiguousarray(P_obj, dtype=np.float64).reshape(-1, 1, 3)
-    if cal.model is DistortionModel.FISHEYE:
+    if cal.model is RosDistortionModel.FISHEYE:
         uv, _ = cv2.fisheye.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
     else:
         uv, _ = cv2.projectPoints(P, rvec, tvec, cal.K, cal.distortion)

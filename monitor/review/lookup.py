@@ -21,7 +21,7 @@ from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 from sqlalchemy import Engine, Row, select
 
-from monitor.picklog.calibration import CalibrationSet, DistortionModel
+from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
 from monitor.picklog.errors import AmbiguousPick, CorruptMcapFile, PickNotFound
 from monitor.picklog.pickfile import ACTIVE_SUFFIX
 from monitor.picklog.reader import StoredPick, read_picks
@@ -173,9 +173,9 @@ def load_pick(entry: IndexedPick) -> StoredPick:
     )
 
 
-def _model(name: str) -> DistortionModel:
+def _model(name: str) -> RosDistortionModel:
     try:
-        return DistortionModel(name)
+        return RosDistortionModel(name)
     except ValueError:
         raise InvalidInput(f"unknown distortion model {name!r} in the pick-log file") from None
 

@@ -22,8 +22,9 @@ from monitor.sim.cell import (
 )
 from monitor.sim.presets import CAMERA_PRESETS, camera_preset, default_cell
 from monitor.sim.render import Placement, RayMap, RenderSettings, make_background, render_scene
-from monitor.sim.robot import Degenerate, Rig, RobotSample, Setup, make_rig, sample_poses
+from monitor.sim.robot import Degenerate, Rig, RobotSample, make_rig, sample_poses
 from monitor.sim.textures import make_plate_texture, make_texture
+from registry.core.mount import Setup
 
 __all__ = [
     "CAMERA_PRESETS",

@@ -22,11 +22,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from monitor.sim.render import Placement, RayMap, RenderSettings, make_background, render_scene
-from monitor.sim.robot import Rig, Setup
+from monitor.sim.robot import Rig
 from monitor.sim.textures import make_plate_texture, make_texture
 from monitor.sources import CameraUnavailable, Clock, Frame, StampedPose
 from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform
+from registry.core.mount import Setup
 from registry.core.targets import ArucoSpec
 from registry.errors import InvalidInput
 

@@ -6,10 +6,11 @@ import numpy as np
 
 from monitor.sim.cell import CameraInfo, PickObject, VirtualCell
 from monitor.sim.render import RenderSettings
-from monitor.sim.robot import Rig, Setup, make_rig
+from monitor.sim.robot import Rig, make_rig
 from monitor.sources import Clock
 from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform, T_from_R_t
+from registry.core.mount import Setup
 from registry.core.rotations import R_from_rotvec
 from registry.core.targets import ArucoSpec, parse_target_spec
 from registry.errors import InvalidInput

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform, T_from_R_t
+from registry.core.mount import Setup
 from registry.core.rotations import R_from_rotvec
 from registry.core.targets import TargetSpec
 from registry.errors import InvalidInput
@@ -31,13 +32,6 @@ __all__ = [
 ]
 
 Mat4 = NDArray[np.float64]
-
-
-class Setup(StrEnum):
-    """Where the camera is mounted."""
-
-    EYE_IN_HAND = "eye-in-hand"
-    EYE_TO_HAND = "eye-to-hand"
 
 
 class Degenerate(StrEnum):

@@ -15,22 +15,20 @@ import numpy as np
 
 from monitor.sim.cell import VirtualCell
 from monitor.sim.presets import default_cell
-from monitor.sim.robot import Setup
 from monitor.sources import Clock
 from registry.artefacts import (
     Artefact,
     ArtefactKind,
     HandEyePayload,
     HandEyeResiduals,
-    HandEyeSetup,
     IntrinsicsPayload,
     IntrinsicsResiduals,
     Lineage,
     StreamKey,
 )
-from registry.core.camera import CameraModel
-from registry.core.camera import DistortionModel as CameraDistortion
+from registry.core.camera import CameraModel, DistortionFamily
 from registry.core.distortion import DistortionModel
+from registry.core.mount import Setup
 from registry.errors import InvalidInput
 from registry.store import Registry
 
@@ -85,7 +83,7 @@ def make_scenario(uri_rest: str, *, serial: str, fiducial: str, clock: Clock) ->
 
 
 def _stored_model(cam: CameraModel) -> DistortionModel:
-    if cam.model is CameraDistortion.FISHEYE:
+    if cam.model is DistortionFamily.FISHEYE:
         return DistortionModel.FISHEYE
     return DistortionModel(f"radtan{len(cam.dist)}")
 
@@ -109,11 +107,7 @@ def register_truth(
         residuals=IntrinsicsResiduals(rms_px=0.1, views_used=20, coverage=0.8),
     )
     v_i = registry.register(intr, reason="virtual cell ground truth", author=author)
-    setup = (
-        HandEyeSetup.EYE_IN_HAND
-        if cell.rig.setup is Setup.EYE_IN_HAND
-        else HandEyeSetup.EYE_TO_HAND
-    )
+    setup = Setup.EYE_IN_HAND if cell.rig.setup is Setup.EYE_IN_HAND else Setup.EYE_TO_HAND
     he = Artefact(
         key=StreamKey(kind=ArtefactKind.HAND_EYE, camera=serial, lens=lens),
         payload=HandEyePayload(setup=setup, transform=cell.rig.X, robot="sim-robot", cell="sim"),

@@ -14,7 +14,6 @@ from registry.artefacts import (
     ArtefactKind,
     HandEyePayload,
     HandEyeResiduals,
-    HandEyeSetup,
     Lineage,
     StreamKey,
 )
@@ -209,7 +208,7 @@ def hand_eye_artefact(
     return Artefact(
         key=StreamKey(kind=ArtefactKind.HAND_EYE, camera=camera, lens=lens),
         payload=HandEyePayload(
-            setup=HandEyeSetup(r.setup.value),
+            setup=r.setup,
             transform=FramedTransform(X.parent, X.child, X.matrix),
             robot=robot,
             cell=cell,

@@ -21,7 +21,7 @@ from registry.errors import InvalidInput
 __all__ = [
     "RADTAN_LENGTHS",
     "CameraModel",
-    "DistortionModel",
+    "DistortionFamily",
 ]
 
 RADTAN_LENGTHS = (5, 8, 12, 14)
@@ -30,8 +30,13 @@ RADTAN_LENGTHS = (5, 8, 12, 14)
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-13)
 
 
-class DistortionModel(StrEnum):
-    """Lens distortion models (OpenCV's)."""
+class DistortionFamily(StrEnum):
+    """The projection family of a camera's distortion (OpenCV's two): radial-tangential with any
+    of OpenCV's coefficient counts (0, 4, 5, 8, 12, 14) or the 4-coefficient fisheye.
+
+    What the registry stores is the exact model with its count,
+    :class:`registry.core.distortion.DistortionModel` (radtan5 ... fisheye); its ``is_fisheye``
+    picks the family."""
 
     RADTAN = "radtan"
     """``(k1, k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tx, ty]]]])``: cv2.projectPoints."""
@@ -61,7 +66,7 @@ class CameraModel:
     K: NDArray[np.float64]
     dist: NDArray[np.float64]
     image_size: tuple[int, int]
-    model: DistortionModel = DistortionModel.RADTAN
+    model: DistortionFamily = DistortionFamily.RADTAN
     _dist_cv: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -73,15 +78,15 @@ class CameraModel:
                 "camera matrix K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, "
                 f"got {K.tolist()}"
             )
-        model = DistortionModel(self.model)
+        model = DistortionFamily(self.model)
         d = np.array(self.dist, dtype=np.float64).ravel()
         if not np.all(np.isfinite(d)):
             raise InvalidInput("distortion coefficients contain NaN or infinity")
-        if model is DistortionModel.RADTAN and d.size not in (0, *RADTAN_LENGTHS):
+        if model is DistortionFamily.RADTAN and d.size not in (0, *RADTAN_LENGTHS):
             raise InvalidInput(
                 f"radtan distortion has {d.size} coefficients, expected one of {RADTAN_LENGTHS}"
             )
-        if model is DistortionModel.FISHEYE and d.size != 4:
+        if model is DistortionFamily.FISHEYE and d.size != 4:
             raise InvalidInput(f"fisheye distortion has {d.size} coefficients, expected 4")
         w, h = (int(x) for x in self.image_size)
         if w <= 0 or h <= 0:
@@ -158,7 +163,7 @@ class CameraModel:
     ) -> NDArray[np.float64]:
         if P.shape[0] == 0:
             return np.zeros((0, 2))
-        if self.model is DistortionModel.FISHEYE:
+        if self.model is DistortionFamily.FISHEYE:
             uv, _ = cv2.fisheye.projectPoints(
                 P.reshape(-1, 1, 3), rvec.reshape(3, 1), tvec.reshape(3, 1), self.K, self._dist_cv
             )
@@ -181,7 +186,7 @@ class CameraModel:
         if A.shape[0] == 0:
             return np.zeros((0, 2))
         src = A.reshape(-1, 1, 2)
-        if self.model is DistortionModel.FISHEYE:
+        if self.model is DistortionFamily.FISHEYE:
             out = cv2.fisheye.undistortPoints(
                 src, self.K, self._dist_cv, None, None, None, _UNDISTORT_CRITERIA
             )
@@ -194,7 +199,7 @@ class CameraModel:
     def undistort_image(self, image: NDArray[Any]) -> NDArray[Any]:
         """The image re-sampled to the same K without distortion (bilinear)."""
         size = self.image_size
-        if self.model is DistortionModel.FISHEYE:
+        if self.model is DistortionFamily.FISHEYE:
             m1, m2 = cv2.fisheye.initUndistortRectifyMap(
                 self.K, self._dist_cv, np.eye(3), self.K, size, cv2.CV_32FC1
             )
@@ -223,7 +228,7 @@ class CameraModel:
                 np.asarray(data["K"], dtype=np.float64),
                 np.asarray(data.get("dist", []), dtype=np.float64),
                 (int(size[0]), int(size[1])),
-                DistortionModel(data.get("model", "radtan")),
+                DistortionFamily(data.get("model", "radtan")),
             )
         except (KeyError, TypeError, IndexError, ValueError) as exc:
             if isinstance(exc, InvalidInput):

@@ -25,7 +25,6 @@ from registry.artefacts import (
     GraspResiduals,
     HandEyePayload,
     HandEyeResiduals,
-    HandEyeSetup,
     IntrinsicsPayload,
     IntrinsicsResiduals,
     Lineage,
@@ -33,6 +32,7 @@ from registry.artefacts import (
     describe_validation_error,
 )
 from registry.core.frames import FramedTransform
+from registry.core.mount import Setup
 from registry.core.poses import PoseFormat
 from registry.errors import (
     InvalidArtefact,
@@ -75,7 +75,7 @@ class ImportOptions:
     """What the command line adds to a file: setup/robot/cell for a tf hand-eye, residuals,
     lineage, target spec."""
 
-    setup: HandEyeSetup | None = None
+    setup: Setup | None = None
     robot: str | None = None
     cell: str | None = None
     target_spec: str | None = None
@@ -165,7 +165,7 @@ def _pose_transform(text: str, source: str, key: StreamKey, opts: ImportOptions)
     elif opts.setup is None:
         raise InvalidInput("a hand-eye pose needs --setup eye-in-hand|eye-to-hand")
     else:
-        parent = "flange" if opts.setup is HandEyeSetup.EYE_IN_HAND else "base"
+        parent = "flange" if opts.setup is Setup.EYE_IN_HAND else "base"
         child = "cam"
     try:
         return FramedTransform(parent, child, rows[0])

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from registry.artefacts import IntrinsicsPayload
-from registry.core.camera import CameraModel, DistortionModel
+from registry.core.camera import CameraModel, DistortionFamily
 from registry.errors import InvalidArtefactFile, InvalidInput
 from registry.io.calwatch_json import load_calwatch_json
 from registry.io.camera_info import read_camera_info
@@ -21,7 +21,7 @@ __all__ = ["camera_model_from_payload", "load_intrinsics_file"]
 def camera_model_from_payload(payload: IntrinsicsPayload) -> CameraModel:
     """The camera model of a registered (or imported) intrinsics payload."""
     family = (
-        DistortionModel.FISHEYE if payload.distortion_model.is_fisheye else DistortionModel.RADTAN
+        DistortionFamily.FISHEYE if payload.distortion_model.is_fisheye else DistortionFamily.RADTAN
     )
     return CameraModel(
         np.asarray(payload.K, np.float64),

@@ -22,7 +22,6 @@ import numpy as np
 from monitor.sim.dataset import dataset_settings
 from monitor.sim.presets import camera_preset
 from monitor.sim.render import Placement, RayMap, make_background, render_scene
-from monitor.sim.robot import Setup as SimSetup
 from monitor.sim.robot import add_pose_noise, make_rig, sample_poses
 from monitor.sim.textures import make_texture
 from registry.core.detect import CornerRefinement, detect_target
@@ -34,7 +33,7 @@ TARGET = "charuco:7x5:0.03:0.022:DICT_5X5_100"
 
 
 def run(setup: Setup, seeds: int, n_views: int, refinement: CornerRefinement) -> None:
-    sim_setup = SimSetup(setup.value)
+    sim_setup = setup
     spec = parse_target_spec(TARGET)
     errs: dict[tuple[float, float], dict[str, list[tuple[float, float]]]] = {n: {} for n in NOISES}
     sigmas = []

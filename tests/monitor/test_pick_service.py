@@ -16,7 +16,7 @@ from monitor.capture import open_camera
 from monitor.config import PickLogSettings, load_section
 from monitor.pick_api import PickPost, decode_frame, pick_from_post
 from monitor.pick_service import PickLogService, PickLogUnavailable, calibration_set, pick_directory
-from monitor.picklog.calibration import DistortionModel
+from monitor.picklog.calibration import RosDistortionModel
 from monitor.picklog.errors import InvalidPick
 from monitor.picklog.reader import read_picks
 from monitor.picklog.record import Pick
@@ -52,7 +52,7 @@ def test_calibration_change_starts_a_new_file(tmp_path: Path) -> None:
         assert cal is not None and cal.versions == {"intrinsics": 1, "hand-eye": 1}
         assert np.allclose(cal.hand_eye.matrix, cam.cell.rig.X.matrix)
         assert np.allclose(cal.K, cam.cell.camera.intrinsics.K)
-        assert cal.model is DistortionModel.PLUMB_BOB and cal.lens == cfg.lens
+        assert cal.model is RosDistortionModel.PLUMB_BOB and cal.lens == cfg.lens
         svc.refresh()
         svc.log(pick(1))
         with pytest.raises(InvalidPick, match="no calibration set for camera 'OTHER'"):

@@ -14,32 +14,19 @@ point :func:`registry.core.handeye.solve.solve_hand_eye` takes and returns frame
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from registry.core.camera import CameraModel, DistortionModel
+from registry.core.camera import CameraModel, DistortionFamily
 from registry.core.frames import inv_T
+from registry.core.mount import Setup
 from registry.errors import InvalidInput
 
 __all__ = ["Camera", "RobotNoise", "Setup", "ViewObservation", "as_pinhole", "robot_side"]
 
 Array = NDArray[np.float64]
-
-
-class Setup(enum.Enum):
-    """Where the camera is mounted."""
-
-    EYE_IN_HAND = "eye-in-hand"
-    EYE_TO_HAND = "eye-to-hand"
-
-    def frames(self, hand: str = "flange") -> tuple[tuple[str, str], tuple[str, str]]:
-        """``((X parent, X child), (Y parent, Y child))`` for robot poses ``T_base_<hand>``."""
-        if self is Setup.EYE_IN_HAND:
-            return (hand, "cam"), ("base", "target")
-        return ("base", "cam"), (hand, "target")
 
 
 def robot_side(setup: Setup, T_base_flange: Array) -> Array:
@@ -148,7 +135,7 @@ def as_pinhole(
     """
     if isinstance(camera, Camera):
         return camera, observations
-    if camera.model is DistortionModel.RADTAN and camera.dist.size <= 12:
+    if camera.model is DistortionFamily.RADTAN and camera.dist.size <= 12:
         return Camera(camera.K, camera.dist), observations
     K = np.array(camera.K)
     out: list[ViewObservation | None] = []

@@ -10,7 +10,6 @@ import pytest
 
 from monitor.sim.cell import Fault, FaultKind, ManualClock, VirtualCamera, VirtualRobot
 from monitor.sim.presets import camera_preset, default_cell
-from monitor.sim.robot import Setup
 from monitor.sources import (
     CameraUnavailable,
     FrameSource,
@@ -20,6 +19,7 @@ from monitor.sources import (
 )
 from registry.core.detect import detect_target
 from registry.core.frames import FramedTransform, T_from_R_t
+from registry.core.mount import Setup
 from registry.core.rotations import R_from_rotvec
 from registry.errors import InvalidInput
 

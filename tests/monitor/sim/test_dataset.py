@@ -14,8 +14,8 @@ from monitor.sim.dataset import (
     generate_intrinsics_dataset,
 )
 from monitor.sim.presets import camera_preset
-from monitor.sim.robot import Setup
 from registry.core.detect import detect_target
+from registry.core.mount import Setup
 from registry.core.poses import PoseFormat, Units
 from registry.core.rotations import rotvec_from_R
 from registry.core.targets import parse_target_spec

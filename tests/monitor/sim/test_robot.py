@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from monitor.sim.presets import camera_preset
-from monitor.sim.robot import Degenerate, Rig, Setup, add_pose_noise, make_rig, sample_poses
+from monitor.sim.robot import Degenerate, Rig, add_pose_noise, make_rig, sample_poses
 from registry.core.frames import FramedTransform, rotation_angle
+from registry.core.mount import Setup
 from registry.core.targets import parse_target_spec
 from registry.errors import InvalidInput
 

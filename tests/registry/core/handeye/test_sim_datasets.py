@@ -17,7 +17,6 @@ import pytest
 from monitor.sim.dataset import HandEyeOptions, generate_hand_eye_dataset
 from monitor.sim.presets import camera_preset
 from monitor.sim.robot import Degenerate
-from monitor.sim.robot import Setup as SimSetup
 from registry.core.detect import detect_target
 from registry.core.frames import FramedTransform
 from registry.core.handeye import (
@@ -52,9 +51,9 @@ def _solve_dataset(out: Path, noise: RobotNoise) -> tuple[HandEyeResult, dict[st
 
 @pytest.mark.slow
 def test_stale_pose_in_a_rendered_kuka_dataset_is_found(tmp_path: Path) -> None:
-    info = camera_preset("webcam-640", mount=SimSetup.EYE_TO_HAND)
+    info = camera_preset("webcam-640", mount=Setup.EYE_TO_HAND)
     opts = HandEyeOptions(
-        SimSetup.EYE_TO_HAND,
+        Setup.EYE_TO_HAND,
         12,
         KUKA,
         Units.MM,
@@ -72,9 +71,9 @@ def test_stale_pose_in_a_rendered_kuka_dataset_is_found(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_single_axis_rendered_dataset_is_refused(tmp_path: Path) -> None:
-    info = camera_preset("webcam-640", mount=SimSetup.EYE_IN_HAND)
+    info = camera_preset("webcam-640", mount=Setup.EYE_IN_HAND)
     opts = HandEyeOptions(
-        SimSetup.EYE_IN_HAND,
+        Setup.EYE_IN_HAND,
         8,
         KUKA,
         Units.MM,
