@@ -1,9 +1,13 @@
 """``POST /v1/picks``: a pick over HTTP, through the same :class:`PickLogger` as in-process.
 
 Multipart form: ``record`` (the JSON :class:`PickPost`) and ``frame`` (optional: the PNG or JPEG
-bytes, decoded with ``cv2.imdecode``). 202 with the pick id once it is queued; 422 for a record
-or frame that cannot be logged (nothing of it reaches the log); 503 while the pick log is
-disabled or has no calibrated camera. Token (401) and size (413) are the app's ``Guard``.
+bytes, decoded with ``cv2.imdecode``). 202 with the pick id once it is queued
+(``frame_dropped: true`` when the log had to keep the pick without its frame); 200 with
+``duplicate: true`` when this camera logged the pick id already (a retry of a pick that
+arrived: nothing is written again); 422 for a record or frame that cannot be logged (nothing of
+it reaches the log); 503 while the pick log is disabled or has no calibrated camera, and with
+``Retry-After`` when its queue is full (the pick was not logged: retry it). Token (401) and
+size (413) are the app's ``Guard``.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from starlette.concurrency import run_in_threadpool
 from monitor.daemon_state import DaemonState
 from monitor.pick_service import PickLogUnavailable
 from monitor.picklog.errors import PickLogClosed
+from monitor.picklog.logger import LogOutcome
 from monitor.picklog.record import Pick, PickOutcome
 from registry.artefacts import describe_validation_error
 from registry.core.frames import FramedTransform
@@ -120,9 +125,22 @@ def add_pick_route(app: FastAPI, state: DaemonState) -> None:
 
         try:
             pick = await run_in_threadpool(build)
-            service.log(pick)
+            outcome = service.log(pick)
         except (PickLogUnavailable, PickLogClosed) as exc:
             raise HTTPException(503, str(exc)) from exc
         except ValueError as exc:  # InvalidPick, a bad transform or frame
             raise HTTPException(422, str(exc)) from exc
-        return JSONResponse({"pick_id": pick.pick_id, "queued": True}, status_code=202)
+        if outcome is LogOutcome.DROPPED:
+            raise HTTPException(
+                503,
+                f"pick {pick.pick_id} not logged: the pick log's queue is full; retry it",
+                headers={"Retry-After": "1"},
+            )
+        if outcome is LogOutcome.DUPLICATE:
+            return JSONResponse(
+                {"pick_id": pick.pick_id, "queued": False, "duplicate": True}, status_code=200
+            )
+        body = {"pick_id": pick.pick_id, "queued": True}
+        if outcome is LogOutcome.FRAME_DROPPED:
+            body["frame_dropped"] = True
+        return JSONResponse(body, status_code=202)

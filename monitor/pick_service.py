@@ -26,7 +26,7 @@ from monitor.config import CameraConfig, PickLogSettings
 from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
 from monitor.picklog.encoder import FrameFormat
 from monitor.picklog.errors import PickLogError
-from monitor.picklog.logger import PickIndexEntry, PickLogger
+from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
 from monitor.picklog.record import Pick, PickOutcome
 from monitor.picklog.retention import Retention
 from monitor.picklog.writer import Rotation
@@ -196,15 +196,16 @@ class PickLogService:
             self._keys = keys
             self._sets = {c.camera_serial: c for c in sets}
 
-    def log(self, pick: Pick) -> None:
-        """Enqueue ``pick`` (returns at once); InvalidPick / PickLogUnavailable otherwise."""
+    def log(self, pick: Pick) -> LogOutcome:
+        """Enqueue ``pick`` (returns at once, saying what it did); InvalidPick /
+        PickLogUnavailable otherwise."""
         with self._lock:
             logger = self.logger
         if logger is None:
             raise PickLogUnavailable(
                 "no configured camera has an active intrinsics and hand-eye version"
             )
-        logger.log(pick)
+        return logger.log(pick)
 
     def log_check(self, capture: CheckCapture) -> None:
         """Log a check's frames, one pick per frame (``CheckRunner.frame_sink``).

@@ -19,7 +19,7 @@ from monitor.picklog.errors import (
 )
 from monitor.picklog.index import PickIndex, ReindexReport, reindex
 from monitor.picklog.lock import DirectoryLock, directory_in_use
-from monitor.picklog.logger import PickIndexEntry, PickLogger
+from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
 from monitor.picklog.metrics import DropReason, PickLogMetrics
 from monitor.picklog.pickfile import FileHeader, PickFile
 from monitor.picklog.reader import StoredPick, find_picks, read_picks
@@ -43,6 +43,7 @@ __all__ = [
     "FrameFormat",
     "FrameInfo",
     "InvalidPick",
+    "LogOutcome",
     "Pick",
     "PickFile",
     "PickIndex",

@@ -9,6 +9,12 @@ metadata reaches the file, and the fsync, within a bounded time), and drops whol
 ``max_queued_picks`` records wait; every drop is counted. Write errors (disk full,
 unwritable directory) are logged, counted and exported, the pick is dropped, and the writer tries
 a new file after ``retry_interval_s``: the pick cycle never hangs on the log.
+
+``log()`` says what it did (:class:`LogOutcome`): queued, queued without its frame, dropped (the
+queue is full: a caller that can retry should), or refused as a duplicate — a pick id this
+camera logged already among the last ``recent_ids`` picks (a client retrying a pick that did
+arrive), so that a retry never writes a pick twice. A pick lost to a write error leaves the
+recent ids, so its retry is written.
 """
 
 from __future__ import annotations
@@ -18,10 +24,11 @@ import logging
 import math
 import threading
 import time
-from collections import deque
+from collections import OrderedDict, deque
 from collections.abc import Callable, Iterable
 from concurrent.futures import BrokenExecutor, Future
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -42,9 +49,18 @@ from monitor.picklog.retention import Retention, apply_retention
 from monitor.picklog.writer import PickLogWriter, Rotation
 from registry.errors import InvalidInput
 
-__all__ = ["PickIndexEntry", "PickLogger"]
+__all__ = ["LogOutcome", "PickIndexEntry", "PickLogger"]
 
 log = logging.getLogger(__name__)
+
+
+class LogOutcome(StrEnum):
+    """What :meth:`PickLogger.log` did with a pick."""
+
+    QUEUED = "queued"
+    FRAME_DROPPED = "frame-dropped"  # queued without its frame: too many frames pending
+    DROPPED = "dropped"  # not queued: the queue is full (counted); retry later
+    DUPLICATE = "duplicate"  # not queued: this camera logged this pick id already
 
 
 @dataclass(frozen=True)
@@ -109,6 +125,7 @@ class PickLogger:
         prefix: str = "picks",
         clock: Callable[[], int] = time.time_ns,
         index_sink: Callable[[PickIndexEntry], None] | None = None,
+        recent_ids: int = 65536,
     ) -> None:
         self.directory = Path(directory)
         self.metrics = PickLogMetrics(registry)
@@ -147,6 +164,8 @@ class PickLogger:
         self._cond = threading.Condition()
         self._queue: deque[_Item | FileHeader] = deque()
         self._frames_pending = 0
+        self._recent: OrderedDict[tuple[str, str], None] = OrderedDict()
+        self._recent_max = max(int(recent_ids), 1)
         self._closing = False
         self._closed = False
         self._failed_at_ns: int | None = None
@@ -179,9 +198,9 @@ class PickLogger:
 
     # -- the caller's side ------------------------------------------------------------------
 
-    def log(self, pick: Pick) -> None:
-        """Enqueue ``pick``; returns at once. Raises :class:`InvalidPick` for a pick that can never
-        be logged (unknown camera, eye-in-hand without ``T_base_flange``) and
+    def log(self, pick: Pick) -> LogOutcome:
+        """Enqueue ``pick``; returns at once, saying what it did. Raises :class:`InvalidPick` for a
+        pick that can never be logged (unknown camera, eye-in-hand without ``T_base_flange``) and
         :class:`PickLogClosed` after :meth:`close`."""
         while True:
             cal = self._cals.get(pick.camera_serial)
@@ -194,20 +213,26 @@ class PickLogger:
             resolved = resolve_pick(pick, cal)
             with self._cond:
                 if self._cals.get(pick.camera_serial) is cal:  # no calibration change meanwhile
-                    self._enqueue(resolved)
-                    return
+                    return self._enqueue(resolved)
 
-    def _enqueue(self, resolved: ResolvedPick) -> None:
+    def _enqueue(self, resolved: ResolvedPick) -> LogOutcome:
         """Append to the queue (``self._cond`` held) or drop and count."""
         pick = resolved.pick
         serial = pick.camera_serial
         if self._closing:
             raise PickLogClosed()
+        key = (serial, pick.pick_id)
+        if key in self._recent:
+            self.metrics.picks_duplicate.labels(serial).inc()
+            return LogOutcome.DUPLICATE
         if len(self._queue) >= self._max_picks:
             self.metrics.picks_dropped.labels(serial, DropReason.OVERLOAD).inc()
             if pick.frame is not None:
                 self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
-            return
+            return LogOutcome.DROPPED
+        self._recent[key] = None
+        if len(self._recent) > self._recent_max:
+            self._recent.popitem(last=False)
         drop = pick.frame is not None and self._frames_pending >= self._max_frames
         if drop:
             self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
@@ -218,6 +243,7 @@ class PickLogger:
         self._queue.append(_Item(resolved, drop, time.monotonic()))
         self.metrics.queue_depth.set(len(self._queue))
         self._cond.notify()
+        return LogOutcome.FRAME_DROPPED if drop else LogOutcome.QUEUED
 
     def set_calibrations(self, calibrations: Iterable[CalibrationSet]) -> None:
         """A calibration changed (activation, rollback): picks logged from now on use it, and the
@@ -369,6 +395,8 @@ class PickLogger:
             self._frames_pending -= 1
 
     def _count_lost(self, pick: Pick, encoded: EncodedFrame | None) -> None:
+        with self._cond:  # not written: a retry of this pick must be
+            self._recent.pop((pick.camera_serial, pick.pick_id), None)
         self.metrics.picks_dropped.labels(pick.camera_serial, DropReason.WRITE_ERROR).inc()
         if encoded is not None:
             self.metrics.frames_dropped.labels(pick.camera_serial, DropReason.WRITE_ERROR).inc()

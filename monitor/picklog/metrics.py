@@ -33,6 +33,12 @@ class PickLogMetrics:
             ["camera", "reason"],
             registry=registry,
         )
+        self.picks_duplicate = Counter(
+            "calwatch_picks_duplicate",
+            "Picks refused because their camera logged the same pick id already (a retry).",
+            ["camera"],
+            registry=registry,
+        )
         self.frames_dropped = Counter(
             "calwatch_pick_frames_dropped",
             "Frames dropped while the pick's metadata was kept (overload) or lost with it.",

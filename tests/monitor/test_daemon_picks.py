@@ -119,6 +119,11 @@ def test_picks_over_http_are_accepted(run: Run) -> None:
     rec = record(9, pick_id="http-noframe", outcome="no-detection")  # metadata only
     assert post(run.daemon, rec, None).status_code == 202
     run.sent[rec["pick_id"]] = rec
+    # A client retrying a pick that arrived: acknowledged, not written again (checked below:
+    # the file holds each pick id once).
+    again = post(run.daemon, record(0), None)
+    assert again.status_code == 200, again.text
+    assert again.json() == {"pick_id": "http-000", "queued": False, "duplicate": True}
 
 
 def test_refused_requests_do_not_reach_the_log(run: Run) -> None:
@@ -168,6 +173,7 @@ def test_sigterm_finishes_the_file_with_every_pick(run: Run) -> None:
     assert "pick log: drained and finished" in out and "Traceback" not in out, out
     picks = stored(run)
     by_id = {p.record.pick_id: p for p in picks}
+    assert len(by_id) == len(picks)  # no pick twice (the retried one included)
     http = {k: v for k, v in by_id.items() if not k.startswith("check-")}
     assert set(http) == {k for k in run.sent if k != "check"}  # the refused ones are absent
     X = run.cell.rig.X  # the registered hand-eye is the cell's truth: T_base_cam

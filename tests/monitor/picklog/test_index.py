@@ -23,7 +23,13 @@ from tests.monitor.picklog import synth
 DEAD_PG = "postgresql+psycopg://postgres@127.0.0.1:9/test?connect_timeout=2"
 
 
-def _log(directory: Path, sink: PickIndex | None, ids: list[int], rng_seed: int = 3) -> None:
+def _log(
+    directory: Path,
+    sink: PickIndex | None,
+    ids: list[int],
+    rng_seed: int = 3,
+    recent_ids: int = 65536,
+) -> None:
     rng = np.random.default_rng(rng_seed)
     with PickLogger(
         directory,
@@ -32,6 +38,7 @@ def _log(directory: Path, sink: PickIndex | None, ids: list[int], rng_seed: int 
         max_frame_wait_s=None,
         max_queued_frames=64,
         index_sink=sink,
+        recent_ids=recent_ids,
     ) as lg:
         for i in ids:
             lg.log(synth.pick(i, rng, with_frame=i % 3 == 0))
@@ -92,8 +99,11 @@ def test_duplicate_pick_id_counted_and_kept_in_file(
     migrated_url: str, tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     reg = CollectorRegistry()
+    # The logger refuses a pick id among its recent ones (test_logger); one it has forgotten
+    # (recent_ids=1 here; a daemon restart in the field) reaches the file, and the index keeps
+    # the first row and counts the second.
     with PickIndex(migrated_url, registry=reg) as sink:
-        _log(tmp_path, sink, [0, 1, 2, 1, 3])  # p000001 twice
+        _log(tmp_path, sink, [0, 1, 2, 1, 3], recent_ids=1)  # p000001 twice
     assert [r[0] for r in _rows(migrated_url)] == ["p000000", "p000001", "p000002", "p000003"]
     assert _value(reg, "calwatch_pick_index_errors_total", reason="duplicate") == 1
     assert _value(reg, "calwatch_pick_index_rows_total") == 4

@@ -19,6 +19,7 @@ from monitor.picklog import (
     EncoderKind,
     FrameFormat,
     InvalidPick,
+    LogOutcome,
     PickIndexEntry,
     PickLogClosed,
     PickLogger,
@@ -187,15 +188,20 @@ def test_overload_drops_frames_first_keeps_metadata_and_counts(tmp_path: Path) -
     )
     lg._encoder.close()
     lg._encoder = _GatedEncoder(gate)  # the encoder is stuck: frames pile up
-    latencies = []
+    latencies, outcomes = [], []
     for i in range(30):
         t = time.perf_counter()
-        lg.log(synth.pick(i, rng))
+        outcomes.append(lg.log(synth.pick(i, rng)))
         latencies.append(time.perf_counter() - t)
     assert max(latencies) < 0.05  # never blocks, even with the encoder stuck
     assert metric(reg, "calwatch_pick_frames_dropped_total", camera="cam0", reason="overload") >= 27
     dropped_picks = metric(reg, "calwatch_picks_dropped_total", camera="cam0", reason="overload")
     assert dropped_picks >= 30 - 20 - 3  # queue of 20 records plus what the writer holds
+    # log() says what it did, as the metrics count it
+    assert outcomes.count(LogOutcome.DROPPED) == dropped_picks
+    frames = metric(reg, "calwatch_pick_frames_dropped_total", camera="cam0", reason="overload")
+    assert outcomes.count(LogOutcome.FRAME_DROPPED) == frames - dropped_picks
+    assert outcomes[:3] == [LogOutcome.QUEUED] * 3
     with lg._cond:  # queued picks whose frame was dropped hold no reference to it (memory)
         queued = [it for it in lg._queue if not isinstance(it, FileHeader)]
         assert queued and all(it.pick.frame is None for it in queued if it.frame_dropped)
@@ -210,6 +216,22 @@ def test_overload_drops_frames_first_keeps_metadata_and_counts(tmp_path: Path) -
     dropped = [s for s in stored if s.record.frame.dropped]
     assert dropped and all(Topics.image("cam0") not in s.topics for s in dropped)
     assert all(s.complete for s in stored)
+
+
+def test_a_retried_pick_is_written_once(tmp_path: Path) -> None:
+    reg = CollectorRegistry()
+    rng = np.random.default_rng(8)
+    with PickLogger(tmp_path, [synth.calibration()], registry=reg, recent_ids=3) as lg:
+        first = synth.pick(0, rng)
+        assert lg.log(first) is LogOutcome.QUEUED
+        assert lg.log(first) is LogOutcome.DUPLICATE  # a client retrying a pick that arrived
+        for i in (1, 2, 3):
+            assert lg.log(synth.pick(i, rng)) is LogOutcome.QUEUED
+        # Only the last ``recent_ids`` ids are remembered: p0 has left them.
+        assert lg.log(first) is LogOutcome.QUEUED
+    ids = [s.record.pick_id for s in read_picks(files(tmp_path)[0])]
+    assert ids == ["p000000", "p000001", "p000002", "p000003", "p000000"]
+    assert metric(reg, "calwatch_picks_duplicate_total", camera="cam0") == 1
 
 
 class _Clock:
