@@ -138,12 +138,17 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
             "kind": v.key.kind.value,
             "lens": v.key.lens,
             "part": v.key.part,
+            "gripper": v.key.gripper,
             "version": v.version,
             "content_hash": v.content_hash,
         }
         for v in active
     ]
     by_kind = {a["kind"]: a["version"] for a in active_rows if a["part"] is None}
+    grasps = {(a["part"], a["gripper"]): a["version"] for a in active_rows if a["kind"] == "grasp"}
+    part_grasp = grasps.get((rec.part, rec.gripper), grasps.get((rec.part, None)))
+    if rec.part is not None and part_grasp is not None:
+        by_kind["grasp"] = part_grasp  # the offset of the part this pick was of
     mismatch = sorted(
         k for k, v in rec.calibration_versions.items() if k in by_kind and by_kind[k] != v
     )
@@ -165,6 +170,18 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
             f"keypoints {len(rec.uv_px)}  frame {rec.frame.encoding or 'none'}"
             + (" (dropped)" if rec.frame.dropped else ""),
             "T_base_obj t = [{:.2f}, {:.2f}, {:.2f}] mm".format(*t_base_obj),
+            *(
+                []
+                if rec.part is None
+                else [f"part {rec.part}" + (f" (gripper {rec.gripper})" if rec.gripper else "")]
+            ),
+            *(
+                []
+                if rec.T_base_grasp is None
+                else [
+                    "T_base_grasp t = [{:.2f}, {:.2f}, {:.2f}] mm".format(*rec.T_base_grasp.t * 1e3)
+                ]
+            ),
             f"file {entry.file} (sequence {entry.sequence}, "
             f"{'complete' if stored.complete else 'INCOMPLETE'})",
             "versions used: "

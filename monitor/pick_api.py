@@ -60,6 +60,10 @@ class PickPost(BaseModel):
         None, min_length=16, max_length=16, description="eye-in-hand robot pose, 4x4 row-major, m"
     )
     application: dict[str, Any] = Field(default_factory=dict)
+    part: str | None = Field(
+        None, min_length=1, max_length=128, description="the part picked: selects its grasp offset"
+    )
+    gripper: str | None = Field(None, min_length=1, max_length=128)
 
 
 def decode_frame(data: bytes) -> NDArray[Any]:
@@ -100,6 +104,8 @@ def pick_from_post(post: PickPost, frame: NDArray[Any] | None) -> Pick:
         if post.T_base_flange is None
         else _T("T_base_flange", "base", "flange", post.T_base_flange),
         application=post.application,
+        part=post.part,
+        gripper=post.gripper,
     )
 
 

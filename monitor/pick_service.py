@@ -23,14 +23,20 @@ from prometheus_client import CollectorRegistry
 
 from monitor.checks import CheckCapture
 from monitor.config import CameraConfig, PickLogSettings
-from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
+from monitor.picklog.calibration import CalibrationSet, GraspOffset, RosDistortionModel
 from monitor.picklog.encoder import FrameFormat
 from monitor.picklog.errors import PickLogError
 from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
 from monitor.picklog.record import Pick, PickOutcome
 from monitor.picklog.retention import Retention
 from monitor.picklog.writer import Rotation
-from registry.artefacts import ArtefactKind, HandEyePayload, IntrinsicsPayload, StreamKey
+from registry.artefacts import (
+    ArtefactKind,
+    GraspPayload,
+    HandEyePayload,
+    IntrinsicsPayload,
+    StreamKey,
+)
 from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
 from registry.errors import StreamNotFound
@@ -81,8 +87,9 @@ def _model(m: DistortionModel) -> RosDistortionModel:
 
 
 def calibration_set(registry: Registry, serial: str, lens: str) -> CalibrationSet | None:
-    """The active intrinsics and hand-eye of ``serial`` + ``lens`` as the pick log's set, or
-    ``None`` when either has no active version (raises on database errors)."""
+    """The active intrinsics and hand-eye of ``serial`` + ``lens`` as the pick log's set, with
+    the active grasp offset of every part (and gripper) registered for them, or ``None`` when
+    intrinsics or hand-eye has no active version (raises on database errors)."""
     found = {}
     for kind in (ArtefactKind.INTRINSICS, ArtefactKind.HAND_EYE):
         try:
@@ -107,11 +114,28 @@ def calibration_set(registry: Registry, serial: str, lens: str) -> CalibrationSe
         },
         model=_model(pi.distortion_model),
         lens=lens,
+        grasps=_grasps(registry, serial, lens),
     )
 
 
-def _key(cal: CalibrationSet) -> tuple[str, tuple[tuple[str, int], ...]]:
-    return cal.camera_serial, tuple(sorted(cal.versions.items()))
+def _grasps(registry: Registry, serial: str, lens: str) -> tuple[GraspOffset, ...]:
+    out = []
+    for key in registry.streams(camera=serial, kind=ArtefactKind.GRASP):
+        if key.lens != lens or key.part is None:
+            continue
+        v = registry.active(key)
+        if v is None:
+            continue
+        payload = v.artefact.payload
+        assert isinstance(payload, GraspPayload)
+        out.append(GraspOffset(key.part, payload.transform, v.version, key.gripper))
+    return tuple(out)
+
+
+def _key(cal: CalibrationSet) -> tuple[str, tuple[tuple[str, int], ...], tuple[Any, ...]]:
+    """What makes a calibration set new (a new file that records it)."""
+    grasps = tuple(sorted((g.part, g.gripper or "", g.version) for g in cal.grasps))
+    return cal.camera_serial, tuple(sorted(cal.versions.items())), grasps
 
 
 class PickLogService:
@@ -140,7 +164,7 @@ class PickLogService:
         self.index_sink = index_sink
         self.logger: PickLogger | None = None
         self.error: str | None = None
-        self._keys: set[tuple[str, tuple[tuple[str, int], ...]]] = set()
+        self._keys: set[tuple[str, tuple[tuple[str, int], ...], tuple[Any, ...]]] = set()
         self._sets: dict[str, CalibrationSet] = {}
         self._lock = threading.Lock()
         self._closed = False

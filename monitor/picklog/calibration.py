@@ -4,6 +4,11 @@ A plain frozen dataclass that the caller fills from the registry (the active int
 and grasp artefacts of one camera) and hands to the logger. The hand-eye transform says the setup
 by its frames: ``T_base_cam`` is eye-to-hand, ``T_flange_cam`` is eye-in-hand (then every pick
 must carry the robot pose ``T_base_flange`` at capture).
+
+Grasp offsets: ``grasps`` holds one registered offset per part (and gripper), chosen by the
+pick's ``part``/``gripper``; ``T_obj_grasp`` is the offset of picks that name no part, and of
+every pick when ``grasps`` is empty (a cell with one part, or an in-process caller that sets it
+directly). A pick of a part that has no offset of its own gets none, never another part's.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from registry.core.frames import FramedTransform
 from registry.core.mount import Setup
 from registry.errors import InvalidInput
 
-__all__ = ["CalibrationSet", "RosDistortionModel"]
+__all__ = ["CalibrationSet", "GraspOffset", "RosDistortionModel"]
 
 
 class RosDistortionModel(StrEnum):
@@ -37,6 +42,44 @@ _N_COEFFS = {
 }
 
 
+@dataclass(frozen=True)
+class GraspOffset:
+    """A registered grasp offset: ``T_obj_grasp`` of ``part`` (with ``gripper``), its version."""
+
+    part: str
+    T_obj_grasp: FramedTransform
+    version: int
+    gripper: str | None = None
+
+    def __post_init__(self) -> None:
+        if (self.T_obj_grasp.parent, self.T_obj_grasp.child) != ("obj", "grasp"):
+            raise InvalidInput(
+                f"grasp offset of {self.part!r} must be T_obj_grasp, got {self.T_obj_grasp.name}"
+            )
+
+    @property
+    def label(self) -> str:
+        """``part``, or ``part@gripper``."""
+        return self.part if self.gripper is None else f"{self.part}@{self.gripper}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "part": self.part,
+            "gripper": self.gripper,
+            "version": self.version,
+            "T_obj_grasp": self.T_obj_grasp.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GraspOffset:
+        return cls(
+            str(d["part"]),
+            FramedTransform.from_dict(d["T_obj_grasp"]),
+            int(d["version"]),
+            None if d.get("gripper") is None else str(d["gripper"]),
+        )
+
+
 @dataclass(frozen=True, eq=False)
 class CalibrationSet:
     """Intrinsics, hand-eye X and grasp offset of one camera, with their registry versions.
@@ -44,7 +87,9 @@ class CalibrationSet:
     - ``K``: (3, 3) camera matrix, pixels. ``distortion``: (n,) coefficients of ``model``.
     - ``image_size_px``: (width, height).
     - ``hand_eye``: X, ``T_base_cam`` (eye-to-hand) or ``T_flange_cam`` (eye-in-hand), metres.
-    - ``T_obj_grasp``: the grasp frame in the object frame (users' "T_grasp_obj"), or ``None``.
+    - ``T_obj_grasp``: the grasp frame in the object frame (users' "T_grasp_obj") of picks that
+      name no part, or ``None``.
+    - ``grasps``: the registered grasp offsets by part (and gripper), see :meth:`grasp_for`.
     - ``versions``: artefact kind -> version, e.g. ``{"intrinsics": 3, "hand-eye": 2}``.
     """
 
@@ -58,6 +103,7 @@ class CalibrationSet:
     T_obj_grasp: FramedTransform | None = None
     lens: str = ""
     extra: dict[str, str] = field(default_factory=dict)
+    grasps: tuple[GraspOffset, ...] = ()
 
     def __post_init__(self) -> None:
         K = np.array(self.K, dtype=np.float64)
@@ -90,6 +136,24 @@ class CalibrationSet:
         object.__setattr__(self, "distortion", D)
         object.__setattr__(self, "image_size_px", (int(w), int(h)))
         object.__setattr__(self, "versions", dict(self.versions))
+        seen = set()
+        for g in self.grasps:
+            if (g.part, g.gripper) in seen:
+                raise InvalidInput(
+                    f"camera {self.camera_serial}: two grasp offsets for part {g.part!r}"
+                    + ("" if g.gripper is None else f" with gripper {g.gripper!r}")
+                )
+            seen.add((g.part, g.gripper))
+        object.__setattr__(self, "grasps", tuple(self.grasps))
+
+    def grasp_for(self, part: str | None, gripper: str | None = None) -> GraspOffset | None:
+        """The grasp offset of a pick of ``part`` with ``gripper``: the one registered for that
+        part and gripper, else for the part with no gripper named; ``None`` when there is none
+        (or no part is named: then :attr:`T_obj_grasp` applies)."""
+        if part is None:
+            return None
+        by_key = {(g.part, g.gripper): g for g in self.grasps}
+        return by_key.get((part, gripper)) or by_key.get((part, None))
 
     @property
     def setup(self) -> Setup:
@@ -119,6 +183,7 @@ class CalibrationSet:
             "image_size_px": list(self.image_size_px),
             "hand_eye": self.hand_eye.to_dict(),
             "T_obj_grasp": None if self.T_obj_grasp is None else self.T_obj_grasp.to_dict(),
+            "grasps": [g.to_dict() for g in self.grasps],
             "versions": dict(self.versions),
             "extra": dict(self.extra),
         }

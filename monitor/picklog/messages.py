@@ -38,6 +38,19 @@ class ResolvedPick:
     T_base_cam: FramedTransform
     T_base_obj: FramedTransform
     T_base_grasp: FramedTransform | None
+    T_obj_grasp: FramedTransform | None = None  # the grasp offset used
+    grasp_version: int | None = None  # its registry version (a registered per-part offset)
+
+    @property
+    def calibration_versions(self) -> dict[str, int]:
+        """Artefact kind -> version this pick was logged through: ``grasp`` is its part's
+        offset, the set's own for the default offset, absent when the pick used none."""
+        out = dict(self.cal.versions)
+        if self.grasp_version is not None:
+            out["grasp"] = self.grasp_version
+        elif self.T_obj_grasp is None:
+            out.pop("grasp", None)
+        return out
 
 
 def resolve_pick(pick: Pick, cal: CalibrationSet) -> ResolvedPick:
@@ -47,8 +60,22 @@ def resolve_pick(pick: Pick, cal: CalibrationSet) -> ResolvedPick:
     except InvalidInput as exc:
         raise InvalidPick(pick.pick_id, str(exc)) from exc
     T_base_obj = T_base_cam @ pick.T_cam_obj
-    T_base_grasp = None if cal.T_obj_grasp is None else T_base_obj @ cal.T_obj_grasp
-    return ResolvedPick(pick, cal, T_base_cam, T_base_obj, T_base_grasp)
+    # The part's registered offset; the set's default for a pick naming no part, or when the
+    # set has no per-part offsets at all; none for a part without one (never another part's).
+    grasp = cal.grasp_for(pick.part, pick.gripper)
+    T_obj_grasp = cal.T_obj_grasp if pick.part is None or not cal.grasps else None
+    if grasp is not None:
+        T_obj_grasp = grasp.T_obj_grasp
+    T_base_grasp = None if T_obj_grasp is None else T_base_obj @ T_obj_grasp
+    return ResolvedPick(
+        pick,
+        cal,
+        T_base_cam,
+        T_base_obj,
+        T_base_grasp,
+        T_obj_grasp,
+        None if grasp is None else grasp.version,
+    )
 
 
 def pick_messages(
@@ -66,8 +93,8 @@ def pick_messages(
     tfs = [item.T_base_cam, pick.T_cam_obj]
     if pick.T_base_flange is not None:
         tfs = [pick.T_base_flange, cal.hand_eye, pick.T_cam_obj]
-    if cal.T_obj_grasp is not None:
-        tfs.append(cal.T_obj_grasp)
+    if item.T_obj_grasp is not None:
+        tfs.append(item.T_obj_grasp)
     topics += [Topics.TF] * len(tfs) + [Topics.annotations(serial)]
     if encoded is not None:
         topics.append(Topics.image(serial))
@@ -92,7 +119,9 @@ def pick_messages(
         T_base_cam=item.T_base_cam,
         T_base_obj=item.T_base_obj,
         T_base_grasp=item.T_base_grasp,
-        calibration_versions=dict(cal.versions),
+        part=pick.part,
+        gripper=pick.gripper,
+        calibration_versions=item.calibration_versions,
         frame=info,
         topics=topics,
         application=dict(pick.application),

@@ -131,7 +131,8 @@ class PickFile:
             self._writer.add_metadata(
                 f"calibration/{serial}",
                 {"setup": cal.setup.value, "lens": cal.lens}
-                | {f"{kind}.version": str(v) for kind, v in sorted(cal.versions.items())},
+                | {f"{kind}.version": str(v) for kind, v in sorted(cal.versions.items())}
+                | {f"grasp.{g.label}.version": str(g.version) for g in cal.grasps},
             )
             self._writer.add_attachment(
                 create_time=now_ns,

@@ -88,6 +88,8 @@ class Pick:
     - ``T_cam_obj``: the estimated object pose in the camera frame.
     - ``T_base_flange``: the robot pose at image capture; required for an eye-in-hand camera.
     - ``time_ns``: capture time, integer ns since the Unix epoch (UTC).
+    - ``part`` / ``gripper``: what is picked, with what: selects the registered grasp offset
+      (:meth:`CalibrationSet.grasp_for`); ``None``: the calibration set's default offset.
     """
 
     pick_id: str
@@ -102,6 +104,8 @@ class Pick:
     outcome: PickOutcome = PickOutcome.UNKNOWN
     T_base_flange: FramedTransform | None = None
     application: dict[str, JsonValue] = field(default_factory=dict)
+    part: str | None = None
+    gripper: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.pick_id, str) or not self.pick_id:
@@ -172,7 +176,11 @@ class PickRecord(BaseModel):
     T_base_cam: Transform
     T_base_obj: Transform
     T_base_grasp: Transform | None = None
-    calibration_versions: dict[str, int] = Field(description="artefact kind -> version in use")
+    part: str | None = Field(None, description="the part picked (selects the grasp offset)")
+    gripper: str | None = None
+    calibration_versions: dict[str, int] = Field(
+        description="artefact kind -> version in use (grasp: the offset of this pick's part)"
+    )
     frame: FrameInfo
     topics: list[str] = Field(description="every topic this pick wrote, the record included")
     application: dict[str, Any] = Field(default_factory=dict)

@@ -21,7 +21,7 @@ from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 from sqlalchemy import Engine, Row, select
 
-from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
+from monitor.picklog.calibration import CalibrationSet, GraspOffset, RosDistortionModel
 from monitor.picklog.errors import AmbiguousPick, CorruptMcapFile, PickNotFound
 from monitor.picklog.pickfile import ACTIVE_SUFFIX
 from monitor.picklog.reader import StoredPick, read_picks
@@ -209,6 +209,7 @@ def file_calibration(path: Path, camera: str) -> CalibrationSet:
             model=_model(d["distortion_model"]),
             T_obj_grasp=None if grasp is None else FramedTransform.from_dict(grasp),
             lens=str(d.get("lens", "")),
+            grasps=tuple(GraspOffset.from_dict(g) for g in d.get("grasps", [])),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise CorruptMcapFile(str(path), f"calibration attachment {name!r}: {exc}") from exc

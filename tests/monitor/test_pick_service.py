@@ -21,6 +21,7 @@ from monitor.picklog.errors import InvalidPick
 from monitor.picklog.reader import read_picks
 from monitor.picklog.record import Pick
 from monitor.sim.scenarios import register_truth
+from registry.artefacts import Artefact, ArtefactKind, GraspPayload, GraspResiduals, StreamKey
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.errors import InvalidInput
 from registry.store import Registry
@@ -74,6 +75,67 @@ def test_calibration_change_starts_a_new_file(tmp_path: Path) -> None:
         [("p-1", {"intrinsics": 1, "hand-eye": 1})],
         [("p-3", {"intrinsics": 2, "hand-eye": 2})],
     ]
+
+
+def _grasp(serial: str, lens: str, part: str, z: float, gripper: str | None = None) -> Artefact:
+    T = FramedTransform.from_R_t("obj", "grasp", np.eye(3), [0.0, 0.0, z])
+    return Artefact(
+        key=StreamKey(
+            kind=ArtefactKind.GRASP, camera=serial, lens=lens, part=part, gripper=gripper
+        ),
+        payload=GraspPayload(transform=T, part=part, gripper=gripper),
+        residuals=GraspResiduals(source="touch-test", error_mm=0.5, trials=10),
+    )
+
+
+def test_each_part_is_logged_through_its_registered_grasp_offset(tmp_path: Path) -> None:
+    """The daemon's calibration set carries the active grasp offset of every part; a pick
+    posted with ``part`` is logged through its offset and version, and a new grasp version
+    starts a new file like any recalibration."""
+    url = migrated_sqlite(tmp_path / "g.db")
+    cfg = camera_config()
+    cam = open_camera(cfg.source, time.time_ns, serial=cfg.serial, fiducial=cfg.fiducial)
+    assert cam.cell is not None
+    T_co = T_from_R_t(np.eye(3), np.array([0.01, 0.02, 0.5])).reshape(-1).tolist()
+
+    def post(i: int, part: str) -> Pick:
+        body = {"pick_id": f"g-{i}", "time_ns": 5 + i, "camera": cfg.serial, "T_cam_obj": T_co}
+        return pick_from_post(PickPost.model_validate({**body, "part": part}), None)
+
+    with Registry.open(url) as reg:
+        register_truth(reg, cam.cell, cfg.lens)
+        reg.register(_grasp(cfg.serial, cfg.lens, "bracket-a", 0.03))
+        reg.register(_grasp(cfg.serial, cfg.lens, "housing", 0.08, gripper="vacuum"))
+        reg.register(_grasp(cfg.serial, "other-lens", "bracket-a", 0.5))  # not this lens
+        cal = calibration_set(reg, cfg.serial, cfg.lens)
+        assert cal is not None
+        assert {(g.part, g.gripper, g.version) for g in cal.grasps} == {
+            ("bracket-a", None, 1),
+            ("housing", "vacuum", 1),
+        }
+        svc = PickLogService(
+            PickLogSettings(max_frame_wait_s=None), tmp_path / "p", [cfg], reg, CollectorRegistry()
+        )
+        svc.refresh()
+        svc.log(post(1, "bracket-a"))
+        reg.register(_grasp(cfg.serial, cfg.lens, "bracket-a", 0.035))  # a new offset: v2
+        svc.refresh()
+        svc.log(post(2, "bracket-a"))
+        svc.close()
+    files = sorted((tmp_path / "p").glob("*.mcap"))
+    assert len(files) == 2, files
+    (first,), (second,) = (list(read_picks(f)) for f in files)
+    for stored, z, version in ((first, 0.03, 1), (second, 0.035, 2)):
+        rec = stored.record
+        assert rec.part == "bracket-a"
+        assert rec.calibration_versions == {"intrinsics": 1, "hand-eye": 1, "grasp": version}
+        assert rec.T_base_grasp is not None
+        expected = (
+            cam.cell.rig.X.matrix
+            @ np.array(T_co).reshape(4, 4)
+            @ T_from_R_t(np.eye(3), np.array([0.0, 0.0, z]))
+        )
+        assert np.allclose(rec.T_base_grasp.matrix, expected, atol=1e-12)
 
 
 def test_directory_defaults_to_data_dir(tmp_path: Path) -> None:

@@ -3,6 +3,7 @@ rotation, calibration change, index entries."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import threading
 import time
@@ -28,8 +29,10 @@ from monitor.picklog import (
     read_picks,
     verify_file,
 )
+from monitor.picklog.calibration import GraspOffset
 from monitor.picklog.encoder import EncodedFrame, FrameEncoder
 from monitor.picklog.pickfile import FileHeader
+from monitor.review.lookup import file_calibration
 from registry.core.frames import FramedTransform
 from tests.monitor.picklog import synth
 
@@ -216,6 +219,51 @@ def test_overload_drops_frames_first_keeps_metadata_and_counts(tmp_path: Path) -
     dropped = [s for s in stored if s.record.frame.dropped]
     assert dropped and all(Topics.image("cam0") not in s.topics for s in dropped)
     assert all(s.complete for s in stored)
+
+
+def test_each_part_is_logged_through_its_own_grasp_offset(tmp_path: Path) -> None:
+    def offset(z: float) -> FramedTransform:
+        return FramedTransform.from_R_t("obj", "grasp", np.eye(3), [0.0, 0.0, z])
+
+    grasps = (
+        GraspOffset("bracket-a", offset(0.03), 4),
+        GraspOffset("bracket-a", offset(0.05), 7, gripper="vacuum"),
+        GraspOffset("housing", offset(0.08), 2),
+    )
+    cal = dataclasses.replace(synth.calibration(), grasps=grasps)
+    rng = np.random.default_rng(9)
+    asked = [  # (part, gripper) -> expected z of T_obj_grasp and grasp version
+        ((None, None), (0.02, None)),  # no part: the set's default offset, no grasp version
+        (("bracket-a", None), (0.03, 4)),
+        (("bracket-a", "vacuum"), (0.05, 7)),
+        (("bracket-a", "fingers"), (0.03, 4)),  # no gripper-specific one: the part's
+        (("housing", None), (0.08, 2)),
+        (("unknown-part", None), (None, None)),  # never another part's offset
+    ]
+    with PickLogger(tmp_path, [cal], registry=CollectorRegistry()) as lg:
+        for i, ((part, gripper), _) in enumerate(asked):
+            p = dataclasses.replace(synth.pick(i, rng), part=part, gripper=gripper)
+            assert lg.log(p) is LogOutcome.QUEUED
+    (f,) = files(tmp_path)
+    stored = list(read_picks(f))
+    for s, ((part, gripper), (z, version)) in zip(stored, asked, strict=True):
+        r = s.record
+        assert (r.part, r.gripper) == (part, gripper)
+        versions = {k: v for k, v in r.calibration_versions.items() if k != "grasp"}
+        assert versions == {"intrinsics": 3, "hand-eye": 2}
+        assert r.calibration_versions.get("grasp") == (1 if part is None else version)
+        if z is None:
+            assert r.T_base_grasp is None and Topics.T_BASE_GRASP not in s.topics
+        else:
+            assert r.T_base_grasp is not None
+            expected = r.T_base_obj.matrix @ offset(z).matrix
+            np.testing.assert_allclose(r.T_base_grasp.matrix, expected, atol=1e-12)
+    # The file records every offset it may use, as review reads it back.
+    back = file_calibration(f, "cam0")
+    assert back.grasps == grasps
+    with open(f, "rb") as fh:
+        meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
+    assert meta["calibration/cam0"]["grasp.bracket-a@vacuum.version"] == "7"
 
 
 def test_a_retried_pick_is_written_once(tmp_path: Path) -> None:
