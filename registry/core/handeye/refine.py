@@ -3,7 +3,9 @@
 Minimises, with ``scipy.optimize.least_squares``,
 
 - the reprojection error of every detected corner through the predicted
-  ``T_cam_target_i = X^-1 @ A_i'^-1 @ Y``, in units of the pixel sigma, and
+  ``T_cam_target_i = X^-1 @ A_i'^-1 @ Y``, in units of its view's pixel sigma (views differ:
+  distance, obliquity, blur; :func:`estimate_view_sigmas` measures each from its PnP
+  residuals), and
 - a prior on each robot pose correction ``T_base_flange_i' = T_base_flange_i @ exp(delta_i)``
   (``delta_i`` = rotation vector and translation in the flange frame) in units of the stated
   robot noise.
@@ -39,11 +41,15 @@ from registry.core.handeye.model import Camera, RobotNoise, Setup
 from registry.core.handeye.projection import Corners, project, transform_points
 from registry.core.handeye.residuals import batch_inv
 
-__all__ = ["Loss", "Refinement", "estimate_pixel_sigma", "refine"]
+__all__ = ["Loss", "Refinement", "estimate_pixel_sigma", "estimate_view_sigmas", "refine"]
 
 Array = NDArray[np.float64]
 
 
+VIEW_SIGMA_PRIOR_DOF = 6.0
+"""Each view's corner noise is shrunk toward the pooled value (geometrically: in log variance)
+with this weight in degrees of freedom, so a view with few corners cannot claim a tiny sigma by
+chance."""
 XTOL = 1e-8
 FTOL = 1e-8
 MAX_NFEV = 100
@@ -101,6 +107,29 @@ def estimate_pixel_sigma(camera: Camera, B: Array, corners: Corners) -> float:
     r = project(camera.K, camera.dist, P_cam) - corners.uv
     dof = max(r.size - 6 * len(corners.views), 1)
     return max(float(np.sqrt(np.sum(r**2) / dof)), 0.01)
+
+
+def estimate_view_sigmas(
+    camera: Camera, B: Array, corners: Corners, prior_dof: float = VIEW_SIGMA_PRIOR_DOF
+) -> Array:
+    """Per-corner pixel noise (M,) px: each view's from its own PnP residuals (``B`` (N, 4, 4)),
+    dof-corrected and shrunk toward the pooled value in log variance with ``prior_dof`` degrees
+    of freedom.
+
+    Weighting each view by its own noise is what makes the refinement efficient when views
+    differ (measured on rendered data: 15-20 % less X error than one pooled sigma,
+    ``bench_handeye_rendered``)."""
+    P_cam = transform_points(B, corners.P_target, corners.view)
+    r2 = np.sum((project(camera.K, camera.dist, P_cam) - corners.uv) ** 2, axis=1)
+    ss = np.bincount(corners.view, weights=r2)[corners.views]
+    n = np.bincount(corners.view)[corners.views]
+    dof = np.maximum(2 * n - 6, 1)
+    pooled2 = estimate_pixel_sigma(camera, B, corners) ** 2
+    own2 = np.maximum(ss / dof, 1e-8)
+    view2 = np.exp((dof * np.log(own2) + prior_dof * np.log(pooled2)) / (dof + prior_dof))
+    per_view = np.zeros(int(corners.views.max()) + 1)
+    per_view[corners.views] = np.maximum(np.sqrt(view2), 0.01)
+    return np.asarray(per_view[corners.view])
 
 
 def _exp(xi: Array) -> Array:
@@ -184,7 +213,7 @@ def refine(
     camera: Camera,
     corners: Corners,
     robot_noise: RobotNoise,
-    pixel_sigma_px: float,
+    pixel_sigma_px: float | Array,
     loss: Loss = Loss.SOFT_L1,
     f_scale: float = 3.0,
     analytic_jacobian: bool = True,
@@ -192,9 +221,13 @@ def refine(
     """Refine ``X0``, ``Y0`` (4, 4) on the views of ``corners``.
 
     ``T_base_flange`` (N, 4, 4) metres, indexed like ``corners.view``; only views in
-    ``corners.views`` take part. ``analytic_jacobian=False`` uses finite differences on the same
-    sparsity pattern (slower; kept to check the analytic one).
+    ``corners.views`` take part. ``pixel_sigma_px``: the corner noise, one value or one per corner
+    (M,) (:func:`estimate_view_sigmas`). ``analytic_jacobian=False`` uses finite differences on the
+    same sparsity pattern (slower; kept to check the analytic one).
     """
+    sig = np.broadcast_to(np.asarray(pixel_sigma_px, dtype=np.float64), (len(corners.uv),))
+    if not np.all(np.isfinite(sig) & (sig > 0)):
+        raise ValueError("pixel sigma must be finite and > 0 for every corner")
     views = corners.views
     n = len(views)
     local = np.full(int(views.max()) + 1, -1, dtype=np.intp)
@@ -227,7 +260,7 @@ def refine(
 
     def fun(p: Array) -> Array:
         P_cam = predict(p)[3]
-        r_pix = ((project(camera.K, camera.dist, P_cam) - uv_obs) / pixel_sigma_px).ravel()
+        r_pix = ((project(camera.K, camera.dist, P_cam) - uv_obs) / sig[:, None]).ravel()
         return np.concatenate([r_pix, p[12:]])
 
     def jac(p: Array) -> csr_matrix:
@@ -237,7 +270,7 @@ def refine(
         X_inv, Tbf_c, B_pred, P_cam, xi = predict(p)
         D = _param_to_twist(xi) * scale.reshape(-1, 1, 6)
         dP = np.concatenate([-_skew(P_cam), np.broadcast_to(np.eye(3), (len(P_cam), 3, 3))], 2)
-        Jp = (_projection_jacobian(camera, P_cam) @ dP) / pixel_sigma_px  # (M, 2, 6)
+        Jp = (_projection_jacobian(camera, P_cam) @ dP) / sig[:, None, None]  # (M, 2, 6)
         JX = -Jp @ D[0]
         JY = Jp @ (_adjoint(B_pred) @ D[1])[view_local]
         G = -_adjoint(X_inv[None]) @ D[2:] if eye_in_hand else _adjoint(X_inv @ Tbf_c) @ D[2:]
@@ -281,7 +314,7 @@ def refine(
         success=bool(sol.success),
         message=str(sol.message),
         cost=float(sol.cost),
-        rms_px=float(np.sqrt(np.mean(r[:m_pix] ** 2) * 2.0) * pixel_sigma_px),
+        rms_px=float(np.sqrt(np.mean((r[:m_pix].reshape(-1, 2) * sig[:, None]) ** 2) * 2.0)),
         prior_rms=float(np.sqrt(np.mean(r[m_pix:] ** 2))),
         nfev=int(sol.nfev),
         x_covariance=x_cov,

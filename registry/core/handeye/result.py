@@ -60,11 +60,13 @@ class RefinementSummary:
 
     ``rms_px``: reprojection RMS with the corrected robot poses; ``prior_rms``: corrections in
     units of the stated noise (about 1 when the stated noise is right); ``max_correction_mm`` /
-    ``_deg``: the largest robot pose correction. ``x_sigma_mm`` / ``x_sigma_deg``: X's
-    predicted 1-sigma translation and rotation along / about the axes of X's child frame (the
-    camera frame eye-in-hand and eye-to-hand alike), from the Gauss-Newton covariance of the
-    bundle adjustment with the stated robot noise and the pixel sigma; ``x_covariance`` the
-    whole (6, 6) covariance of X's right perturbation ``X @ exp(rotvec, t)`` (rad, m).
+    ``_deg``: the largest robot pose correction. ``pixel_sigma_px``: the corner noise the
+    pixels were weighted with (RMS over corners of the per-view values). ``x_sigma_mm`` /
+    ``x_sigma_deg``: X's predicted 1-sigma translation and rotation along / about the axes of
+    X's child frame (the camera frame eye-in-hand and eye-to-hand alike), from the
+    Gauss-Newton covariance of the bundle adjustment with the stated robot noise and the pixel
+    sigmas; ``x_covariance`` the whole (6, 6) covariance of X's right perturbation
+    ``X @ exp(rotvec, t)`` (rad, m).
     """
 
     start: str

@@ -35,7 +35,7 @@ from registry.core.handeye.model import (
 )
 from registry.core.handeye.outliers import find_outliers
 from registry.core.handeye.projection import pack_corners
-from registry.core.handeye.refine import Loss, estimate_pixel_sigma, refine
+from registry.core.handeye.refine import Loss, estimate_view_sigmas, refine
 from registry.core.handeye.residuals import compute_residuals
 from registry.core.handeye.result import (
     HandEyeResult,
@@ -109,9 +109,9 @@ def solve_hand_eye(
     found; corners (``uv``, ``P_target``) need ``camera`` (a :class:`Camera` or a
     :class:`~registry.core.camera.CameraModel` of any distortion model). ``robot_noise``: the
     stated per-axis noise of the robot poses (default 0.1 mm / 0.02 deg). ``pixel_sigma_px``:
-    corner noise, estimated from the PnP residuals when None. ``alternatives``: other readings
-    of the same raw robot poses (name -> list of T_base_flange, e.g. from
-    :func:`~registry.core.handeye.readings.alternative_readings`), used to name a
+    corner noise for every view; when None each view's is estimated from its own PnP residuals.
+    ``alternatives``: other readings of the same raw robot poses (name -> list of T_base_flange,
+    e.g. from :func:`~registry.core.handeye.readings.alternative_readings`), used to name a
     rotation-convention mismatch. Views with fewer than ``min_corners`` corners (or than the
     most any view has, for small targets) are rejected as weak; up to ``max_outliers``
     (default ``max(2, N // 10)``) outlying samples are excluded.
@@ -201,7 +201,7 @@ def solve_hand_eye(
             selection.reason + "; not refined: the data has error-level diagnostics",
         )
     if do_refine and use_pixels and cam is not None and not data_errors:
-        sigma = pixel_sigma_px or estimate_pixel_sigma(cam, B, corners)
+        sigma: float | Array = pixel_sigma_px or estimate_view_sigmas(cam, B, corners)
         Tbf_in = Tbf[inliers]
         ref = refine(setup, Tbf_in, X, Y, cam, corners, noise, sigma, loss)
         _, ref_res = compute_residuals(A, B, ref.X, ref.Y, cam, corners)
@@ -215,7 +215,7 @@ def solve_hand_eye(
             prior_rms=ref.prior_rms,
             max_correction_mm=float(corr_mm.max()),
             max_correction_deg=float(corr_deg.max()),
-            pixel_sigma_px=sigma,
+            pixel_sigma_px=float(np.sqrt(np.mean(np.square(sigma)))),
             x_sigma_mm=_triple(ref.x_sigma_mm),
             x_sigma_deg=_triple(ref.x_sigma_deg),
             x_covariance=tuple(tuple(float(v) for v in row) for row in ref.x_covariance),
