@@ -67,15 +67,8 @@ def _text(run: HandEyeRun) -> str:
         f"  method spread {r.method_spread.max_mm:.2f} mm / {r.method_spread.max_deg:.3f} deg; "
         f"rotation diversity {r.diversity.ratio:.3f} (range {r.diversity.range_deg:.0f} deg)",
     ]
-    if r.refinement is not None and r.selected.method == "refined":
-        s_mm, s_deg = r.refinement.x_sigma_mm, r.refinement.x_sigma_deg
-        lines.append(
-            "  predicted 1-sigma of X along the camera axes x, y, z: "
-            + ", ".join(f"{v:.3f}" for v in s_mm)
-            + " mm; "
-            + ", ".join(f"{v:.4f}" for v in s_deg)
-            + " deg"
-        )
+    if (uncertainty := r.x_uncertainty()) is not None:
+        lines.append(f"  predicted 1-sigma of X along the camera axes x, y, z: {uncertainty}")
     lines.append(table(METHOD_HEADER, method_rows(run)))
     if r.diagnostics:
         lines.append(

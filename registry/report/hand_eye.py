@@ -123,14 +123,10 @@ def add_hand_eye_section(report: HtmlReport, run: HandEyeRun) -> None:
         [[f"r{i}", *(f"{v:.6f}" for v in row)] for i, row in enumerate(r.transform.matrix)],
     )
     report.paragraph(f"Selected: {r.selected.method} — {r.selected.reason}")
-    if r.refinement is not None and r.selected.method == "refined":
-        s_mm, s_deg = r.refinement.x_sigma_mm, r.refinement.x_sigma_deg
+    if (uncertainty := r.x_uncertainty()) is not None:
         report.paragraph(
             "Predicted 1σ of X along the camera's x, y, z axes (bundle adjustment covariance): "
-            + ", ".join(f"{v:.3f}" for v in s_mm)
-            + " mm; "
-            + ", ".join(f"{v:.4f}" for v in s_deg)
-            + " deg"
+            + uncertainty
         )
     rpx = "-" if res.reprojection_rms_px is None else f"{res.reprojection_rms_px:.3f}"
     report.table(

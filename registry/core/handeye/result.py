@@ -116,6 +116,16 @@ class HandEyeResult:
         """False when any diagnostic is an error (the caller must refuse to register)."""
         return not self.errors
 
+    def x_uncertainty(self) -> str | None:
+        """X's predicted 1-sigma per camera axis as text (``"0.17, 0.16, 0.08 mm; ..."``), or
+        ``None`` when the selected X is not the refined one (no covariance)."""
+        ref = self.refinement
+        if ref is None or self.selected.method != "refined":
+            return None
+        mm = ", ".join(f"{v:.3f}" for v in ref.x_sigma_mm)
+        deg = ", ".join(f"{v:.4f}" for v in ref.x_sigma_deg)
+        return f"{mm} mm; {deg} deg"
+
     def codes(self) -> set[Code]:
         return {d.code for d in self.diagnostics}
 
