@@ -15,12 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from registry.core.frames import FramedTransform
 from registry.errors import CalwatchError, InvalidInput
+from registry.io.images import read_grey
 
 __all__ = [
     "CameraUnavailable",
@@ -105,10 +105,11 @@ class ImageFilesSource:
             raise CameraUnavailable(self.name, "no image files match the pattern")
         path = self._files[self._next % len(self._files)]
         self._next += 1
-        img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        if img is None:
-            raise CameraUnavailable(self.name, f"cannot read image {path}")
-        return Frame(np.asarray(img, dtype=np.uint8), int(self._clock()), self.name)
+        try:
+            img = read_grey(path)  # 10/12/16-bit files as their bits say (Mono12 in 16-bit)
+        except InvalidInput as exc:
+            raise CameraUnavailable(self.name, f"cannot read image {path}") from exc
+        return Frame(img, int(self._clock()), self.name)
 
 
 def open_frame_source(uri: str, clock: Clock) -> FrameSource:

@@ -28,6 +28,7 @@ from monitor.picklog.reader import StoredPick
 from monitor.picklog.record import PickRecord
 from monitor.picklog.schemas import Topics
 from registry.errors import InvalidInput
+from registry.io.images import to_uint8
 
 __all__ = [
     "AXIS_BGR",
@@ -95,9 +96,7 @@ def draw_overlay(
         w, h = cal.image_size_px
         img: NDArray[np.uint8] = np.zeros((h, w, 3), np.uint8)
     else:
-        f = frame
-        if f.dtype == np.uint16:
-            f = (f >> 8).astype(np.uint8)
+        f = to_uint8(frame)
         gray = f.ndim == 2 or f.shape[2] == 1
         img = np.asarray(cv2.cvtColor(f, cv2.COLOR_GRAY2BGR) if gray else f.copy(), np.uint8)
     P = np.array(record.P_obj, dtype=np.float64).reshape(-1, 3) if record.P_obj else None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import glob as globlib
 import re
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -12,7 +13,7 @@ from numpy.typing import NDArray
 
 from registry.errors import InvalidInput
 
-__all__ = ["IMAGE_SUFFIXES", "list_images", "read_grey"]
+__all__ = ["IMAGE_SUFFIXES", "list_images", "read_grey", "to_uint8"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
 
@@ -39,10 +40,20 @@ def list_images(source: str | Path) -> list[Path]:
 
 
 def read_grey(path: str | Path) -> NDArray[np.uint8]:
-    """The image at ``path`` as a 2-D uint8 grey frame (8-bit; 16-bit images are scaled)."""
+    """The image at ``path`` as a 2-D uint8 grey frame (16-bit files: :func:`to_uint8`)."""
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH)
     if img is None:
         raise InvalidInput(f"{path}: not a readable image (missing, truncated or not an image)")
+    return to_uint8(img)
+
+
+def to_uint8(img: NDArray[Any]) -> NDArray[np.uint8]:
+    """An 8-bit copy of ``img``: 16-bit data shifted down by the bits it uses.
+
+    Industrial cameras store 10- or 12-bit data (Mono10/Mono12) in 16-bit PNG/TIFF; a fixed
+    shift by 8 would leave such an image nearly black (a 12-bit white of 4095 becomes 15). The
+    shift is a power of two, so the scale is linear and nothing saturates."""
     if img.dtype == np.uint16:
-        img = np.right_shift(np.asarray(img, dtype=np.uint16), 8).astype(np.uint8)
+        shift = max(int(img.max()).bit_length() - 8, 0) if img.size else 8
+        return np.right_shift(np.asarray(img, dtype=np.uint16), shift).astype(np.uint8)
     return np.asarray(img, dtype=np.uint8)

@@ -51,3 +51,17 @@ def test_files_and_sim_sources() -> None:
         assert cam.cell.camera.serial == "SIM-X" and cam.robot is not None
     with pytest.raises(InvalidInput, match="unknown sim scenario 'nope'"):
         open_camera("sim:nope", time.time_ns, serial="C", fiducial="aruco:DICT_5X5_250:7:0.1")
+
+
+def test_files_source_reads_12_bit_frames_as_their_bits_say(tmp_path: Path) -> None:
+    """A Mono12 camera's 16-bit files: the frame is the 8-bit picture, not a near-black one;
+    an unreadable file is CameraUnavailable."""
+    rng = np.random.default_rng(0)
+    grey8 = rng.integers(0, 256, size=(48, 64), dtype=np.uint8)
+    grey8[0, 0] = 255
+    assert cv2.imwrite(str(tmp_path / "a.png"), grey8.astype(np.uint16) << 4)
+    (tmp_path / "b.png").write_bytes(b"not a png")
+    src = ImageFilesSource(str(tmp_path / "*.png"), time.time_ns)
+    np.testing.assert_array_equal(src.grab().image, grey8)
+    with pytest.raises(CameraUnavailable, match="cannot read image"):
+        src.grab()

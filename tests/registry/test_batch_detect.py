@@ -41,3 +41,23 @@ def test_listing_names_what_it_looked_for(tmp_path: Path) -> None:
         list_images(tmp_path / "missing")
     with pytest.raises(InvalidInput, match="not a readable image"):
         read_grey(tmp_path / "missing.png")
+
+
+@pytest.mark.parametrize("bits", [10, 12, 16])
+def test_16_bit_files_of_any_bit_depth_detect_like_the_8_bit_original(
+    tmp_path: Path, shared_data: Path, bits: int
+) -> None:
+    """Mono10/Mono12 cameras save 16-bit files whose top bits are empty: they must read as the
+    same picture, not as a near-black one."""
+    import cv2
+
+    src = shared_data / "opencv_samples_chessboard_9x6" / "left01.jpg"
+    grey8 = read_grey(src)
+    deep = tmp_path / f"left01_{bits}bit.png"
+    assert cv2.imwrite(str(deep), (grey8.astype(np.uint16) << (bits - 8)).astype(np.uint16))
+    back = read_grey(deep)
+    np.testing.assert_array_equal(back, grey8)
+    spec = parse_target_spec("chessboard:9x6:0.025")
+    a, b = detect_images([src, deep], spec, workers=1)
+    assert a.detection is not None and b.detection is not None and b.detection.n == 54
+    np.testing.assert_array_equal(a.detection.image_points, b.detection.image_points)
