@@ -89,9 +89,10 @@ def _text(run: HandEyeRun) -> str:
 @click.option(
     "--poses",
     "poses_file",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    type=click.Path(exists=True, path_type=Path),
     default=None,
-    help="Robot poses T_base_flange, one row per image.",
+    help="Robot poses T_base_flange: a file with one row per image, or a directory with one "
+    "file per image (e.g. a 4x4 matrix each), in natural order.",
 )
 @click.option(
     "--pose-format",

@@ -35,7 +35,7 @@ from registry.core.poses import PoseFormat, Units, pose_from_T
 from registry.core.targets import TargetSpec, parse_target_spec
 from registry.errors import InvalidInput
 from registry.io.images import list_images, read_grey
-from registry.io.poses import parse_pose_rows, parse_pose_text
+from registry.io.poses import parse_pose_rows, parse_pose_text, read_pose_dir
 from registry.io.ros_industrial import read_ros_industrial_dataset
 
 __all__ = [
@@ -89,18 +89,25 @@ def inputs_from_files(
     spec: TargetSpec,
     camera: CameraModel,
 ) -> HandEyeInputs:
-    """Images (natural order) paired one-to-one with the rows of a pose file."""
+    """Images (natural order) paired one-to-one with the rows of a pose file, or with the files
+    of a pose directory (one pose per file, natural order)."""
     files = list_images(images)
-    try:
-        text = poses_file.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidInput(f"cannot read pose file {poses_file}: {exc}") from exc
     stated = fmt.units_or(units)
-    poses = parse_pose_text(text, fmt, stated, source=str(poses_file))
-    rows = [row for _, row in parse_pose_rows(text, fmt, stated, source=str(poses_file))]
+    pose_files: tuple[Path, ...] = (poses_file,)
+    if poses_file.is_dir():
+        poses, rows, found = read_pose_dir(poses_file, fmt, stated)
+        pose_files = tuple(found)
+    else:
+        try:
+            text = poses_file.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InvalidInput(f"cannot read pose file {poses_file}: {exc}") from exc
+        poses = parse_pose_text(text, fmt, stated, source=str(poses_file))
+        rows = [row for _, row in parse_pose_rows(text, fmt, stated, source=str(poses_file))]
     if len(poses) != len(files):
+        what = "pose files in" if poses_file.is_dir() else "poses in"
         raise InvalidInput(
-            f"{len(files)} images but {len(poses)} poses in {poses_file}: expected one pose per "
+            f"{len(files)} images but {len(poses)} {what} {poses_file}: expected one pose per "
             "image, in the images' natural order"
         )
     return HandEyeInputs(
@@ -112,7 +119,7 @@ def inputs_from_files(
         tuple(tuple(r) for r in rows),
         fmt,
         stated,
-        (*files, poses_file),
+        (*files, *pose_files),
     )
 
 

@@ -13,12 +13,13 @@ from numpy.typing import NDArray
 
 from registry.errors import InvalidInput
 
-__all__ = ["IMAGE_SUFFIXES", "list_images", "read_grey", "to_uint8"]
+__all__ = ["IMAGE_SUFFIXES", "list_images", "natural_key", "read_grey", "to_uint8"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
 
 
-def _natural_key(p: Path) -> tuple[object, ...]:
+def natural_key(p: Path) -> tuple[object, ...]:
+    """Sort key putting ``img2`` before ``img10``."""
     # img2 before img10: calibration sets are numbered without zero padding as often as with.
     return tuple(int(t) if t.isdigit() else t for t in re.split(r"(\d+)", p.name))
 
@@ -36,7 +37,7 @@ def list_images(source: str | Path) -> list[Path]:
         raise InvalidInput(f"no such image folder, file or glob: {source}")
     if not files:
         raise InvalidInput(f"no images found in {source} (looked for {', '.join(IMAGE_SUFFIXES)})")
-    return sorted(files, key=_natural_key)
+    return sorted(files, key=natural_key)
 
 
 def read_grey(path: str | Path) -> NDArray[np.uint8]:

@@ -10,6 +10,11 @@ Layout read and written here (CSV or whitespace separated, ``#`` starts a commen
 The header comment is optional; when present it must agree with the format and units the caller
 states (formats are stated, never guessed). A first line of column names is skipped. JSON files
 ``{"format": ..., "units": ..., "poses": [[...], ...]}`` or a bare list of rows are read too.
+
+A directory holds one pose per file (:func:`read_pose_dir`), as many recording tools write
+them: every number in a file, in reading order, is that pose's row, so a 4x4 matrix written as
+four lines of four (``matrix``) or one JSON list is one pose. Files pair with images in natural
+order (``pose_2`` before ``pose_10``).
 """
 
 from __future__ import annotations
@@ -30,12 +35,14 @@ from registry.core.poses import (
     pose_from_T,
 )
 from registry.errors import InvalidPoseFormat
+from registry.io.images import natural_key
 
 __all__ = [
     "column_names",
     "format_pose_text",
     "parse_pose_rows",
     "parse_pose_text",
+    "read_pose_dir",
     "read_pose_file",
 ]
 
@@ -85,6 +92,7 @@ def parse_pose_rows(
     if stripped.startswith(("{", "[")):
         return [(0, row) for row in _json_rows(stripped, fmt, stated, source)]
     rows: list[tuple[int, list[float]]] = []
+    names_seen = False
     for lineno, raw in enumerate(text.splitlines(), start=1):
         header = _HEADER.match(raw.strip())
         if header:
@@ -94,8 +102,9 @@ def parse_pose_rows(
         if not line:
             continue
         tokens = [t for t in _SPLIT.split(line) if t]
-        if not rows and not any(_is_number(t) for t in tokens):
-            continue  # a line of column names
+        if not rows and not names_seen and not any(_is_number(t) for t in tokens):
+            names_seen = True
+            continue  # one line of column names
         if not all(_is_number(t) for t in tokens):
             raise InvalidPoseFormat(f"{source}:{lineno}: not a row of numbers: {line!r}")
         rows.append((lineno, [float(t) for t in tokens]))
@@ -158,6 +167,57 @@ def read_pose_file(
     except UnicodeDecodeError as exc:
         raise InvalidPoseFormat(f"{p}: not a text file ({exc.reason})") from exc
     return parse_pose_text(text, fmt, units, source=str(p))
+
+
+def _one_pose_row(text: str, fmt: PoseFormat, stated: Units, source: str) -> list[float]:
+    """The single pose in ``text``: every number of every row (or of the JSON) in order."""
+    stripped = text.lstrip()
+    if stripped.startswith(("{", "[")):
+        try:
+            data = json.loads(stripped)
+        except json.JSONDecodeError as exc:
+            raise InvalidPoseFormat(f"{source}: malformed JSON ({exc})") from exc
+        if isinstance(data, dict):
+            if "format" in data and "units" in data:
+                _check_header(str(data["format"]), str(data["units"]), fmt, stated, source)
+            data = data.get("pose")
+        values = np.asarray(data, dtype=object).ravel().tolist() if isinstance(data, list) else []
+        if not values or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in values
+        ):
+            raise InvalidPoseFormat(
+                f"{source}: expected one pose: a list of numbers (or 4 lists of 4), "
+                'or {"pose": [...]}'
+            )
+        return [float(v) for v in values]
+    return [v for _, row in parse_pose_rows(text, fmt, stated, source=source) for v in row]
+
+
+def read_pose_dir(
+    directory: str | Path, fmt: PoseFormat, units: Units | str | None = None
+) -> tuple[list[NDArray[np.float64]], list[list[float]], list[Path]]:
+    """One pose per file in ``directory`` (natural order; hidden files skipped): the
+    ``T_base_flange`` (4x4, metres), the raw rows and the files. Errors name the file."""
+    d = Path(directory)
+    files = sorted(
+        (f for f in d.iterdir() if f.is_file() and not f.name.startswith(".")), key=natural_key
+    )
+    if not files:
+        raise InvalidPoseFormat(f"{d}: no pose files (expected one file per image)")
+    stated = fmt.units_or(units)
+    poses, rows = [], []
+    for f in files:
+        try:
+            text = f.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise InvalidPoseFormat(f"{f}: not a text file ({exc.reason})") from exc
+        row = _one_pose_row(text, fmt, stated, str(f))
+        try:
+            poses.append(T_from_pose(row, fmt, stated))
+        except InvalidPoseFormat as exc:
+            raise InvalidPoseFormat(f"{f}: {exc} (one pose per file)") from exc
+        rows.append(row)
+    return poses, rows, files
 
 
 def format_pose_text(

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from registry.artefacts import ArtefactKind, StreamKey
 from registry.core.frames import FramedTransform
+from registry.core.poses import PoseFormat, Units, pose_from_T
 from registry.store import Registry
 from tests.cli.helpers import calwatch
 from tests.registry.dbs import snapshot
@@ -265,3 +267,79 @@ def test_register_without_registered_intrinsics_writes_nothing(
     )
     assert r.code == 1 and "--register needs registered intrinsics (lineage)" in r.err
     assert snapshot(migrated_url) == before
+
+
+def _solve(he: Path, poses: Path, fmt: str, units: str) -> dict[str, Any]:
+    r = calwatch(
+        "calibrate",
+        "hand-eye",
+        "--setup",
+        "eye-in-hand",
+        "--target",
+        CHARUCO,
+        "--images",
+        str(he),
+        "--poses",
+        str(poses),
+        "--pose-format",
+        fmt,
+        "--units",
+        units,
+        "--intrinsics",
+        str(he / "intrinsics.json"),
+        "--robot-noise-mm",
+        "0.05",
+        "--robot-noise-deg",
+        "0.01",
+        "--json",
+        "--workers",
+        "2",
+    )
+    assert r.code == 0, r.err
+    out: dict[str, Any] = json.loads(r.out)
+    return out
+
+
+def test_a_directory_of_one_pose_per_file_solves_like_the_pose_file(
+    sim_sets: Path, tmp_path: Path
+) -> None:
+    """Recording tools often write one file per pose: a 4x4 matrix as four lines of four, or a
+    JSON object. Files pair with the images in natural order (pose_2 before pose_10)."""
+    he = sim_sets / "he"
+    truth = json.loads((he / "ground_truth.json").read_text())
+    reported = [np.array(v["T_base_flange_reported"]["matrix"]) for v in truth["views"]]
+    matrices, quats = tmp_path / "matrices", tmp_path / "quats"
+    matrices.mkdir()
+    quats.mkdir()
+    for i, T in enumerate(reported):
+        rows = [" ".join(repr(float(v)) for v in row) for row in T]
+        (matrices / f"pose_{i}.txt").write_text("# T_base_flange, metres\n" + "\n".join(rows))
+        q = pose_from_T(T, PoseFormat.from_name("xyz-quat-wxyz"), Units.MM)
+        (quats / f"pose_{i}.json").write_text(json.dumps({"pose": list(q)}))
+    reference = _solve(he, he / "poses.csv", "kuka", "mm")
+    for directory, fmt, units in ((matrices, "matrix", "m"), (quats, "xyz-quat-wxyz", "mm")):
+        out = _solve(he, directory, fmt, units)
+        X = FramedTransform.from_dict(out["transform"])
+        dt, dr = X.distance_to(FramedTransform.from_dict(reference["transform"]))
+        assert dt < 1e-6 and dr < 1e-6, (directory, dt, dr)
+    # One pose file fewer than images: refused, naming both counts.
+    (matrices / "pose_11.txt").unlink()
+    r = calwatch(
+        "calibrate",
+        "hand-eye",
+        "--setup",
+        "eye-in-hand",
+        "--target",
+        CHARUCO,
+        "--images",
+        str(he),
+        "--poses",
+        str(matrices),
+        "--pose-format",
+        "matrix",
+        "--units",
+        "m",
+        "--intrinsics",
+        str(he / "intrinsics.json"),
+    )
+    assert r.code != 0 and "12 images but 11 pose files in" in r.err, r.err

@@ -8,7 +8,7 @@ import pytest
 from registry.core.poses import PoseFormat
 from registry.core.rotations import R_from_euler
 from registry.errors import InvalidPoseFormat
-from registry.io.poses import format_pose_text, parse_pose_text, read_pose_file
+from registry.io.poses import format_pose_text, parse_pose_text, read_pose_dir, read_pose_file
 
 
 def poses(n: int = 4) -> list[np.ndarray]:
@@ -60,6 +60,8 @@ def test_json_rows() -> None:
         ("0.1 0.2 0.3 0 0 0\n0.1 0.2 0.3 0 0\n", r"poses.csv:2: .*5 values, expected 6"),
         ("# nothing here\n", "no pose rows found"),
         ('{"poses": [[0.1, 0.2', "malformed JSON"),
+        # only the first line may be column names: a second non-numeric line is an error
+        ("x y z rx ry rz\nnp.float64(0.1) 0.2 0.3 0 0 0\n", r"poses.csv:2: not a row of numbers"),
     ],
 )
 def test_bad_files_name_file_and_line(tmp_path: Path, text: str, message: str) -> None:
@@ -67,3 +69,22 @@ def test_bad_files_name_file_and_line(tmp_path: Path, text: str, message: str) -
     path.write_text(text)
     with pytest.raises(InvalidPoseFormat, match=message):
         read_pose_file(path, PoseFormat.from_name("ur"))
+
+
+def test_a_directory_holds_one_pose_per_file(tmp_path: Path) -> None:
+    fmt = PoseFormat.from_name("matrix")
+    T = np.eye(4)
+    T[:3, 3] = [0.1, 0.2, 0.3]
+    for i in (10, 2, 1):  # natural order: 1, 2, 10
+        M = T.copy()
+        M[0, 3] = i / 100
+        (tmp_path / f"pose_{i}.txt").write_text(
+            "\n".join(" ".join(str(v) for v in row) for row in M)
+        )
+    (tmp_path / ".hidden").write_text("ignored")
+    poses, rows, files = read_pose_dir(tmp_path, fmt, "m")
+    assert [f.name for f in files] == ["pose_1.txt", "pose_2.txt", "pose_10.txt"]
+    assert [p[0, 3] for p in poses] == [0.01, 0.02, 0.10] and len(rows[0]) == 16
+    (tmp_path / "pose_3.txt").write_text("1 0 0\n0 1 0\n0 0 1\n")  # a rotation only
+    with pytest.raises(InvalidPoseFormat, match=r"pose_3.txt: .*9 values, expected 16 or 12"):
+        read_pose_dir(tmp_path, fmt, "m")
