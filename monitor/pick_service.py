@@ -20,12 +20,14 @@ from typing import Any
 
 import numpy as np
 from prometheus_client import CollectorRegistry
+from sqlalchemy.exc import SQLAlchemyError
 
 from monitor.checks import CheckCapture
 from monitor.config import CameraConfig, PickLogSettings
 from monitor.picklog.calibration import CalibrationSet, GraspOffset, RosDistortionModel
 from monitor.picklog.encoder import FrameFormat
 from monitor.picklog.errors import PickLogError
+from monitor.picklog.index import recent_pick_keys, reindex_files
 from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
 from monitor.picklog.record import Pick, PickOutcome
 from monitor.picklog.retention import Retention
@@ -190,7 +192,31 @@ class PickLogService:
         )
         for r in logger.repaired:
             log.warning("pick log: repaired a file left by an unclean stop: %s", r)
+        if self.index_sink is not None:
+            self._catch_up(logger)
         return logger
+
+    def _catch_up(self, logger: PickLogger) -> None:
+        """After an unclean stop: index the picks of the repaired files (the ones the index
+        thread had not written yet), then seed the duplicate check with the index's latest ids
+        so a client's retry across the restart is not written twice. A database that is down
+        costs neither the log nor the picks (``calwatch review reindex`` catches up later)."""
+        engine = self.registry.engine
+        try:
+            if logger.repaired:
+                report = reindex_files(engine, [r.path for r in logger.repaired])
+                log.info(
+                    "pick log: indexed %d picks of the repaired file(s), %d were indexed already",
+                    report.inserted,
+                    report.already,
+                )
+            logger.remember(recent_pick_keys(engine, logger.recent_ids))
+        except SQLAlchemyError as exc:
+            log.warning(
+                "pick log: the pick index could not catch up at start (%s); run calwatch "
+                "review reindex once the database is back",
+                str(exc).splitlines()[0],
+            )
 
     def refresh(self) -> None:
         """Reload the calibration sets; start the logger or switch its calibration when they

@@ -300,9 +300,15 @@ def reindex(engine: Engine, directory: str | Path, *, batch_size: int = 500) -> 
     (camera, pick id) elsewhere is a duplicate (listed, not indexed). Unreadable files are listed
     in ``problems`` and skipped.
     """
-    report = ReindexReport()
     d = Path(directory)
-    files = sorted([*d.glob("*.mcap"), *d.glob("*" + ACTIVE_SUFFIX)])
+    return reindex_files(
+        engine, sorted([*d.glob("*.mcap"), *d.glob("*" + ACTIVE_SUFFIX)]), batch_size=batch_size
+    )
+
+
+def reindex_files(engine: Engine, files: Sequence[Path], *, batch_size: int = 500) -> ReindexReport:
+    """:func:`reindex` for the given pick-log ``files`` (e.g. the ones repaired at start-up)."""
+    report = ReindexReport()
     for path in files:
         try:
             entries = list(_entries(path))
@@ -314,6 +320,17 @@ def reindex(engine: Engine, directory: str | Path, *, batch_size: int = 500) -> 
         for i in range(0, len(entries), batch_size):
             _reindex_batch(engine, entries[i : i + batch_size], report)
     return report
+
+
+def recent_pick_keys(engine: Engine, limit: int) -> list[tuple[str, str]]:
+    """(camera, pick id) of the ``limit`` latest picks in the index, oldest first."""
+    query = (
+        select(picks.c.camera, picks.c.pick_id, picks.c.time_ns)
+        .order_by(picks.c.time_ns.desc(), picks.c.id.desc())
+        .limit(limit)
+    )
+    with engine.connect() as conn:
+        return [(r.camera, r.pick_id) for r in reversed(conn.execute(query).all())]
 
 
 def _reindex_batch(engine: Engine, batch: Sequence[PickIndexEntry], report: ReindexReport) -> None:

@@ -215,6 +215,21 @@ class PickLogger:
                 if self._cals.get(pick.camera_serial) is cal:  # no calibration change meanwhile
                     return self._enqueue(resolved)
 
+    def remember(self, keys: Iterable[tuple[str, str]]) -> None:
+        """Treat these (camera, pick id) as logged (oldest first): a daemon restarting seeds
+        them from the pick index, so a client's retry across the restart is a duplicate."""
+        with self._cond:
+            for key in keys:
+                self._recent[key] = None
+                self._recent.move_to_end(key)
+            while len(self._recent) > self._recent_max:
+                self._recent.popitem(last=False)
+
+    @property
+    def recent_ids(self) -> int:
+        """How many (camera, pick id) the duplicate check remembers."""
+        return self._recent_max
+
     def _enqueue(self, resolved: ResolvedPick) -> LogOutcome:
         """Append to the queue (``self._cond`` held) or drop and count."""
         pick = resolved.pick

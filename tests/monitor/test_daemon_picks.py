@@ -263,7 +263,8 @@ def test_both_readers_open_the_file(run: Run) -> None:
 def test_sigkill_under_load_loses_no_acknowledged_pick(tmp_path: Path) -> None:
     """SIGKILL while picks stream in; the restarted daemon repairs the leftover file, and every
     pick acknowledged (202) more than one fsync interval (0.5 s) before the kill is in it,
-    complete."""
+    complete, and in the pick index; a client retrying an acknowledged pick after the restart
+    gets "duplicate", not a second copy."""
     url, cfg = commissioned_db(tmp_path)
     port = free_port()
     path = write_config(tmp_path, url, cfg, port)
@@ -297,6 +298,9 @@ def test_sigkill_under_load_loses_no_acknowledged_pick(tmp_path: Path) -> None:
     picks_dir = tmp_path / "picks"
     assert list(picks_dir.glob("*.mcap.active")), "the kill should leave an unfinished file"
     again = start_daemon(path, port)
+    first = min(acked)
+    retry = post(again, record(0, pick_id=first), None)
+    assert retry.status_code == 200 and retry.json()["duplicate"] is True, retry.text
     assert again.stop() == 0
     out = again.output()
     assert "repaired a file left by an unclean stop" in out, out
@@ -310,6 +314,13 @@ def test_sigkill_under_load_loses_no_acknowledged_pick(tmp_path: Path) -> None:
     must = {pid for pid, t in acked.items() if killed_at - t > 0.5}
     assert len(acked) > 10 and must, len(acked)
     assert must <= stored_ids, sorted(must - stored_ids)[:5]
+    engine = make_engine(url)
+    try:
+        with engine.connect() as conn:
+            indexed = set(conn.execute(select(picks_table.c.pick_id)).scalars())
+    finally:
+        engine.dispose()
+    assert stored_ids <= indexed, sorted(stored_ids - indexed)[:5]  # the repaired file too
 
 
 def test_disabled_pick_log(tmp_path: Path) -> None:
