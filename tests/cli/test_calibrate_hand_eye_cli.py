@@ -269,8 +269,8 @@ def test_register_without_registered_intrinsics_writes_nothing(
     assert snapshot(migrated_url) == before
 
 
-def _solve(he: Path, poses: Path, fmt: str, units: str) -> dict[str, Any]:
-    r = calwatch(
+def _solve_cli(he: Path, poses: Path, fmt: str, units: str) -> Any:
+    return calwatch(
         "calibrate",
         "hand-eye",
         "--setup",
@@ -295,6 +295,10 @@ def _solve(he: Path, poses: Path, fmt: str, units: str) -> dict[str, Any]:
         "--workers",
         "2",
     )
+
+
+def _solve(he: Path, poses: Path, fmt: str, units: str) -> dict[str, Any]:
+    r = _solve_cli(he, poses, fmt, units)
     assert r.code == 0, r.err
     out: dict[str, Any] = json.loads(r.out)
     return out
@@ -324,22 +328,5 @@ def test_a_directory_of_one_pose_per_file_solves_like_the_pose_file(
         assert dt < 1e-6 and dr < 1e-6, (directory, dt, dr)
     # One pose file fewer than images: refused, naming both counts.
     (matrices / "pose_11.txt").unlink()
-    r = calwatch(
-        "calibrate",
-        "hand-eye",
-        "--setup",
-        "eye-in-hand",
-        "--target",
-        CHARUCO,
-        "--images",
-        str(he),
-        "--poses",
-        str(matrices),
-        "--pose-format",
-        "matrix",
-        "--units",
-        "m",
-        "--intrinsics",
-        str(he / "intrinsics.json"),
-    )
+    r = _solve_cli(he, matrices, "matrix", "m")
     assert r.code != 0 and "12 images but 11 pose files in" in r.err, r.err
