@@ -150,10 +150,14 @@ class CalibrationSet:
         """The grasp offset of a pick of ``part`` with ``gripper``: the one registered for that
         part and gripper, else for the part with no gripper named; ``None`` when there is none
         (or no part is named: then :attr:`T_obj_grasp` applies)."""
-        if part is None:
-            return None
-        by_key = {(g.part, g.gripper): g for g in self.grasps}
-        return by_key.get((part, gripper)) or by_key.get((part, None))
+        fallback = None
+        for g in self.grasps if part is not None else ():  # on every log(): no allocation
+            if g.part == part:
+                if g.gripper == gripper:
+                    return g
+                if g.gripper is None:
+                    fallback = g
+        return fallback
 
     @property
     def setup(self) -> Setup:

@@ -164,56 +164,15 @@ def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
 
 def test_millimetres_declared_as_metres_are_refused(sim_sets: Path, tmp_path: Path) -> None:
     he = sim_sets / "he"
-    cam = he / "intrinsics.json"  # the dataset's true intrinsics, as --intrinsics FILE reads
     # The file's header says mm; strip it so the wrong declaration is not caught by the header.
     rows = tmp_path / "poses.csv"
     rows.write_text("\n".join((he / "poses.csv").read_text().splitlines()[1:]) + "\n")
-    r = calwatch(
-        "calibrate",
-        "hand-eye",
-        "--setup",
-        "eye-in-hand",
-        "--target",
-        CHARUCO,
-        "--images",
-        str(he),
-        "--poses",
-        str(rows),
-        "--pose-format",
-        "kuka",
-        "--units",
-        "m",
-        "--intrinsics",
-        str(cam),
-        "--json",
-        "--workers",
-        "2",
-    )
+    r = _solve_cli(he, rows, "kuka", "m")
     assert r.code == 1
     codes = {d["code"]: d for d in json.loads(r.out)["diagnostics"]}
     assert codes["units-mismatch"]["severity"] == "error"
     assert "1000" in codes["units-mismatch"]["message"]
-    r = calwatch(
-        "calibrate",
-        "hand-eye",
-        "--setup",
-        "eye-in-hand",
-        "--target",
-        CHARUCO,
-        "--images",
-        str(he),
-        "--poses",
-        str(rows),
-        "--pose-format",
-        "fanuc",
-        "--units",
-        "mm",
-        "--intrinsics",
-        str(cam),
-        "--json",
-        "--workers",
-        "2",
-    )
+    r = _solve_cli(he, rows, "fanuc", "mm")
     assert r.code == 1
     codes = {d["code"]: d for d in json.loads(r.out)["diagnostics"]}
     assert "rotation-convention-mismatch" in codes
@@ -270,6 +229,7 @@ def test_register_without_registered_intrinsics_writes_nothing(
 
 
 def _solve_cli(he: Path, poses: Path, fmt: str, units: str) -> Any:
+    """calibrate hand-eye on the generated set ``he`` with its true intrinsics.json."""
     return calwatch(
         "calibrate",
         "hand-eye",

@@ -117,7 +117,8 @@ def estimate_view_sigmas(
     of freedom.
 
     Weighting each view by its own noise is what makes the refinement efficient when views
-    differ (measured on rendered data: 15-20 % less X error than one pooled sigma,
+    differ (rendered virtual cell, 30 seeds, low robot noise: eye-in-hand X translation error
+    18 % lower than with one pooled sigma, eye-to-hand 5 %, rotation 13-14 % lower in both;
     ``bench_handeye_rendered``)."""
     P_cam = transform_points(B, corners.P_target, corners.view)
     r2 = np.sum((project(camera.K, camera.dist, P_cam) - corners.uv) ** 2, axis=1)
