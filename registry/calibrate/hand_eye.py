@@ -35,7 +35,8 @@ from registry.core.poses import PoseFormat, Units, pose_from_T
 from registry.core.targets import TargetSpec, parse_target_spec
 from registry.errors import InvalidInput
 from registry.io.images import list_images, read_grey
-from registry.io.poses import parse_pose_rows, parse_pose_text, read_pose_dir
+from registry.io.pose_pairing import order_for_dir, order_for_table
+from registry.io.poses import poses_of_table, read_pose_dir, read_pose_table
 from registry.io.ros_industrial import read_ros_industrial_dataset
 
 __all__ = [
@@ -90,26 +91,26 @@ def inputs_from_files(
     camera: CameraModel,
 ) -> HandEyeInputs:
     """Images (natural order) paired one-to-one with the rows of a pose file, or with the files
-    of a pose directory (one pose per file, natural order)."""
+    of a pose directory (one pose per file): by image name or index where the poses carry one,
+    else in order (see :mod:`registry.io.pose_pairing`)."""
     files = list_images(images)
     stated = fmt.units_or(units)
     pose_files: tuple[Path, ...] = (poses_file,)
     if poses_file.is_dir():
         poses, rows, found = read_pose_dir(poses_file, fmt, stated)
         pose_files = tuple(found)
+        order = order_for_dir(poses_file, found, files)
     else:
         try:
             text = poses_file.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise InvalidInput(f"cannot read pose file {poses_file}: {exc}") from exc
-        poses = parse_pose_text(text, fmt, stated, source=str(poses_file))
-        rows = [row for _, row in parse_pose_rows(text, fmt, stated, source=str(poses_file))]
-    if len(poses) != len(files):
-        what = "pose files in" if poses_file.is_dir() else "poses in"
-        raise InvalidInput(
-            f"{len(files)} images but {len(poses)} {what} {poses_file}: expected one pose per "
-            "image, in the images' natural order"
-        )
+        table = read_pose_table(text, fmt, stated, source=str(poses_file))
+        poses = poses_of_table(table, fmt, stated)
+        rows = [list(r.values) for r in table.rows]
+        order = order_for_table(table, files)
+    poses = [poses[k] for k in order]
+    rows = [rows[k] for k in order]
     return HandEyeInputs(
         setup,
         tuple(files),

@@ -20,7 +20,6 @@ order (``pose_2`` before ``pose_10``).
 from __future__ import annotations
 
 import json
-import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -36,18 +35,18 @@ from registry.core.poses import (
 )
 from registry.errors import InvalidPoseFormat
 from registry.io.images import natural_key
+from registry.io.pose_table import KeyKind, PoseRow, PoseTable, check_header, parse_pose_table
 
 __all__ = [
     "column_names",
     "format_pose_text",
     "parse_pose_rows",
     "parse_pose_text",
+    "poses_of_table",
     "read_pose_dir",
     "read_pose_file",
+    "read_pose_table",
 ]
-
-_HEADER = re.compile(r"#\s*calwatch poses:\s*format=(\S+)\s+units=(\S+)")
-_SPLIT = re.compile(r"[,\s;]+")
 
 
 def column_names(fmt: PoseFormat) -> list[str]:
@@ -74,66 +73,57 @@ def column_names(fmt: PoseFormat) -> list[str]:
     return ["x", "y", "z", *rot]
 
 
-def _is_number(token: str) -> bool:
-    try:
-        float(token)
-    except ValueError:
-        return False
-    return True
+def read_pose_table(
+    text: str, fmt: PoseFormat, units: Units | str | None = None, *, source: str = "<text>"
+) -> PoseTable:
+    """The pose table of ``text`` (see :mod:`registry.io.pose_table`; JSON rows have no key),
+    after checking any header against the stated ``fmt`` and ``units``. Values are not
+    interpreted."""
+    stated = fmt.units_or(units)
+    stripped = text.lstrip("\ufeff").lstrip()
+    if stripped.startswith(("{", "[")):
+        rows = _json_rows(stripped, fmt, stated, source)
+        return PoseTable(
+            source, KeyKind.NONE, None, tuple(PoseRow(0, None, tuple(r)) for r in rows)
+        )
+    return parse_pose_table(text, fmt, stated, column_names(fmt), source=source)
 
 
 def parse_pose_rows(
     text: str, fmt: PoseFormat, units: Units | str | None = None, *, source: str = "<text>"
 ) -> list[tuple[int, list[float]]]:
-    """The raw pose rows of ``text`` with their line numbers (1-based; 0 for JSON rows), after
-    checking any header against the stated ``fmt`` and ``units``. Values are not interpreted."""
+    """The raw pose rows of ``text`` with their line numbers (1-based; 0 for JSON rows), in file
+    order, after checking any header against the stated ``fmt`` and ``units``."""
+    table = read_pose_table(text, fmt, units, source=source)
+    return [(r.line, list(r.values)) for r in table.rows]
+
+
+def poses_of_table(
+    table: PoseTable, fmt: PoseFormat, units: Units | str | None = None
+) -> list[NDArray[np.float64]]:
+    """``T_base_flange`` (4x4, metres) per row of ``table``; errors name the source and line."""
     stated = fmt.units_or(units)
-    stripped = text.lstrip()
-    if stripped.startswith(("{", "[")):
-        return [(0, row) for row in _json_rows(stripped, fmt, stated, source)]
-    rows: list[tuple[int, list[float]]] = []
-    names_seen = False
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        header = _HEADER.match(raw.strip())
-        if header:
-            _check_header(header.group(1), header.group(2), fmt, stated, source)
-            continue
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
-        tokens = [t for t in _SPLIT.split(line) if t]
-        if not rows and not names_seen and not any(_is_number(t) for t in tokens):
-            names_seen = True
-            continue  # one line of column names
-        if not all(_is_number(t) for t in tokens):
-            raise InvalidPoseFormat(f"{source}:{lineno}: not a row of numbers: {line!r}")
-        rows.append((lineno, [float(t) for t in tokens]))
-    if not rows:
-        raise InvalidPoseFormat(f"{source}: no pose rows found")
-    return rows
+    poses = []
+    for index, row in enumerate(table.rows):
+        try:
+            poses.append(T_from_pose(list(row.values), fmt, stated))
+        except InvalidPoseFormat as exc:
+            where = f"{table.source}:{row.line}" if row.line else f"{table.source}: pose {index}"
+            hint = ""
+            if table.key_kind is KeyKind.NONE and len(row.values) == fmt.n_values + 1:
+                hint = (
+                    "; a first column of indices or timestamps needs a header line naming it "
+                    f"(e.g. index,{','.join(column_names(fmt))})"
+                )
+            raise InvalidPoseFormat(f"{where}: {exc}{hint}") from exc
+    return poses
 
 
 def parse_pose_text(
     text: str, fmt: PoseFormat, units: Units | str | None = None, *, source: str = "<text>"
 ) -> list[NDArray[np.float64]]:
-    """``T_base_flange`` (4x4, metres) per pose row of ``text``; errors name ``source`` and line."""
-    stated = fmt.units_or(units)
-    poses = []
-    for index, (lineno, row) in enumerate(parse_pose_rows(text, fmt, stated, source=source)):
-        try:
-            poses.append(T_from_pose(row, fmt, stated))
-        except InvalidPoseFormat as exc:
-            where = f"{source}:{lineno}" if lineno else f"{source}: pose {index}"
-            raise InvalidPoseFormat(f"{where}: {exc}") from exc
-    return poses
-
-
-def _check_header(name: str, units: str, fmt: PoseFormat, stated: Units, source: str) -> None:
-    if PoseFormat.from_name(name) != fmt or units != stated.value:
-        raise InvalidPoseFormat(
-            f"{source}: file says format={name} units={units}, but it is being read as "
-            f"format={fmt.name} units={stated.value}; state the format the file was written in"
-        )
+    """``T_base_flange`` (4x4, metres) per pose row of ``text``, in file order."""
+    return poses_of_table(read_pose_table(text, fmt, units, source=source), fmt, units)
 
 
 def _json_rows(text: str, fmt: PoseFormat, stated: Units, source: str) -> list[list[float]]:
@@ -143,7 +133,7 @@ def _json_rows(text: str, fmt: PoseFormat, stated: Units, source: str) -> list[l
         raise InvalidPoseFormat(f"{source}: malformed JSON ({exc})") from exc
     if isinstance(data, dict):
         if "format" in data and "units" in data:
-            _check_header(str(data["format"]), str(data["units"]), fmt, stated, source)
+            check_header(str(data["format"]), str(data["units"]), fmt, stated, source)
         data = data.get("poses")
     if not isinstance(data, list) or not data:
         raise InvalidPoseFormat(f"{source}: expected a non-empty list of pose rows under 'poses'")
@@ -179,7 +169,7 @@ def _one_pose_row(text: str, fmt: PoseFormat, stated: Units, source: str) -> lis
             raise InvalidPoseFormat(f"{source}: malformed JSON ({exc})") from exc
         if isinstance(data, dict):
             if "format" in data and "units" in data:
-                _check_header(str(data["format"]), str(data["units"]), fmt, stated, source)
+                check_header(str(data["format"]), str(data["units"]), fmt, stated, source)
             data = data.get("pose")
         values = np.asarray(data, dtype=object).ravel().tolist() if isinstance(data, list) else []
         if not values or not all(
