@@ -11,7 +11,7 @@ import click
 from cli.context import CliContext
 from cli.hand_eye_cmd import hand_eye
 from cli.render import json_option, table
-from cli.solved import finish, register_solved, solve_options
+from cli.solved import cache_report, detection_cache, finish, register_solved, solve_options
 from registry.calibrate.intrinsics import IntrinsicsRun, intrinsics_artefact, run_intrinsics
 from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
@@ -124,6 +124,7 @@ def intrinsics(
     keep_outliers: bool,
     corner_refinement: str,
     workers: int | None,
+    no_detection_cache: bool,
     do_register: bool,
     no_activate: bool,
     force: bool,
@@ -134,6 +135,7 @@ def intrinsics(
     """Calibrate camera intrinsics from images of a target."""
     spec = parse_target_spec(target_text)
     files = list_images(images)
+    cache = detection_cache(obj, no_detection_cache)
     with _progress(len(files), "detecting", as_json) as bar:
         run = run_intrinsics(
             files,
@@ -144,8 +146,10 @@ def intrinsics(
             refinement=CornerRefinement(corner_refinement),
             workers=workers,
             on_progress=bar.update,
+            cache=cache,
         )
     out = _intrinsics_json(run)
+    cache_report(cache, out, as_json)
     errors = [d for d in run.diagnostics if d["severity"] == "error"]
     refused = None
     if report_path is not None:

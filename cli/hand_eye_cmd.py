@@ -11,7 +11,7 @@ import click
 from cli.context import CliContext
 from cli.registry_opts import open_registry
 from cli.render import json_option, table
-from cli.solved import finish, register_solved, solve_options
+from cli.solved import cache_report, detection_cache, finish, register_solved, solve_options
 from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
 from registry.calibrate.hand_eye import (
     HandEyeInputs,
@@ -144,6 +144,7 @@ def hand_eye(
     cell: str,
     corner_refinement: str,
     workers: int | None,
+    no_detection_cache: bool,
     do_register: bool,
     no_activate: bool,
     force: bool,
@@ -202,6 +203,7 @@ def hand_eye(
             "--intrinsics active or a version number"
         )
     noise = RobotNoise(robot_noise_mm, robot_noise_deg)
+    cache = detection_cache(obj, no_detection_cache)
     with click.progressbar(
         length=len(inputs.images), label="detecting", file=sys.stderr, hidden=as_json
     ) as bar:
@@ -211,9 +213,11 @@ def hand_eye(
             workers=workers,
             refinement=CornerRefinement(corner_refinement),
             on_progress=bar.update,
+            cache=cache,
         )
     r = run.result
     out: dict[str, Any] = {**r.to_dict(), "dataset_hash": run.dataset_hash}
+    cache_report(cache, out, as_json)
     if report_path is not None:
         report = HtmlReport(f"calwatch hand-eye: camera {camera or '-'}, lens {lens or '-'}")
         report.paragraph(f"Target {inputs.spec.to_string()}; dataset {run.dataset_hash}", "meta")

@@ -13,9 +13,11 @@ from cli.registry_opts import open_registry
 from cli.render import emit, short_hash
 from registry.artefacts import Artefact
 from registry.core.detect import CornerRefinement
+from registry.detection_cache import DetectionCache
 from registry.errors import AcceptanceGateFailed, CalibrationRefused
+from registry.settings import load_registry_settings, resolve_data_dir
 
-__all__ = ["finish", "register_solved", "solve_options"]
+__all__ = ["cache_report", "detection_cache", "finish", "register_solved", "solve_options"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -36,6 +38,12 @@ def solve_options(fn: F) -> F:
             ),
             click.option(
                 "--workers", type=int, default=None, help="Detection threads (default: cores)."
+            ),
+            click.option(
+                "--no-detection-cache",
+                is_flag=True,
+                help="Detect every image again instead of reusing the detections cached under "
+                "the data directory (by image content, target, refinement and detector version).",
             ),
             click.option(
                 "--register", "do_register", is_flag=True, help="Store the result in the registry."
@@ -60,6 +68,32 @@ def solve_options(fn: F) -> F:
     ):
         fn = opt(fn)
     return fn
+
+
+def detection_cache(obj: CliContext, disabled: bool) -> DetectionCache | None:
+    """The detection cache under the data directory (``None`` with ``--no-detection-cache``)."""
+    if disabled:
+        return None
+    settings = load_registry_settings(obj.config_path)
+    return DetectionCache(resolve_data_dir(settings) / "detections")
+
+
+def cache_report(cache: DetectionCache | None, out: dict[str, Any], quiet: bool) -> None:
+    """Say how many detections were reused: in ``out`` (JSON) and, unless ``quiet``, on stderr."""
+    if cache is None:
+        return
+    total = cache.hits + cache.misses + cache.rejected
+    out["detection_cache"] = {
+        "directory": str(cache.directory),
+        "reused": cache.hits,
+        "detected": cache.misses + cache.rejected,
+        "untrusted_entries": cache.rejected,
+    }
+    if not quiet:
+        click.echo(
+            f"detections: {cache.hits} of {total} images reused from {cache.directory}",
+            err=True,
+        )
 
 
 def register_solved(

@@ -15,8 +15,9 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from registry.core.detect import CornerRefinement, Detection, detect_target
+from registry.core.detect import CornerRefinement, Detection, default_min_corners, detect_target
 from registry.core.targets import TargetSpec, parse_target_spec
+from registry.detection_cache import CachedDetection, DetectionCache, file_sha256
 from registry.errors import InvalidInput
 from registry.io.images import read_grey
 
@@ -34,8 +35,22 @@ class ImageDetection:
 
 
 def _detect_one(
-    path: Path, spec_text: str, min_corners: int | None, refinement: CornerRefinement
+    path: Path,
+    spec_text: str,
+    min_corners: int,
+    refinement: CornerRefinement,
+    cache: DetectionCache | None,
 ) -> ImageDetection:
+    digest = None
+    if cache is not None:
+        try:
+            digest = file_sha256(path)
+        except OSError:
+            digest = None  # read_grey below says what is wrong with the file
+        else:
+            hit = cache.get(digest, spec_text, refinement, min_corners)
+            if hit is not None:
+                return ImageDetection(path, hit.detection, hit.image_size)
     try:
         img = read_grey(path)
     except InvalidInput as exc:
@@ -43,7 +58,10 @@ def _detect_one(
     det = detect_target(
         img, parse_target_spec(spec_text), min_corners=min_corners, refinement=refinement
     )
-    return ImageDetection(path, det, (img.shape[1], img.shape[0]))
+    size = (img.shape[1], img.shape[0])
+    if cache is not None and digest is not None:
+        cache.put(digest, spec_text, refinement, min_corners, CachedDetection(det, size))
+    return ImageDetection(path, det, size)
 
 
 def detect_images(
@@ -54,23 +72,27 @@ def detect_images(
     min_corners: int | None = None,
     refinement: CornerRefinement = CornerRefinement.OPENCV,
     on_progress: Callable[[int], None] | None = None,
+    cache: DetectionCache | None = None,
 ) -> list[ImageDetection]:
     """Detect ``spec`` in every file of ``paths``; results in the order of ``paths``.
 
     ``workers`` defaults to the number of cores; 1 runs in the calling thread (no pool).
     ``on_progress(n)`` is called with the number of files finished since the last call.
+    With ``cache``, an image already detected with the same spec, refinement and detector is
+    not detected again (:mod:`registry.detection_cache`).
     """
     n_workers = workers or os.cpu_count() or 1
     text = spec.to_string()
+    mc = default_min_corners(spec) if min_corners is None else int(min_corners)
     if n_workers == 1 or len(paths) == 1:
         out = []
         for p in paths:
-            out.append(_detect_one(p, text, min_corners, refinement))
+            out.append(_detect_one(p, text, mc, refinement, cache))
             if on_progress:
                 on_progress(1)
         return out
     with ThreadPoolExecutor(max_workers=n_workers, thread_name_prefix="detect") as pool:
-        futures = [pool.submit(_detect_one, p, text, min_corners, refinement) for p in paths]
+        futures = [pool.submit(_detect_one, p, text, mc, refinement, cache) for p in paths]
         results = []
         for f in futures:
             results.append(f.result())

@@ -33,6 +33,7 @@ __all__ = [
     "RegistrySettings",
     "load_registry_settings",
     "load_section",
+    "resolve_data_dir",
     "resolve_db",
 ]
 
@@ -129,14 +130,20 @@ def resolve_db(
     data_dir is ``CALWATCH_DATA_DIR``, else ``[registry] data_dir``, else
     ``$XDG_DATA_HOME/calwatch`` (``~/.local/share/calwatch``).
     """
-    env = os.environ if env is None else env
     if db_url:
         return DbTarget(db_url, embedded_default=False)
     if settings.db_url:
         return DbTarget(settings.db_url, embedded_default=False)
+    path = resolve_data_dir(settings, env) / "calwatch.db"
+    return DbTarget(f"sqlite:///{path}", embedded_default=True)
+
+
+def resolve_data_dir(settings: RegistrySettings, env: Mapping[str, str] | None = None) -> Path:
+    """``CALWATCH_DATA_DIR``, else ``[registry] data_dir``, else ``$XDG_DATA_HOME/calwatch``
+    (``~/.local/share/calwatch``), absolute."""
+    env = os.environ if env is None else env
     data_dir: Any = env.get("CALWATCH_DATA_DIR") or settings.data_dir
     if not data_dir:
         xdg = env.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
         data_dir = Path(xdg) / "calwatch"
-    path = Path(data_dir).expanduser().resolve() / "calwatch.db"
-    return DbTarget(f"sqlite:///{path}", embedded_default=True)
+    return Path(data_dir).expanduser().resolve()

@@ -33,6 +33,7 @@ from registry.core.handeye import (
 )
 from registry.core.poses import PoseFormat, Units, pose_from_T
 from registry.core.targets import TargetSpec, parse_target_spec
+from registry.detection_cache import DetectionCache
 from registry.errors import InvalidInput
 from registry.io.images import list_images, read_grey
 from registry.io.pose_pairing import order_for_dir, order_for_table
@@ -155,10 +156,16 @@ def run_hand_eye(
     workers: int | None = None,
     refinement: CornerRefinement = CornerRefinement.OPENCV,
     on_progress: Callable[[int], None] | None = None,
+    cache: DetectionCache | None = None,
 ) -> HandEyeRun:
     """Detect the target in every image, estimate each view's pose, and solve X."""
     found = detect_images(
-        inputs.images, inputs.spec, workers=workers, refinement=refinement, on_progress=on_progress
+        inputs.images,
+        inputs.spec,
+        workers=workers,
+        refinement=refinement,
+        on_progress=on_progress,
+        cache=cache,
     )
     size = inputs.camera.image_size
     observations: list[ViewObservation | None] = []

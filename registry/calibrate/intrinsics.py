@@ -19,6 +19,7 @@ from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
 from registry.core.intrinsics import IntrinsicsSolution, ViewPoints, solve_intrinsics
 from registry.core.targets import TargetSpec
+from registry.detection_cache import DetectionCache
 from registry.errors import CalibrationError
 
 __all__ = ["IntrinsicsRun", "intrinsics_artefact", "run_intrinsics"]
@@ -49,10 +50,11 @@ def run_intrinsics(
     workers: int | None = None,
     refinement: CornerRefinement = CornerRefinement.OPENCV,
     on_progress: Callable[[int], None] | None = None,
+    cache: DetectionCache | None = None,
 ) -> IntrinsicsRun:
     """Detect ``spec`` in ``images`` (in parallel), calibrate, and collect the diagnostics."""
     found = detect_images(
-        images, spec, workers=workers, refinement=refinement, on_progress=on_progress
+        images, spec, workers=workers, refinement=refinement, on_progress=on_progress, cache=cache
     )
     diagnostics: list[dict[str, str]] = []
     sizes = {d.image_size for d in found if d.image_size is not None}
