@@ -9,7 +9,7 @@ from typing import Any
 import click
 
 from cli.context import CliContext
-from cli.registry_opts import open_registry
+from cli.registry_opts import db_target, open_registry, sqlite_path
 from cli.render import json_option, table
 from cli.solved import cache_report, detection_cache, finish, register_solved, solve_options
 from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
@@ -26,30 +26,62 @@ from registry.core.detect import CornerRefinement
 from registry.core.handeye import RobotNoise, Setup
 from registry.core.poses import PoseFormat
 from registry.core.targets import parse_target_spec
-from registry.errors import InvalidInput
+from registry.errors import InvalidInput, StreamNotFound
 from registry.io.intrinsics_file import camera_model_from_payload, load_intrinsics_file
 from registry.report.hand_eye import METHOD_HEADER, add_hand_eye_section, method_rows
 from registry.report.html import HtmlReport
-from registry.store import Registry
 
 __all__ = ["hand_eye"]
 
 
+def _no_intrinsics(camera: str, lens: str) -> InvalidInput:
+    return InvalidInput(
+        f"no intrinsics for camera {camera} lens {lens}: run `calwatch calibrate intrinsics "
+        f"--camera {camera} --lens {lens} --target SPEC --images DIR --register`, or pass "
+        "`--intrinsics FILE`"
+    )
+
+
 def _registered_intrinsics(
-    reg: Registry, camera: str, lens: str, which: str
+    obj: CliContext, camera: str, lens: str, which: str
 ) -> tuple[CameraModel, int]:
+    """The registered intrinsics (``active`` or a version) for ``camera``/``lens``; a fresh
+    machine (no embedded registry yet) or a camera without intrinsics gets the same advice."""
+    target, _ = db_target(obj)
+    path = sqlite_path(target.url)
+    if target.embedded_default and path is not None and not path.exists():
+        raise _no_intrinsics(camera, lens)
     key = StreamKey(kind=ArtefactKind.INTRINSICS, camera=camera, lens=lens)
-    if which == "active":
-        v = reg.active(key)
-        if v is None:
-            raise InvalidInput(
-                f"no active intrinsics for camera {camera} lens {lens}: register them first "
-                "(calwatch calibrate intrinsics --register) or pass --intrinsics FILE"
-            )
-    else:
-        v = reg.get(key, int(which))
+    with open_registry(obj) as reg:
+        try:
+            v = reg.active(key) if which == "active" else reg.get(key, int(which))
+        except StreamNotFound:
+            raise _no_intrinsics(camera, lens) from None
+    if v is None:
+        raise InvalidInput(
+            f"no active intrinsics for camera {camera} lens {lens} (versions exist, none is "
+            "active): `calwatch activate intrinsics ...`, pass `--intrinsics VERSION`, or "
+            "`--intrinsics FILE`"
+        )
     assert isinstance(v.artefact.payload, IntrinsicsPayload)
     return camera_model_from_payload(v.artefact.payload), v.version
+
+
+def _missing(names: list[str]) -> str:
+    """``--a``, ``--a and --b``, ``--a, --b and --c``."""
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}"
+
+
+def _check_file_options(*values: object) -> None:
+    """Without --dataset, the five options that say what to solve from are all needed."""
+    names = ("--setup", "--target", "--images", "--poses", "--pose-format")
+    missing = [n for n, v in zip(names, values, strict=True) if v is None]
+    if missing:
+        word = "option" if len(missing) == 1 else "options"
+        raise click.UsageError(
+            f"missing {word} {_missing(missing)}: without --dataset, calibrate hand-eye needs "
+            "--setup, --target, --images, --poses and --pose-format"
+        )
 
 
 def _text(run: HandEyeRun) -> str:
@@ -92,13 +124,20 @@ def _text(run: HandEyeRun) -> str:
     type=click.Path(exists=True, path_type=Path),
     default=None,
     help="Robot poses T_base_flange: a file with one row per image, or a directory with one "
-    "file per image (e.g. a 4x4 matrix each), in natural order.",
+    "file per image (e.g. a 4x4 matrix each). Rows pair with images by the file's image-name "
+    "column (header image/file/name, or a first column of names), by an index column (the "
+    "number in each image's name), else in order (also with a timestamp column); pose files "
+    "by their names (000.txt for 000.png), else in natural order. What does not pair is "
+    "refused, named.",
 )
 @click.option(
     "--pose-format",
     default=None,
-    help="matrix, franka, xyz-quat-wxyz, xyz-quat-xyzw, xyz-rotvec, "
-    "xyz-euler-<ORDER>-<intrinsic|extrinsic>-<deg|rad>, ur, kuka, abb, fanuc.",
+    help="How a pose row is written (stated, never guessed): matrix = 16 numbers, the 4x4 "
+    "T_base_flange row-major (r11 r12 r13 tx r21 r22 r23 ty r31 r32 r33 tz 0 0 0 1), or its "
+    "first 12 (3x4 [R|t]); franka = 16 column-major (O_T_EE); xyz-quat-wxyz, xyz-quat-xyzw, "
+    "xyz-rotvec, xyz-euler-<ORDER>-<intrinsic|extrinsic>-<deg|rad>; presets ur (m, rotvec), "
+    "kuka (mm, A B C deg), abb (mm, q wxyz), fanuc (mm, W P R deg).",
 )
 @click.option(
     "--units",
@@ -157,14 +196,18 @@ def hand_eye(
         raise InvalidInput("--register needs --camera and --lens")
     if force and not (reason and reason.strip()):
         raise InvalidInput("--force needs a --reason saying why the diagnostics are overridden")
+    if dataset is None:
+        _check_file_options(setup, target_text, images, poses_file, pose_format)
     intr_version: int | None = None
     camera_model: CameraModel | None = None
     src = intrinsics_src or (None if dataset else "active")
     if src is not None and (src == "active" or src.isdigit()):
         if not (camera and lens):
-            raise InvalidInput(f"--intrinsics {src} needs --camera and --lens")
-        with open_registry(obj) as reg:
-            camera_model, intr_version = _registered_intrinsics(reg, camera, lens, src)
+            raise click.UsageError(
+                "the target is detected with the camera's intrinsics: pass --camera and --lens "
+                "to use the registered ones, or --intrinsics FILE"
+            )
+        camera_model, intr_version = _registered_intrinsics(obj, camera, lens, src)
     elif src is not None:
         camera_model = load_intrinsics_file(Path(src))
     inputs: HandEyeInputs
@@ -173,19 +216,6 @@ def hand_eye(
         if camera_model is not None:
             inputs = HandEyeInputs(**{**inputs.__dict__, "camera": camera_model})
     else:
-        missing = [
-            n
-            for n, v in (
-                ("--setup", setup),
-                ("--target", target_text),
-                ("--images", images),
-                ("--poses", poses_file),
-                ("--pose-format", pose_format),
-            )
-            if v is None
-        ]
-        if missing:
-            raise InvalidInput(f"without --dataset, {', '.join(missing)} are required")
         assert camera_model is not None and poses_file is not None and images is not None
         assert setup is not None
         inputs = inputs_from_files(

@@ -32,9 +32,12 @@ def solve_options(fn: F) -> F:
                 type=click.Choice([r.value for r in CornerRefinement]),
                 default=CornerRefinement.OPENCV.value,
                 show_default=True,
-                help="opencv: OpenCV's cornerSubPix pipeline (reproduces published "
-                "calibrations); calwatch: saddle refinement, less corner noise but a 1e-4 "
-                "scale bias (see README).",
+                help="opencv (default; choose it for hand-eye and to reproduce published "
+                "calibrations): OpenCV's cornerSubPix pipeline, no board-scale bias on X. "
+                "calwatch (choose it for ChArUco intrinsics when the focal length matters most): "
+                "saddle refinement, lower corner noise (0.024 vs 0.037 px) and a third of the "
+                "focal-length error, but it shrinks each board's image by ~1e-4, which doubles "
+                "X's translation error (see README).",
             ),
             click.option(
                 "--workers", type=int, default=None, help="Detection threads (default: cores)."

@@ -19,6 +19,7 @@ from registry.artefacts import (
 )
 from registry.batch_detect import ImageDetection, detect_images
 from registry.calibrate.dataset import dataset_hash
+from registry.calibrate.target_search import check_target_found
 from registry.core.camera import CameraModel
 from registry.core.detect import CornerRefinement
 from registry.core.frames import FramedTransform
@@ -167,6 +168,7 @@ def run_hand_eye(
         on_progress=on_progress,
         cache=cache,
     )
+    check_target_found(found, inputs.spec)
     size = inputs.camera.image_size
     observations: list[ViewObservation | None] = []
     for d in found:

@@ -15,6 +15,7 @@ from registry.artefacts import (
 )
 from registry.batch_detect import ImageDetection, detect_images
 from registry.calibrate.dataset import dataset_hash
+from registry.calibrate.target_search import check_target_found
 from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
 from registry.core.intrinsics import IntrinsicsSolution, ViewPoints, solve_intrinsics
@@ -64,6 +65,7 @@ def run_intrinsics(
         )
     if not sizes:
         raise CalibrationError(f"none of the {len(images)} images could be read")
+    check_target_found(found, spec)
     views = []
     for d in found:
         name = d.path.name

@@ -19,6 +19,12 @@ from tests.registry.dbs import snapshot
 CHARUCO = "charuco:5x7:0.04:0.02:DICT_6X6_250"
 
 
+@pytest.fixture(autouse=True)
+def _own_data_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The detection cache lives in the data directory: never the user's, never shared."""
+    monkeypatch.setenv("CALWATCH_DATA_DIR", str(tmp_path / "data"))
+
+
 @pytest.fixture(scope="module")
 def sim_sets(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("sim")

@@ -3,12 +3,20 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from registry.artefacts import ArtefactKind, StreamKey
 from registry.store import Registry
 from tests.cli.helpers import calwatch
 from tests.registry.dbs import snapshot
 
 CHESS = "opencv_samples_chessboard_9x6"
+
+
+@pytest.fixture(autouse=True)
+def _own_data_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The detection cache lives in the data directory: never the user's, never shared."""
+    monkeypatch.setenv("CALWATCH_DATA_DIR", str(tmp_path / "data"))
 
 
 def test_calibrate_register_and_report_on_real_images(
