@@ -1,9 +1,9 @@
 """Pose tables as recording tools write them: pose rows, optionally keyed by image, index or time.
 
-A table is CSV (``,`` ``;`` or tab) or whitespace separated, ``#`` starts a comment, CRLF and a
-UTF-8 byte-order mark are fine, fields may be quoted. Its columns, by the header line where
-there is one (a commented header such as TUM's ``# timestamp tx ty tz qx qy qz qw`` counts when
-it names every column):
+A table is CSV (``,``, tab, or ``;`` with decimal points or commas) or whitespace separated,
+``#`` starts a comment, CRLF and a UTF-8 byte-order mark are fine, fields may be quoted. Its
+columns, by the header line where there is one (a commented header such as TUM's
+``# timestamp tx ty tz qx qy qz qw`` counts when it names every column):
 
 - a **key column** that says which image a row belongs to: an image name (header ``image``,
   ``file``, ``filename``, ``name``, ``path``...; or a first column of non-numbers), an index
@@ -100,8 +100,11 @@ def _norm(name: str) -> tuple[str, str | None]:
     return _ALIASES.get(text, text), None
 
 
+_DECIMAL_COMMA = re.compile(r"^[+-]?\d*,\d+(?:[eE][+-]?\d+)?$")
+
+
 def _delimiter(line: str) -> str | None:
-    for d in (",", ";", "\t"):
+    for d in (";", ",", "\t"):  # ';' first: its files write decimal commas
         if d in line:
             return d
     return None  # whitespace
@@ -116,6 +119,8 @@ def _fields(line: str, delimiter: str | None) -> list[str]:
     else:
         (row,) = csv.reader([line], delimiter=delimiter, skipinitialspace=True)
         out = [f.strip() for f in row]
+        if delimiter == ";":  # a spreadsheet in a locale that writes 512,3 for 512.3
+            out = [f.replace(",", ".") if _DECIMAL_COMMA.match(f) else f for f in out]
     while out and out[-1] == "":  # spreadsheet exports end rows with a delimiter
         out.pop()
     return out

@@ -78,12 +78,13 @@ def test_an_image_column_pairs_rows_by_name_whatever_their_order(tmp_path: Path)
 
 def test_extra_columns_are_ignored_when_the_header_names_the_pose_columns(tmp_path: Path) -> None:
     """A logger that writes a timestamp, the joints and units in the header; ';' separated with
-    a UTF-8 byte-order mark (a European spreadsheet)."""
+    decimal commas and a UTF-8 byte-order mark (a European spreadsheet)."""
     images = _images(tmp_path / "imgs", ["a.png", "b.png"])
     T = _poses(2)
     lines = ["\ufefffile;stamp;j1;X [mm];Y [mm];Z [mm];A [deg];B [deg];C [deg];status"]
     for name, pose in (("b.png", T[1]), ("a.png", T[0])):
-        lines.append(f"{name};17000;0.5;{_kuka(pose).replace(',', ';')};ok")
+        values = ";".join(repr(v).replace(".", ",") for v in pose_from_T(pose, KUKA, Units.MM))
+        lines.append(f"{name};17000;0,5;{values};ok")  # decimal commas
     path = tmp_path / "poses.csv"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     _assert_same(_inputs(images, path), T)
