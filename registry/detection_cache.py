@@ -88,6 +88,7 @@ class DetectionCache:
         self.misses = 0
         self.rejected = 0
         self._lock = threading.Lock()
+        self._write_failed = False
 
     def _fields(
         self, image_sha: str, spec: str, refinement: CornerRefinement, min_corners: int
@@ -168,7 +169,10 @@ class DetectionCache:
                 Path(tmp).unlink(missing_ok=True)
                 raise
         except OSError as exc:
-            log.warning("cannot write detection cache entry %s (%s): not cached", path, exc)
+            with self._lock:
+                first, self._write_failed = not self._write_failed, True
+            if first:  # once per run: the cause is the same for every image
+                log.warning("cannot write detection cache entry %s (%s): not cached", path, exc)
 
 
 def _decode(raw: bytes, fields: dict[str, Any]) -> CachedDetection:

@@ -117,14 +117,16 @@ def test_a_damaged_entry_is_recomputed_and_rewritten(
 
 
 def test_a_cache_that_cannot_be_written_costs_speed_not_the_result(
-    images: list[Path], tmp_path: Path
+    images: list[Path], tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     blocker = tmp_path / "cache"
     blocker.write_text("a file where the cache folder should be")
     cache = DetectionCache(blocker)
-    out = detect_images(images[:1], SPEC, workers=1, cache=cache)
-    assert out[0].detection is not None and out[0].detection.n == 54
-    assert cache.misses == 1
+    out = detect_images(images, SPEC, workers=1, cache=cache)
+    assert all(d.detection is not None and d.detection.n == 54 for d in out)
+    assert cache.misses == 2
+    warned = [r for r in caplog.records if "cannot write detection cache" in r.getMessage()]
+    assert len(warned) == 1  # said once, not once per image
 
 
 def test_unreadable_images_are_reported_and_not_cached(tmp_path: Path) -> None:
