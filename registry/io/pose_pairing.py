@@ -174,13 +174,17 @@ def _index(source: str, key: str) -> int:
 def pair_in_order(
     source: str, n_poses: int, images: Sequence[Path], what: str = "poses in"
 ) -> list[int]:
-    """The i-th pose for the i-th image; counts must agree (the surplus is named)."""
+    """The i-th pose for the i-th image; counts must agree. In order, which image lacks a pose
+    cannot be told: the error says how to pair by name instead."""
     if n_poses != len(images):
-        lonely = [p.name for p in images[n_poses:]]
+        how = (
+            "name each pose file after its image (000.txt for 000.png)"
+            if what == "pose files in"
+            else "add a column naming each row's image (image,x,y,z,...)"
+        )
         raise InvalidPoseFormat(
             f"{len(images)} images but {n_poses} {what} {source}: expected one pose per image, "
-            "in the images' natural order"
-            + (f" (images left without a pose: {_names(lonely)})" if lonely else "")
+            f"in the images' natural order; to find which is missing, {how} and they pair by name"
         )
     return list(range(n_poses))
 

@@ -195,3 +195,12 @@ def test_the_key_column_is_kept_with_each_row() -> None:
     table = read_pose_table('"a b.png" 1 2 3 4 5 6\n', KUKA, "mm", source="t")
     assert table.key_kind.value == "name" and table.rows[0].key == "a b.png"
     assert table.rows[0].values == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+
+
+def test_rows_in_order_that_do_not_count_up_say_how_to_pair_by_name(tmp_path: Path) -> None:
+    images = _images(tmp_path / "imgs", ["0.png", "1.png", "2.png"])
+    T = _poses(2)
+    path = tmp_path / "poses.csv"
+    path.write_text("X,Y,Z,A,B,C\n" + "\n".join(_kuka(t) for t in T) + "\n")
+    with pytest.raises(InvalidPoseFormat, match=r"3 images but 2 poses in .*naming each row's"):
+        _inputs(images, path)
