@@ -60,8 +60,8 @@ def _registered_intrinsics(
     if v is None:
         raise InvalidInput(
             f"no active intrinsics for camera {camera} lens {lens} (versions exist, none is "
-            "active): `calwatch activate intrinsics ...`, pass `--intrinsics VERSION`, or "
-            "`--intrinsics FILE`"
+            f"active): run `calwatch activate intrinsics --camera {camera} --lens {lens} "
+            "--version N --reason TEXT`, or pass `--intrinsics VERSION` or `--intrinsics FILE`"
         )
     assert isinstance(v.artefact.payload, IntrinsicsPayload)
     return camera_model_from_payload(v.artefact.payload), v.version

@@ -114,6 +114,14 @@ def test_hand_eye_before_intrinsics_says_what_to_run(he: Path, migrated_url: str
     assert fresh.code == 1 and want in fresh.err, fresh.err
     empty = calwatch("--db", migrated_url, *args)  # a registry without this camera
     assert empty.code == 1 and want in empty.err, empty.err
+    stored = calwatch(
+        *("--db", migrated_url, "calibrate", "intrinsics", "--camera", "S1", "--lens", "L1"),
+        *("--target", CHARUCO, "--images", str(he), "--register", "--no-activate", "--json"),
+    )
+    assert stored.code == 0, stored.err
+    inactive = calwatch("--db", migrated_url, *args)  # registered, but none active
+    assert inactive.code == 1
+    assert "run `calwatch activate intrinsics --camera S1 --lens L1 --version N" in inactive.err
 
 
 def test_missing_options_are_listed_in_plain_words(he: Path) -> None:
