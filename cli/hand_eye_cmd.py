@@ -90,7 +90,7 @@ def _text(run: HandEyeRun) -> str:
     t = r.transform.t * 1000
     lines = [
         f"hand-eye ({r.setup.value}) {r.transform.name} from {len(r.views_used)} of "
-        f"{len(run.inputs.poses)} poses",
+        f"{len(run.inputs.poses)} poses (paired with the images {run.inputs.pairing.value})",
         f"  t = [{t[0]:.2f}, {t[1]:.2f}, {t[2]:.2f}] mm; selected {r.selected.method}: "
         f"{r.selected.reason}",
         f"  consistency mean {res.consistency_mean_mm:.2f} mm / {res.consistency_mean_deg:.3f} deg"
@@ -246,7 +246,11 @@ def hand_eye(
             cache=cache,
         )
     r = run.result
-    out: dict[str, Any] = {**r.to_dict(), "dataset_hash": run.dataset_hash}
+    out: dict[str, Any] = {
+        **r.to_dict(),
+        "dataset_hash": run.dataset_hash,
+        "poses_paired": inputs.pairing.value,
+    }
     cache_report(cache, out, as_json)
     if report_path is not None:
         report = HtmlReport(f"calwatch hand-eye: camera {camera or '-'}, lens {lens or '-'}")

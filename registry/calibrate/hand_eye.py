@@ -37,7 +37,7 @@ from registry.core.targets import TargetSpec, parse_target_spec
 from registry.detection_cache import DetectionCache
 from registry.errors import InvalidInput
 from registry.io.images import list_images, read_grey
-from registry.io.pose_pairing import order_for_dir, order_for_table
+from registry.io.pose_pairing import Pairing, order_for_dir, order_for_table
 from registry.io.poses import poses_of_table, read_pose_dir, read_pose_table
 from registry.io.ros_industrial import read_ros_industrial_dataset
 
@@ -57,7 +57,8 @@ class HandEyeInputs:
 
     ``poses`` are ``T_base_flange`` (4, 4) m, one per image; ``rows``/``fmt``/``units`` are the
     raw pose rows as read (for naming a convention mismatch; None when the source had no rows);
-    ``hashed`` are the files whose content identifies the dataset.
+    ``hashed`` are the files whose content identifies the dataset; ``pairing`` says how poses
+    were paired with images.
     """
 
     setup: Setup
@@ -69,6 +70,7 @@ class HandEyeInputs:
     fmt: PoseFormat
     units: Units
     hashed: tuple[Path, ...]
+    pairing: Pairing = Pairing.IN_ORDER
 
 
 @dataclass(frozen=True)
@@ -101,7 +103,7 @@ def inputs_from_files(
     if poses_file.is_dir():
         poses, rows, found = read_pose_dir(poses_file, fmt, stated)
         pose_files = tuple(found)
-        order = order_for_dir(poses_file, found, files)
+        order, pairing = order_for_dir(poses_file, found, files)
     else:
         try:
             text = poses_file.read_text(encoding="utf-8")
@@ -110,7 +112,7 @@ def inputs_from_files(
         table = read_pose_table(text, fmt, stated, source=str(poses_file))
         poses = poses_of_table(table, fmt, stated)
         rows = [list(r.values) for r in table.rows]
-        order = order_for_table(table, files)
+        order, pairing = order_for_table(table, files)
     poses = [poses[k] for k in order]
     rows = [rows[k] for k in order]
     return HandEyeInputs(
@@ -123,6 +125,7 @@ def inputs_from_files(
         fmt,
         stated,
         (*files, *pose_files),
+        pairing,
     )
 
 
@@ -147,6 +150,7 @@ def inputs_from_ros_industrial(root: Path) -> HandEyeInputs:
         fmt,
         Units.M,
         (root / "cal_data.yaml", *ds.images, *pose_files),
+        Pairing.BY_NAME,  # cal_data.yaml names each view's image and pose file
     )
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from datetime import datetime
+from enum import StrEnum
 from pathlib import Path, PurePath
 
 from registry.errors import InvalidPoseFormat
@@ -25,6 +26,7 @@ from registry.io.images import IMAGE_SUFFIXES
 from registry.io.pose_table import KeyKind, PoseTable
 
 __all__ = [
+    "Pairing",
     "UnmatchedPoses",
     "check_time_order",
     "order_for_dir",
@@ -216,23 +218,33 @@ def _time_value(source: str, line: int, text: str) -> float:
         ) from None
 
 
-def order_for_table(table: PoseTable, images: Sequence[Path]) -> list[int]:
+class Pairing(StrEnum):
+    """How poses were paired with images (reported with the solve)."""
+
+    BY_NAME = "by name"
+    BY_INDEX = "by index"
+    IN_ORDER = "in order"
+
+
+def order_for_table(table: PoseTable, images: Sequence[Path]) -> tuple[list[int], Pairing]:
     """``order[i]``: the row of ``table`` that holds image ``i``'s pose (module docstring)."""
     keys = [r.key or "" for r in table.rows]
     if table.key_kind is KeyKind.NAME:
-        return pair_by_name(table.source, keys, images)
+        return pair_by_name(table.source, keys, images), Pairing.BY_NAME
     if table.key_kind is KeyKind.INDEX:
-        return pair_by_index(table.source, keys, images)
+        return pair_by_index(table.source, keys, images), Pairing.BY_INDEX
     if table.key_kind is KeyKind.TIME:
         check_time_order(table.source, [(r.line, r.key or "") for r in table.rows])
-    return pair_in_order(table.source, len(table.rows), images)
+    return pair_in_order(table.source, len(table.rows), images), Pairing.IN_ORDER
 
 
-def order_for_dir(directory: Path, files: Sequence[Path], images: Sequence[Path]) -> list[int]:
+def order_for_dir(
+    directory: Path, files: Sequence[Path], images: Sequence[Path]
+) -> tuple[list[int], Pairing]:
     """``order[i]``: the pose file of image ``i``: by name when any file is named after an
     image (``000.txt`` or ``000.png.txt`` for ``000.png``), else in natural order."""
     names = {p.name for p in images} | {p.stem for p in images}
     stems = [f.stem for f in files]
     if any(s in names for s in stems):
-        return pair_by_name(str(directory), stems, images)
-    return pair_in_order(str(directory), len(files), images, "pose files in")
+        return pair_by_name(str(directory), stems, images), Pairing.BY_NAME
+    return pair_in_order(str(directory), len(files), images, "pose files in"), Pairing.IN_ORDER

@@ -88,8 +88,10 @@ def test_a_pose_table_keyed_by_image_name_solves_like_the_plain_file(
     random.Random(4).shuffle(named)
     table = tmp_path / "robot_log.csv"
     table.write_bytes(("image,X,Y,Z,A,B,C\r\n" + "\r\n".join(named) + "\r\n").encode())
-    reference = _x(_hand_eye(he))
-    keyed = _x(_hand_eye(he, poses=table))
+    plain, by_name = _hand_eye(he), _hand_eye(he, poses=table)
+    assert json.loads(plain.out)["poses_paired"] == "in order"
+    assert json.loads(by_name.out)["poses_paired"] == "by name"
+    reference, keyed = _x(plain), _x(by_name)
     dt, dr = keyed.distance_to(reference)
     assert dt < 1e-9 and dr < 1e-9
     # One image's row renamed: refused, naming the image left over and the stray pose.
