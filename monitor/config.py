@@ -215,6 +215,11 @@ class DaemonSettings(ConfigSection):
     host: str = Field("127.0.0.1", description="bind address; not loopback needs a token")
     port: int = Field(9468, ge=0, le=65535, description="TCP port (0: any free port)")
     token: SecretStr | None = Field(None, description="bearer token of the HTTP API")
+    token_credential: str | None = Field(
+        None,
+        pattern=_TOKEN,
+        description="name of the systemd credential holding the token ($CREDENTIALS_DIRECTORY)",
+    )
     max_request_bytes: int = Field(
         16 * 1024 * 1024, gt=0, description="larger request bodies get 413"
     )

@@ -39,6 +39,7 @@ from monitor.check_store import DB_ERRORS, last_check, last_success_ns
 from monitor.checks import CheckRunner
 from monitor.commission import predicted_floor
 from monitor.config import DaemonSettings, MonitorSettings, PickLogSettings, load_section
+from monitor.credentials import daemon_token
 from monitor.daemon_state import DaemonState
 from monitor.metrics import SUCCESSFUL, MonitorMetrics, RestoredCheck
 from monitor.pick_service import PickLogService, pick_directory
@@ -161,7 +162,7 @@ def run_daemon(
     monitor = load_section(MonitorSettings, config_path)
     daemon = load_section(DaemonSettings, config_path)
     picklog = load_section(PickLogSettings, config_path)
-    token = None if daemon.token is None else daemon.token.get_secret_value()
+    token = daemon_token(daemon, env)
     if not _is_loopback(daemon.host) and not token:
         raise InsecureBind(daemon.host)
     every = check_every_s or daemon.check_every_s

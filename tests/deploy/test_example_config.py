@@ -3,6 +3,7 @@ the systemd unit is hardened and passes systemd-analyze verify."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import tomllib
@@ -40,15 +41,23 @@ def test_example_parses_with_every_section() -> None:
     dae = load_section(DaemonSettings, EXAMPLE)
     assert reg.db_url and mon.cameras[0].T_base_flange() is not None
     assert [s.name for s in mon.shifts] == ["early", "late"]
-    assert dae.token is not None and dae.port == 9468
+    assert dae.token is None and dae.token_credential == "token" and dae.port == 9468
+    assert "token" in commented_keys("daemon")
     pl = load_section(PickLogSettings, EXAMPLE)
     assert pl.enabled and pl.directory is not None and pl.max_frame_wait_s == 0.4
+
+
+def commented_keys(section: str) -> set[str]:
+    """Keys documented as a commented assignment (``# key = value``) in ``[section]``: the
+    alternatives the example cannot set at once (token vs token_credential)."""
+    text = EXAMPLE.read_text(encoding="utf-8").split(f"\n[{section}]\n", 1)[1].split("\n[", 1)[0]
+    return set(re.findall(r"^# ([a-z_]+) = ", text, flags=re.M))
 
 
 def test_example_covers_every_setting() -> None:
     data = tomllib.loads(EXAMPLE.read_text(encoding="utf-8"))
     for name, cls in SECTIONS.items():
-        missing = set(cls.model_fields) - set(data[name])
+        missing = set(cls.model_fields) - set(data[name]) - commented_keys(name)
         assert not missing, f"[{name}] keys not in the example: {sorted(missing)}"
     for table, cls2 in (("cameras", CameraConfig), ("shifts", ShiftConfig)):
         keys = set().union(*(set(t) for t in data["monitor"][table]))
