@@ -37,6 +37,7 @@ COMMANDS: list[str] = [
     "cli.registry_cmds:status",
     "cli.monitor_cmd:monitor",
     "cli.daemon_cmd:daemon",
+    "cli.doctor_cmd:doctor",
     "cli.review_cmd:review",
 ]
 

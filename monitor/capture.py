@@ -1,7 +1,9 @@
 """Opening a configured camera: the frame source behind its URI, and the robot pose source.
 
 ``opencv:<index|device path|file pattern|GStreamer pipeline>`` is an OpenCV ``VideoCapture``
-(a pipeline is recognised by its ``!``), ``files:<glob>`` image files, ``sim:<scenario>[:seed]``
+(a pipeline is recognised by its ``!`` and needs an OpenCV built with GStreamer:
+:mod:`monitor.opencv_build`), ``files:<glob>`` image files replayed, ``files:<directory>/`` the
+newest frames a vendor capture tool writes (:mod:`monitor.spool`), ``sim:<scenario>[:seed]``
 the virtual cell (which also reports the robot pose). Every source is a context manager.
 """
 
@@ -15,6 +17,7 @@ from types import TracebackType
 import cv2
 import numpy as np
 
+from monitor.opencv_build import gstreamer_refusal
 from monitor.sim.cell import VirtualCamera, VirtualCell, VirtualRobot
 from monitor.sim.scenarios import make_scenario
 from monitor.sources import (
@@ -25,6 +28,7 @@ from monitor.sources import (
     RobotPoseSource,
     open_frame_source,
 )
+from monitor.spool import SpoolDirectorySource
 
 __all__ = ["CameraHandle", "OpenCvSource", "open_camera"]
 
@@ -52,6 +56,9 @@ class OpenCvSource:
         if self.target.isdigit():
             cap = cv2.VideoCapture(int(self.target))
         elif "!" in self.target:
+            why = gstreamer_refusal(self.name)
+            if why is not None:  # config load refuses this first; API users get the reason too
+                raise CameraUnavailable(self.name, why)
             cap = cv2.VideoCapture(self.target, cv2.CAP_GSTREAMER)
         else:
             cap = cv2.VideoCapture(self.target)
@@ -111,6 +118,8 @@ def open_camera(uri: str, clock: Clock, *, serial: str, fiducial: str) -> Camera
     kind, _, rest = uri.partition(":")
     if kind == "opencv":
         return CameraHandle(OpenCvSource(rest, clock))
+    if kind == "files" and rest.endswith("/"):
+        return CameraHandle(SpoolDirectorySource(rest.rstrip("/") or "/"))
     if kind == "sim":
         cell = make_scenario(rest, serial=serial, fiducial=fiducial, clock=clock)
         return CameraHandle(VirtualCamera(cell), VirtualRobot(cell), cell)

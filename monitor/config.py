@@ -6,7 +6,9 @@ Unknown keys are refused; a config file that is named but missing is an error, n
 defaults.
 
 A camera (``[[monitor.cameras]]``) names its registry key (``serial``, ``lens``), its frame
-source URI (``opencv:<index|device|pipeline>``, ``files:<glob>``, ``sim:<scenario>``), its
+source URI (``opencv:<index|device|pipeline>``, a GStreamer pipeline only with an OpenCV built
+with GStreamer; ``files:<glob>``, ``files:<directory>/`` fed by a capture tool;
+``sim:<scenario>``), its
 fiducial spec (``aruco:DICT_5X5_250:<id>:<side_m>``), frames per check, drift thresholds (mm,
 deg) and, eye-in-hand, the robot check pose ``T_base_flange`` (``check_pose`` in
 ``check_pose_format`` and ``check_pose_units``). Shifts (``[[monitor.shifts]]``) are cron
@@ -72,7 +74,10 @@ class CameraConfig(BaseModel):
     serial: str = Field(pattern=_TOKEN, description="camera serial (registry key)")
     lens: str = Field(pattern=_TOKEN, description="lens and its fixed settings (registry key)")
     source: str = Field(
-        description="frame source: opencv:<index|device|pipeline>, files:<glob>, sim:<scenario>"
+        description=(
+            "frame source: opencv:<index|device|pipeline>, files:<glob>, files:<directory>/, "
+            "sim:<scenario>"
+        )
     )
     fiducial: str = Field(description="fiducial spec, e.g. aruco:DICT_5X5_250:7:0.100")
     frames_per_check: int = Field(5, ge=1, le=100, description="frames grabbed per check")
@@ -100,9 +105,15 @@ class CameraConfig(BaseModel):
         kind, sep, rest = v.partition(":")
         if kind not in ("opencv", "files", "sim") or not sep or not rest:
             raise ValueError(
-                f"frame source {v!r}: expected opencv:<index|device|pipeline>, files:<glob> or "
-                "sim:<scenario>"
+                f"frame source {v!r}: expected opencv:<index|device|pipeline>, files:<glob>, "
+                "files:<directory>/ (a capture tool's output) or sim:<scenario>"
             )
+        if kind == "opencv" and "!" in rest:
+            from monitor.opencv_build import gstreamer_refusal  # noqa: PLC0415 (cv2 on demand)
+
+            why = gstreamer_refusal(v)
+            if why is not None:
+                raise ValueError(why)
         return v
 
     @field_validator("fiducial")

@@ -42,6 +42,7 @@ from monitor.config import DaemonSettings, MonitorSettings, PickLogSettings, loa
 from monitor.credentials import daemon_token
 from monitor.daemon_state import DaemonState
 from monitor.metrics import SUCCESSFUL, MonitorMetrics, RestoredCheck
+from monitor.opencv_build import video_support
 from monitor.pick_service import PickLogService, pick_directory
 from monitor.picklog.index import PickIndex
 from monitor.scheduler import MonitorScheduler
@@ -166,6 +167,7 @@ def run_daemon(
     if not _is_loopback(daemon.host) and not token:
         raise InsecureBind(daemon.host)
     every = check_every_s or daemon.check_every_s
+    log.info("%s", video_support().summary())
     target = resolve_db(db_url, reg_settings)
     try:
         registry = Registry.open(target.url, gates=reg_settings.gates())

@@ -40,6 +40,7 @@ from monitor.capture import open_camera
 from monitor.commission import commission
 from monitor.config import MonitorSettings, load_section
 from monitor.demo_picks import log_demo_picks
+from monitor.interrupts import signals_ignored, stop_signals_interrupt
 from monitor.picklog.calibration import CalibrationSet
 from monitor.picklog.index import PickIndex
 from monitor.sim.cell import Fault, FaultKind
@@ -324,6 +325,8 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
 
     say(f"3. starting the daemon (checks every {CHECK_EVERY_S:g} s) on 127.0.0.1:{port}")
     daemon = _Daemon(config, port, work / "daemon.log")
+    stack = contextlib.ExitStack()
+    stack.enter_context(stop_signals_interrupt())
     try:
         daemon.wait_ready()
         v = daemon.wait_verdict({"ok", "warn", "alarm", "failed"}, 60)
@@ -366,11 +369,13 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
             )
             say(f"   hand-eye active before the recalibration: v{old.version if old else '-'}")
         if serve:
-            say(f"serving: {summary.metrics_url} (Ctrl-C stops the daemon)")
+            say(f"serving: {summary.metrics_url} (Ctrl-C or SIGTERM stops the daemon)")
             with contextlib.suppress(KeyboardInterrupt):
                 daemon.proc.wait()
     finally:
-        code = daemon.stop()
+        stack.close()
+        with signals_ignored():  # a second signal must not interrupt stopping the daemon
+            code = daemon.stop()
         if code != 0:
             log.warning("daemon exited with %d (see %s)", code, work / "daemon.log")
     say(f"done in {time.monotonic() - t0:.0f} s")
