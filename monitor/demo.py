@@ -369,8 +369,8 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
             )
             say(f"   hand-eye active before the recalibration: v{old.version if old else '-'}")
         if serve:
-            say(f"serving: {summary.metrics_url} (Ctrl-C or SIGTERM stops the daemon)")
-            with contextlib.suppress(KeyboardInterrupt):
+            with contextlib.suppress(KeyboardInterrupt):  # the way to stop serving: exit 0
+                say(f"serving: {summary.metrics_url} (Ctrl-C or SIGTERM stops the daemon)")
                 daemon.proc.wait()
     finally:
         stack.close()

@@ -86,7 +86,7 @@ class SpoolDirectorySource:
 
     def grab(self) -> Frame:
         """The next new complete frame; raises CameraUnavailable when none comes in time."""
-        deadline = time.monotonic() + self.wait_s
+        waited = 0.0
         while True:
             now = self._wall()
             files = self._scan()
@@ -105,9 +105,11 @@ class SpoolDirectorySource:
                     continue
                 self._last_ns = mtime
                 return Frame(img, mtime, self.name)
-            if time.monotonic() >= deadline:
+            if waited >= self.wait_s:
                 raise CameraUnavailable(self.name, self._why_none(files, now))
-            self._sleep(min(0.05, self.settle_s / 2))
+            step = min(0.05, self.settle_s / 2)
+            self._sleep(step)
+            waited += step
 
     def _why_none(self, files: list[tuple[int, Path]], now: int) -> str:
         if not files:
