@@ -67,8 +67,9 @@ class InsecureBind(InvalidInput):
     def __init__(self, host: str) -> None:
         self.host = host
         super().__init__(
-            f"[daemon] host {host!r} is not loopback: set [daemon] token (or "
-            "CALWATCH_DAEMON_TOKEN) to serve beyond 127.0.0.1, or bind 127.0.0.1"
+            f"[daemon] host {host!r} is not loopback: set [daemon] token_credential (a "
+            "systemd credential) or token (or CALWATCH_DAEMON_TOKEN) to serve beyond "
+            "127.0.0.1, or bind 127.0.0.1"
         )
 
 

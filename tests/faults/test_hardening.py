@@ -7,6 +7,7 @@ uid reading a config installed the README's way. See tests/faults/unitkit.py.
 
 from __future__ import annotations
 
+import grp
 import json
 import os
 import re
@@ -264,6 +265,21 @@ def install_config(cell: Cell, tmp_path: Path) -> tuple[Path, Path]:
     return etc, src
 
 
+def unit_groups() -> list[int]:
+    """The unit's SupplementaryGroups= as gids here (calwatch: this test's stand-in group)."""
+    gids = []
+    for value in unit_lines(UNIT.read_text(encoding="utf-8"), "SupplementaryGroups"):
+        for name in value.split():
+            if name == "calwatch":
+                gids.append(CALWATCH_GID)
+            else:
+                try:
+                    gids.append(grp.getgrnam(name).gr_gid)
+                except KeyError:
+                    continue  # e.g. no video group on this machine
+    return gids
+
+
 def require_root() -> None:
     if os.geteuid() != 0:
         pytest.skip("switching to an unprivileged uid needs root")
@@ -275,7 +291,7 @@ def test_the_daemon_runs_as_its_dynamic_user_with_the_readme_install(
     """Fault: DynamicUser= (a fresh uid, not root) reading a config installed the README's way.
 
     Must hold: with the README's install commands (config root:calwatch 0640, token root-only)
-    and the unit's SupplementaryGroups=calwatch, the daemon as that uid, under the unit's
+    and the unit's SupplementaryGroups= (calwatch), the daemon as that uid, under the unit's
     filter, reads its config and its token credential (the API refuses no token, accepts the
     credential's), checks, logs a pick, and exits 0 on SIGTERM."""
     require_root()
@@ -285,7 +301,7 @@ def test_the_daemon_runs_as_its_dynamic_user_with_the_readme_install(
     token = etc / "token"
     assert token.stat().st_mode & 0o077 == 0, "the token file is readable beyond root"
     secret = token.read_text(encoding="utf-8").strip()
-    d = run_as_service_user(cell, tmp_path, etc, [CALWATCH_GID])
+    d = run_as_service_user(cell, tmp_path, etc, unit_groups())
     try:
         wait_serving(d, secret)
         assert os.stat(f"/proc/{daemon_pid(d)}").st_uid == UID
