@@ -89,6 +89,21 @@ def test_unit_is_hardened() -> None:
     assert k["WatchdogSec"] and k["ExecStart"][0].endswith("daemon")
 
 
+def test_unit_runs_what_it_ships() -> None:
+    """The keys the hardening tests (tests/faults/test_hardening.py) rely on, each explained."""
+    k = unit_keys()
+    assert k["SystemCallFilter"] == ["@system-service", "~@privileged @resources"]
+    assert k["SystemCallErrorNumber"] == ["EPERM"]  # kill: numpy's OpenBLAS dies at mbind
+    assert "calwatch" in k["SupplementaryGroups"][0].split()  # reads root:calwatch 0640
+    assert k["LoadCredential"] == ["token:/etc/calwatch/token"]
+    assert not any("TOKEN" in e for e in k.get("Environment", []))
+    assert k["MemoryMax"] == ["1G"] and k["LimitNOFILE"] == ["1024"]
+    text = UNIT.read_text(encoding="utf-8").splitlines()
+    for key in ("SystemCallErrorNumber", "MemoryMax", "LimitNOFILE", "LoadCredential"):
+        i = next(n for n, line in enumerate(text) if line.startswith(f"{key}="))
+        assert text[i - 1].startswith("#"), f"{key}= has no comment saying why"
+
+
 def test_unit_verifies(tmp_path: Path) -> None:
     tool = shutil.which("systemd-analyze")
     require_service(tool is not None, "systemd-analyze not installed")
