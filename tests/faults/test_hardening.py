@@ -229,7 +229,7 @@ def readme_install(config_src: Path, etc: Path, gid: int) -> list[str]:
     return commands
 
 
-def run_as_service_user(cell: Cell, tmp_path: Path, etc: Path, groups: list[int]) -> Daemon:
+def run_as_service_user(cell: Cell, etc: Path, groups: list[int]) -> Daemon:
     """The daemon as the unit runs it: its dynamic uid and groups, its state directory (owned
     by that uid, as StateDirectory= makes it), its credential, its syscall filter."""
     for d in (cell.state, cell.cache):
@@ -241,15 +241,11 @@ def run_as_service_user(cell: Cell, tmp_path: Path, etc: Path, groups: list[int]
     (creds / "token").chmod(0o400)
     os.chown(creds, UID, UID)
     os.chown(creds / "token", UID, UID)
-    spec = filter_spec(tmp_path)
+    spec = filter_spec(cell.root)  # in the cell's directory: pytest's tmp_path is 0700
     spec.chmod(0o644)
-    (tmp_path / "stage").mkdir()
-    os.chmod(tmp_path, 0o755)
-    for parent in tmp_path.parents:  # pytest's base directory is 0700
-        if parent.is_relative_to(Path(tempfile.gettempdir())) and parent != Path("/tmp"):
-            parent.chmod(parent.stat().st_mode | 0o005)
+    (cell.root / "stage").mkdir()
     argv = seccomp_argv(spec, [str(CALWATCH), "--config", str(etc / "calwatch.toml"), "daemon"])
-    script = unprivileged_argv(UID, UID, groups, argv, tmp_path / "stage")
+    script = unprivileged_argv(UID, UID, groups, argv, cell.root / "stage")
     return start(in_namespace(script), cell, {"CREDENTIALS_DIRECTORY": str(creds)})
 
 
@@ -301,7 +297,7 @@ def test_the_daemon_runs_as_its_dynamic_user_with_the_readme_install(
     token = etc / "token"
     assert token.stat().st_mode & 0o077 == 0, "the token file is readable beyond root"
     secret = token.read_text(encoding="utf-8").strip()
-    d = run_as_service_user(cell, tmp_path, etc, unit_groups())
+    d = run_as_service_user(cell, etc, unit_groups())
     try:
         wait_serving(d, secret)
         assert os.stat(f"/proc/{daemon_pid(d)}").st_uid == UID
@@ -323,7 +319,7 @@ def test_a_config_the_service_user_cannot_read_is_a_one_line_error(
     require_root()
     etc, _ = install_config(cell, tmp_path)
     os.chown(etc / "calwatch.toml", 0, 0)
-    d = run_as_service_user(cell, tmp_path, etc, [])
+    d = run_as_service_user(cell, etc, [])
     code = d.proc.wait(90)
     out = d.output()
     assert code == 2, out
