@@ -186,7 +186,8 @@ def test_the_units_call_list_under_the_kill_action_kills_numpy(tmp_path: Path) -
 
 
 def test_the_daemon_runs_under_the_units_syscall_filter(cell: Cell, tmp_path: Path) -> None:
-    """Fault: seccomp filter of the unit (SystemCallFilter= lines, the unit's action).
+    """Fault: seccomp filter of the unit (SystemCallFilter= lines, the unit's action, its
+    RestrictAddressFamilies= on socket()).
 
     Must hold: the daemon starts, serves, runs a fiducial check (ok) and logs a pick, stays
     within the unit's MemoryMax= (half of it) and LimitNOFILE= (a quarter), and on SIGTERM

@@ -4,7 +4,8 @@
   (the first line decides allow- or deny-list, ``@default`` is implied in an allow-list, a later
   ``~`` line removes from it, an empty assignment resets), groups expanded by the local
   ``systemd-analyze syscall-filter``, and the action from ``SystemCallErrorNumber=`` (none: kill
-  the process, systemd's default).
+  the process, systemd's default); ``RestrictAddressFamilies=`` (an allow-list) as a rule on
+  ``socket()``'s family, the other families failing with EAFNOSUPPORT as systemd makes them.
 - :func:`seccomp_argv`: the command under that filter, through ``seccomp_launch.py`` run by
   Debian's ``/usr/bin/python3`` (which has ``python3-seccomp``); the filter survives ``execve``.
 - :func:`unprivileged_argv`: the command as an unprivileged uid with the unit's supplementary
@@ -20,6 +21,7 @@ import json
 import os
 import shlex
 import shutil
+import socket
 import stat
 import subprocess
 import sys
@@ -41,9 +43,12 @@ class SyscallFilter:
 
     allow: frozenset[str]
     errno: int | None  # None: kill the process (SIGSYS)
+    socket_families: frozenset[int] | None = None  # RestrictAddressFamilies=; None: any
 
     def write(self, path: Path) -> Path:
-        path.write_text(json.dumps({"allow": sorted(self.allow), "errno": self.errno}))
+        families = None if self.socket_families is None else sorted(self.socket_families)
+        spec = {"allow": sorted(self.allow), "errno": self.errno, "socket_families": families}
+        path.write_text(json.dumps(spec))
         return path
 
 
@@ -102,7 +107,11 @@ def syscall_filter(text: str) -> SyscallFilter:
     if codes and codes[-1] and codes[-1] != "kill":
         code = codes[-1]
         number = int(code) if code.isdigit() else int(getattr(errno, code))
-    return SyscallFilter(frozenset(allow), number)
+    families: frozenset[int] | None = None
+    restrict = unit_lines(text, "RestrictAddressFamilies")
+    if restrict and restrict[-1] and not restrict[-1].startswith("~"):
+        families = frozenset(int(getattr(socket, name)) for name in restrict[-1].split())
+    return SyscallFilter(frozenset(allow), number, families)
 
 
 def require_seccomp() -> None:
