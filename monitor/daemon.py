@@ -39,8 +39,10 @@ from monitor.check_store import DB_ERRORS, last_check, last_success_ns
 from monitor.checks import CheckRunner
 from monitor.commission import predicted_floor
 from monitor.config import DaemonSettings, MonitorSettings, PickLogSettings, load_section
+from monitor.credentials import daemon_token
 from monitor.daemon_state import DaemonState
 from monitor.metrics import SUCCESSFUL, MonitorMetrics, RestoredCheck
+from monitor.opencv_build import video_support
 from monitor.pick_service import PickLogService, pick_directory
 from monitor.picklog.index import PickIndex
 from monitor.scheduler import MonitorScheduler
@@ -65,8 +67,9 @@ class InsecureBind(InvalidInput):
     def __init__(self, host: str) -> None:
         self.host = host
         super().__init__(
-            f"[daemon] host {host!r} is not loopback: set [daemon] token (or "
-            "CALWATCH_DAEMON_TOKEN) to serve beyond 127.0.0.1, or bind 127.0.0.1"
+            f"[daemon] host {host!r} is not loopback: set [daemon] token_credential (a "
+            "systemd credential) or token (or CALWATCH_DAEMON_TOKEN) to serve beyond "
+            "127.0.0.1, or bind 127.0.0.1"
         )
 
 
@@ -161,10 +164,11 @@ def run_daemon(
     monitor = load_section(MonitorSettings, config_path)
     daemon = load_section(DaemonSettings, config_path)
     picklog = load_section(PickLogSettings, config_path)
-    token = None if daemon.token is None else daemon.token.get_secret_value()
+    token = daemon_token(daemon, env)
     if not _is_loopback(daemon.host) and not token:
         raise InsecureBind(daemon.host)
     every = check_every_s or daemon.check_every_s
+    log.info("%s", video_support().summary())
     target = resolve_db(db_url, reg_settings)
     try:
         registry = Registry.open(target.url, gates=reg_settings.gates())
