@@ -16,12 +16,11 @@ from cli.render import emit, format_ns, json_option, table
 from monitor.calibration import load_snapshot
 from monitor.capture import CameraHandle, open_camera
 from monitor.check_store import CheckRecord, Trigger, list_checks
-from monitor.checks import CheckRunner
+from monitor.checks import CheckRunner, check_frame_count
 from monitor.commission import commission as run_commission
 from monitor.commission import predicted_floor
 from monitor.config import CameraConfig, MonitorSettings, load_section
 from registry.core.drift import threshold_warnings
-from registry.errors import InvalidInput
 
 __all__ = ["monitor"]
 
@@ -129,8 +128,8 @@ def _v(n: int | None) -> str:
 def check(ctx: CliContext, serial: str, frames: int | None, as_json: bool) -> None:
     """Grab frames, compare the fiducial with its reference, store and print the verdict."""
     cfg = _camera_config(ctx, serial)
-    if frames is not None and frames < 1:
-        raise InvalidInput(f"--frames {frames}: expected >= 1")
+    if frames is not None:
+        check_frame_count(frames, "--frames")
     with open_registry(ctx) as registry, _camera(cfg) as cam:
         snap = load_snapshot(registry, cfg.serial, cfg.lens, time.time_ns())
         if snap.reference is not None:

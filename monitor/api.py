@@ -18,12 +18,13 @@ from fastapi import FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt
 
 from monitor.check_store import Trigger
 from monitor.daemon_state import DaemonState
 from monitor.pick_api import add_pick_route
 from monitor.sim.cell import Fault, FaultKind
+from registry.core.drift import MAX_FRAMES_PER_CHECK, MIN_FRAMES_PER_CHECK
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.rotations import R_from_rotvec
 from registry.errors import CalwatchError
@@ -40,12 +41,16 @@ ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
 
 class CheckRequest(BaseModel):
-    """``POST /v1/checks``: run a check of ``camera`` now."""
+    """``POST /v1/checks``: run a check of ``camera`` now.
+
+    ``frames`` is a JSON integer in 2..100 (``true`` or ``2.0`` are 422, not coerced): one frame
+    cannot estimate its own noise (:data:`~registry.core.drift.MIN_FRAMES_PER_CHECK`).
+    """
 
     model_config = ConfigDict(extra="forbid")
     camera: str = Field(min_length=1, max_length=128)
-    frames: int | None = Field(None, ge=1, le=100)
-    T_base_flange: list[float] | None = Field(
+    frames: StrictInt | None = Field(None, ge=MIN_FRAMES_PER_CHECK, le=MAX_FRAMES_PER_CHECK)
+    T_base_flange: list[StrictFloat] | None = Field(
         None, min_length=16, max_length=16, description="eye-in-hand check pose, 4x4 row-major, m"
     )
 

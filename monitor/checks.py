@@ -1,8 +1,12 @@
 """One fiducial check of one camera: grab, look up the calibration, verdict, store, export.
 
 :class:`CheckRunner` is what the CLI, the scheduler and the HTTP API call. It never raises out
-of :meth:`CheckRunner.run`: a missing camera, a fault in the frames or a database that cannot be
-reached each become a verdict, a metric and one log line. While the database is unreachable the
+of :meth:`CheckRunner.run` for what happens during a check: a missing camera, a fault in the
+frames or a database that cannot be reached each become a verdict, a metric and one log line,
+and so does a defect in the check itself (``failed`` with reason ``internal-error``, stored and
+counted like any other failure, its traceback logged). Only a frame count outside
+``MIN_FRAMES_PER_CHECK..MAX_FRAMES_PER_CHECK`` (a caller's mistake, validated by the config, the
+CLI and the API before) raises :class:`InvalidInput`. While the database is unreachable the
 runner keeps checking with the calibration it last loaded (:attr:`CheckRunner.db_fault` says so).
 """
 
@@ -25,6 +29,8 @@ from monitor.config import CameraConfig
 from monitor.metrics import MonitorMetrics
 from monitor.sources import CameraUnavailable
 from registry.core.drift import (
+    MAX_FRAMES_PER_CHECK,
+    MIN_FRAMES_PER_CHECK,
     CheckOutcome,
     FailureReason,
     Verdict,
@@ -41,6 +47,7 @@ __all__ = [
     "CheckResult",
     "CheckRunner",
     "TornFrames",
+    "check_frame_count",
     "record_from",
     "torn_rows",
 ]
@@ -200,25 +207,30 @@ class CheckRunner:
         frames: int | None = None,
         T_base_flange: FramedTransform | None = None,
     ) -> CheckResult:
-        """One check now; stores it (unless the database is down) and exports the metrics."""
+        """One check now; stores it (unless the database is down) and exports the metrics.
+
+        ``frames``: frames to grab (default ``frames_per_check``); outside
+        ``MIN_FRAMES_PER_CHECK..MAX_FRAMES_PER_CHECK`` raises :class:`InvalidInput`."""
+        n = self.cfg.frames_per_check if frames is None else frames
+        check_frame_count(n)
         with self._lock:  # one check of a camera at a time (scheduler, API and catch-up)
-            return self._run(trigger, shift_ns, frames, T_base_flange)
+            return self._run(trigger, shift_ns, n, T_base_flange)
 
     def _run(
         self,
         trigger: Trigger,
         shift_ns: int | None,
-        frames: int | None,
+        n: int,
         T_request: FramedTransform | None,
     ) -> CheckResult:
         t0 = time.perf_counter()
         started = int(self.clock())
-        n = frames or self.cfg.frames_per_check
-        snap = self.refresh()
+        snap = self.snapshot
         measured: FiducialMeasurement | None = None
         grabbed: list[NDArray[np.uint8]] = []
         pose: FramedTransform | None = None
         try:
+            snap = self.refresh()
             grabbed = [self.camera.frames.grab().image for _ in range(n)]
             images = [im for im in grabbed if torn_rows(im) == 0]
             if 2 * len(images) <= len(grabbed):
@@ -242,6 +254,12 @@ class CheckRunner:
             outcome = failed_check(FailureReason.CORRUPTED_FRAME, str(exc))
         except CalwatchError as exc:  # a robot pose source or config fault: still a verdict
             outcome = failed_check(FailureReason.POSE_NOT_FOUND, str(exc))
+        except Exception as exc:  # a defect in the check: a failed check all the same, never lost
+            log.exception("camera %s: the check crashed", self.cfg.serial)
+            measured = None
+            outcome = failed_check(
+                FailureReason.INTERNAL_ERROR, f"the check crashed: {type(exc).__name__}: {exc}"
+            )
         finished = int(self.clock())
         record = record_from(
             self.cfg,
@@ -259,6 +277,8 @@ class CheckRunner:
         except DB_ERRORS as exc:
             self.db_fault = f"database unreachable: {type(exc).__name__}"
             log.warning("camera %s: check not stored: %s", self.cfg.serial, exc)
+        except Exception:  # a defect in storing: the verdict is still counted and returned
+            log.exception("camera %s: check not stored", self.cfg.serial)
         duration = time.perf_counter() - t0
         if self.metrics is not None:
             self.metrics.observe_check(self.cfg.serial, outcome, finished, duration)
@@ -271,6 +291,16 @@ class CheckRunner:
             except Exception:  # the check is stored; its frames are a by-product
                 log.exception("camera %s: check frames not logged", self.cfg.serial)
         return result
+
+
+def check_frame_count(n: int, what: str = "frames per check") -> None:
+    """Raise :class:`InvalidInput` (naming ``what``) unless ``n`` frames per check is in the
+    allowed range."""
+    if isinstance(n, bool) or not MIN_FRAMES_PER_CHECK <= n <= MAX_FRAMES_PER_CHECK:
+        raise InvalidInput(
+            f"{what} {n!r}: expected an integer from {MIN_FRAMES_PER_CHECK} to "
+            f"{MAX_FRAMES_PER_CHECK} (one frame cannot estimate its own noise)"
+        )
 
 
 def _with_id(record: CheckRecord, row_id: int) -> CheckRecord:

@@ -26,6 +26,7 @@ from pydantic import (
     ConfigDict,
     Field,
     SecretStr,
+    StrictInt,
     field_validator,
     model_validator,
 )
@@ -33,7 +34,7 @@ from pydantic_settings import (
     SettingsConfigDict,
 )
 
-from registry.core.drift import DriftThresholds
+from registry.core.drift import MAX_FRAMES_PER_CHECK, MIN_FRAMES_PER_CHECK, DriftThresholds
 from registry.core.fiducial import MarkerFiducial
 from registry.core.frames import FramedTransform
 from registry.core.poses import PoseFormat, T_from_pose
@@ -75,7 +76,12 @@ class CameraConfig(BaseModel):
         description="frame source: opencv:<index|device|pipeline>, files:<glob>, sim:<scenario>"
     )
     fiducial: str = Field(description="fiducial spec, e.g. aruco:DICT_5X5_250:7:0.100")
-    frames_per_check: int = Field(5, ge=1, le=100, description="frames grabbed per check")
+    frames_per_check: StrictInt = Field(
+        5,
+        ge=MIN_FRAMES_PER_CHECK,
+        le=MAX_FRAMES_PER_CHECK,
+        description="frames grabbed per check (2-100: one frame cannot estimate its own noise)",
+    )
     warn_mm: float = Field(0.5, gt=0, description="translation drift warn threshold, mm")
     alarm_mm: float = Field(1.0, gt=0, description="translation drift alarm threshold, mm")
     warn_deg: float = Field(0.05, gt=0, description="rotation drift warn threshold, deg")

@@ -24,6 +24,15 @@ false-alarm rate, along the worst (and best) axis of the drift covariance (non-c
 threshold below the worst-axis floor is reported when thresholds are configured
 (:func:`threshold_warnings`): drifts between the threshold and the floor would not be reliably
 seen in the worst direction.
+
+A check takes at least :data:`MIN_FRAMES_PER_CHECK` (2) frames. Its covariance is estimated from
+the frame-to-frame scatter of the corners; one frame has none, only the PnP residuals of its
+own corners (``M - 3`` = 1 dof per axis for a square marker, static misfit included), so the
+critical value of ``3 F(3, dof)`` at ``dof`` ~ 2 is in the thousands and the minimum detectable
+drift is centimetres (measured on ``sim:demo``: 8-41 mm where 2 frames give 1.2 mm), or beyond
+any bracket. Borrowing the commissioned covariance instead would assume the very thing a check
+must measure (the noise today: vibration, blur, light), and one frame has no outlier rejection,
+so a single misdetection would be the verdict: neither is an honest check.
 """
 
 from __future__ import annotations
@@ -45,6 +54,8 @@ from registry.core.fiducial_measurement import FiducialMeasurement
 from registry.errors import InvalidInput
 
 __all__ = [
+    "MAX_FRAMES_PER_CHECK",
+    "MIN_FRAMES_PER_CHECK",
     "CalibrationSet",
     "CheckOutcome",
     "Drift",
@@ -70,6 +81,13 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
+MIN_FRAMES_PER_CHECK = 2
+"""Fewest frames a check may take (module docstring: one frame cannot estimate its own noise)."""
+MAX_FRAMES_PER_CHECK = 100
+"""Most frames a check may take (a bound on the time and memory of one check)."""
+MAX_NONCENTRALITY = 1e9
+"""Upper end of the search for :func:`required_noncentrality` (a drift of 3e4 sigma)."""
+
 
 class Verdict(StrEnum):
     """Outcome of one fiducial check (the values are the metric label values)."""
@@ -94,6 +112,7 @@ class FailureReason(StrEnum):
     NO_ROBOT_POSE = "no-robot-pose"
     NO_HAND_EYE = "no-hand-eye"
     NO_INTRINSICS = "no-intrinsics"
+    INTERNAL_ERROR = "internal-error"  # the check itself crashed (a defect; logged with traceback)
 
 
 _SEVERITY = {Verdict.OK: 0, Verdict.WARN: 1, Verdict.ALARM: 2}
@@ -280,7 +299,18 @@ def required_noncentrality(
         p = ncf.sf(c / 3.0, 3, dof, lam) if finite else ncx2.sf(c, 3, lam)
         return float(p) - detection_probability
 
-    return float(brentq(power_gap, 1e-9, 1e5))
+    # The power grows with the non-centrality; with few dof it needs a large one: widen the
+    # bracket until it holds the root (brentq raises a bare ValueError otherwise).
+    hi = 1e5
+    while power_gap(hi) < 0:
+        if hi >= MAX_NONCENTRALITY:
+            raise InvalidInput(
+                f"a drift test with {dof:.3g} degrees of freedom cannot reach detection "
+                f"probability {detection_probability} at false-alarm rate {false_alarm_rate} "
+                f"(non-centrality over {MAX_NONCENTRALITY:.0e}): take more frames per check"
+            )
+        hi = min(hi * 10.0, MAX_NONCENTRALITY)
+    return float(brentq(power_gap, 1e-9, hi))
 
 
 def minimum_detectable_drift(
@@ -308,8 +338,11 @@ def noise_floor(cov: Array, thresholds: DriftThresholds, dof: float = math.inf) 
 def predict_check_cov(reference: FiducialMeasurement, n_frames: int) -> Array:
     """Drift covariance (6, 6) expected for a check of ``n_frames`` against ``reference``: the
     same scene, so a check's covariance is the reference's scaled by its frame count."""
-    if n_frames < 1:
-        raise InvalidInput(f"frames per check {n_frames}: expected >= 1")
+    if n_frames < MIN_FRAMES_PER_CHECK:
+        raise InvalidInput(
+            f"frames per check {n_frames}: expected >= {MIN_FRAMES_PER_CHECK} (one frame cannot "
+            "estimate its own noise)"
+        )
     return reference.cov * (1.0 + reference.n_frames / n_frames)
 
 

@@ -99,7 +99,7 @@ def test_threshold_below_floor_is_warned_at_commissioning(tmp_path: Path) -> Non
         (["monitor", "check", "--camera", "NOPE"], "'NOPE' is not in [monitor] cameras"),
         (
             ["monitor", "check", "--camera", "SIM-DEMO", "--frames", "0"],
-            "--frames 0: expected >= 1",
+            "--frames 0: expected an integer from 2 to 100",
         ),
         (["monitor", "commission", "--camera", "SIM-DEMO", "--frames", "1"], "at least 2 frames"),
     ],
