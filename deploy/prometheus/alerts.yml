@@ -4,6 +4,7 @@
 #
 # Value alerts (drift, failing, overdue, uncommissioned, stale) go silent when the daemon dies
 # (its series go stale), so CalwatchDaemonDown and CalwatchDaemonAbsent cover that case.
+# Counter alerts fire on a series' first increment too (see CalwatchPickLogDroppingFrames).
 # No group-level `labels:` (Prometheus 2.42 rejects them).
 groups:
   - name: calwatch
@@ -87,8 +88,16 @@ groups:
             (lens {{ $labels.lens }}) was solved under other intrinsics than the active ones.
           runbook: "README.md#calwatchcalibrationstale"
 
+      # A counter series that appears with its first increment (a camera or reason the daemon
+      # did not export at 0 at start-up) has no earlier sample, so increase() over it is empty
+      # and a one-off burst would never fire: a series absent 10 minutes ago counts with its
+      # whole value (a counter starts at 0), every other one with increase().
       - alert: CalwatchPickLogDroppingFrames
-        expr: sum by (job, instance) (increase(calwatch_pick_frames_dropped_total[10m])) > 0
+        expr: >-
+          sum by (job, instance) (
+            (calwatch_pick_frames_dropped_total unless calwatch_pick_frames_dropped_total offset 10m)
+            or increase(calwatch_pick_frames_dropped_total[10m])
+          ) > 0
         labels:
           severity: warning
         annotations:

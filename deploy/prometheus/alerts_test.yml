@@ -174,6 +174,53 @@ tests:
         alertname: CalwatchPickLogDroppingFrames
         exp_alerts: []
 
+  # Pick log, counters that appear with their first increment (the real exporter: no 0 sample
+  # before). Camera A: a one-off burst of 3 frames at 20 min, never again. Camera B exports
+  # `overload` at 0 from the start (5 at 40 min) and `late` only from its first drop, a single
+  # frame at 45 min. Each fires for the 10 minutes after its first increment, then goes quiet.
+  - interval: 1m
+    input_series:
+      - series: 'calwatch_pick_frames_dropped_total{job="calwatch",instance="cell1:9468",camera="A",reason="late"}'
+        values: '_x20 3+0x60'
+      - series: 'calwatch_pick_frames_dropped_total{job="calwatch",instance="cell2:9468",camera="B",reason="overload"}'
+        values: '0+0x39 5+0x40'
+      - series: 'calwatch_pick_frames_dropped_total{job="calwatch",instance="cell2:9468",camera="B",reason="late"}'
+        values: '_x45 1+0x35'
+    alert_rule_test:
+      - eval_time: 19m
+        alertname: CalwatchPickLogDroppingFrames
+        exp_alerts: []
+      - eval_time: 20m
+        alertname: CalwatchPickLogDroppingFrames
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468"}
+            exp_annotations:
+              summary: "Pick log on cell1:9468 is dropping frames"
+              description: "The pick log on cell1:9468 dropped 3 frames in the last 10 minutes (queue full, or a frame not encoded within max_frame_wait_s); pick records are kept, their images are not."
+              runbook: "README.md#calwatchpicklogdroppingframes"
+      - eval_time: 29m
+        alertname: CalwatchPickLogDroppingFrames
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468"}
+            exp_annotations:
+              summary: "Pick log on cell1:9468 is dropping frames"
+              description: "The pick log on cell1:9468 dropped 3 frames in the last 10 minutes (queue full, or a frame not encoded within max_frame_wait_s); pick records are kept, their images are not."
+              runbook: "README.md#calwatchpicklogdroppingframes"
+      - eval_time: 36m
+        alertname: CalwatchPickLogDroppingFrames
+        exp_alerts: []
+      - eval_time: 47m
+        alertname: CalwatchPickLogDroppingFrames
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell2:9468"}
+            exp_annotations:
+              summary: "Pick log on cell2:9468 is dropping frames"
+              description: "The pick log on cell2:9468 dropped 6 frames in the last 10 minutes (queue full, or a frame not encoded within max_frame_wait_s); pick records are kept, their images are not."
+              runbook: "README.md#calwatchpicklogdroppingframes"
+      - eval_time: 62m
+        alertname: CalwatchPickLogDroppingFrames
+        exp_alerts: []
+
   # Daemon down at 11 min (scrapes fail: up == 0), then gone from service discovery at 30 min.
   - interval: 1m
     input_series:

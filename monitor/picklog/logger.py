@@ -130,6 +130,7 @@ class PickLogger:
         self.directory = Path(directory)
         self.metrics = PickLogMetrics(registry)
         self._cals = self._check_cals(calibrations)
+        self.metrics.add_cameras(self._cals)
         self._clock = clock
         self._max_frames = max_queued_frames
         self._max_picks = max_queued_picks
@@ -264,6 +265,7 @@ class PickLogger:
         """A calibration changed (activation, rollback): picks logged from now on use it, and the
         next pick starts a new file whose header records it."""
         cals = self._check_cals(calibrations)
+        self.metrics.add_cameras(cals)
         with self._cond:
             self._cals = cals
             software = self._writer.header.software

@@ -1,15 +1,20 @@
 """Prometheus metrics of the pick log, on an injected ``CollectorRegistry``.
 
 Labels are bounded: camera serial and a small ``reason`` enum; never pick ids or versions.
+Every labelled counter of a camera the logger knows is exported at 0 from the start
+(:meth:`PickLogMetrics.add_cameras`): a series that first appears with its first increment has
+no earlier sample, and ``increase()`` over it is empty, so an alert on it would miss a one-off
+burst (the alert rules cover series that appear later too).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from enum import StrEnum
 
 from prometheus_client import CollectorRegistry, Counter, Gauge
 
-__all__ = ["DropReason", "PickLogMetrics"]
+__all__ = ["PICK_DROP_REASONS", "DropReason", "PickLogMetrics"]
 
 
 class DropReason(StrEnum):
@@ -19,8 +24,14 @@ class DropReason(StrEnum):
     LATE = "late"  # frame: not encoded within max_frame_wait_s of log()
 
 
+PICK_DROP_REASONS = (DropReason.OVERLOAD, DropReason.WRITE_ERROR)
+"""The reasons a whole pick is dropped (late and encode errors cost only the frame)."""
+
+
 class PickLogMetrics:
-    def __init__(self, registry: CollectorRegistry) -> None:
+    """The pick log's metrics on ``registry``; ``cameras``: serials to export at 0 now."""
+
+    def __init__(self, registry: CollectorRegistry, cameras: Iterable[str] = ()) -> None:
         self.picks_logged = Counter(
             "calwatch_picks_logged",
             "Picks written to the pick log (all their messages).",
@@ -61,3 +72,15 @@ class PickLogMetrics:
             registry=registry,
         )
         self.writable.set(1)
+        self.add_cameras(cameras)
+
+    def add_cameras(self, cameras: Iterable[str]) -> None:
+        """Export every labelled counter of each camera in ``cameras`` (0 until it counts;
+        idempotent)."""
+        for camera in cameras:
+            self.picks_logged.labels(camera)
+            self.picks_duplicate.labels(camera)
+            for reason in PICK_DROP_REASONS:
+                self.picks_dropped.labels(camera, reason.value)
+            for reason in DropReason:
+                self.frames_dropped.labels(camera, reason.value)

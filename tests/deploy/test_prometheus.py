@@ -41,7 +41,9 @@ LOOSENED = {
     "CalwatchCheckOverdue": "time() - calwatch_last_successful_check_timestamp_seconds >= 0",
     "CalwatchCalibrationStale": "calwatch_calibration_info >= 0",
     "CalwatchPickLogDroppingFrames": (
-        "sum by (job, instance) (increase(calwatch_pick_frames_dropped_total[10m])) >= 0"
+        "sum by (job, instance) ((calwatch_pick_frames_dropped_total unless"
+        " calwatch_pick_frames_dropped_total offset 10m)"
+        " or increase(calwatch_pick_frames_dropped_total[10m])) >= 0"
     ),
     "CalwatchDaemonDown": 'up{job="calwatch"} >= 0',
     "CalwatchDaemonAbsent": 'absent(calwatch_no_such_series{job="calwatch"})',
@@ -108,6 +110,35 @@ def test_each_alert_has_a_firing_and_a_quiet_case(
     loose = mutated(tmp_path / "loose", alert, LOOSENED[alert])
     res = run(promtool, "test", "rules", "alerts_test.yml", cwd=loose)
     assert res.returncode != 0, f"{alert}: no test notices when it fires too eagerly"
+
+
+COUNTER_ALERTS_BEFORE_ISSUE_12 = {
+    "CalwatchPickLogDroppingFrames": (
+        "sum by (job, instance) (increase(calwatch_pick_frames_dropped_total[10m])) > 0"
+    ),
+}
+
+
+@pytest.mark.parametrize("alert", sorted(COUNTER_ALERTS_BEFORE_ISSUE_12))
+def test_counter_alerts_are_tested_from_an_absent_series(
+    promtool: str, tmp_path: Path, alert: str
+) -> None:
+    """The rule as shipped before issue 12 (``increase()`` alone) must fail the rule tests: they
+    include series that appear with their first increment, as the real exporter's do."""
+    old = mutated(tmp_path, alert, COUNTER_ALERTS_BEFORE_ISSUE_12[alert])
+    res = run(promtool, "test", "rules", "alerts_test.yml", cwd=old)
+    assert res.returncode != 0, f"{alert}: no test starts from an absent counter series"
+
+
+def test_every_counter_alert_counts_a_series_first_increment() -> None:
+    """Each alert over a counter (``*_total``) also counts series absent a window ago
+    (``x unless x offset W``), which ``increase()`` alone misses; and each is in the list above
+    whose pre-fix form the rule tests must reject."""
+    for r in rules():
+        for counter in sorted(set(re.findall(r"\b(calwatch_[a-z_]+_total)\b", r["expr"]))):
+            pattern = rf"{counter}\s+unless\s+{counter}\s+offset\s+\d+[smh]"
+            assert re.search(pattern, r["expr"]), f"{r['alert']}: {counter} from its first sample"
+            assert r["alert"] in COUNTER_ALERTS_BEFORE_ISSUE_12, r["alert"]
 
 
 def github_anchor(heading: str) -> str:
