@@ -9,6 +9,7 @@ from typing import Any
 import click
 
 from cli.context import CliContext
+from cli.exit_codes import EXIT_CODES_HELP
 from cli.hand_eye_cmd import hand_eye
 from cli.render import json_option, table
 from cli.solved import finish, register_solved, solve_options
@@ -89,7 +90,7 @@ def _intrinsics_text(run: IntrinsicsRun) -> str:
     return "\n".join(lines)
 
 
-@calibrate.command("intrinsics")
+@calibrate.command("intrinsics", epilog=EXIT_CODES_HELP)
 @click.option("--camera", required=True, help="Camera serial.")
 @click.option("--lens", required=True, help="Lens and its fixed settings.")
 @click.option(

@@ -1,7 +1,12 @@
 """The one place where errors become a one-line message and an exit code.
 
-Exit codes: 0 ok; 1 a calwatch error (bad input, refused operation, failed solve); 2 usage
-(click); 3 an unexpected internal error (reported with its type, traceback with ``-vv``).
+Exit codes are the table of :mod:`cli.exit_codes`: 0 ok; 1 a calwatch error (bad input,
+refused operation, failed solve); 2 usage (click); 3 an unexpected internal error (reported
+with its type, traceback with ``-vv``); 10-13 verdicts (warn, alarm, failed, uncommissioned).
+The errors that are verdicts (an acceptance gate failed, a solve with error diagnostics,
+:class:`~cli.exit_codes.VerdictError`) get their verdict's code from
+:func:`~cli.exit_codes.code_for_error`; a command that reports a verdict without an error ends
+with :func:`~cli.exit_codes.exit_with`.
 """
 
 from __future__ import annotations
@@ -10,12 +15,13 @@ import logging
 
 import click
 
+from cli.exit_codes import ExitCode, code_for_error
 from registry.errors import CalwatchError
 
 __all__ = ["EXIT_ERROR", "EXIT_INTERNAL", "run_mapped"]
 
-EXIT_ERROR = 1
-EXIT_INTERNAL = 3
+EXIT_ERROR = int(ExitCode.ERROR)
+EXIT_INTERNAL = int(ExitCode.INTERNAL)
 
 log = logging.getLogger("calwatch")
 
@@ -23,7 +29,9 @@ log = logging.getLogger("calwatch")
 def run_mapped(group: click.Group) -> int:
     """Run ``group`` standalone-off and map exceptions to ``calwatch: error: ...`` and a code."""
     try:
-        group.main(standalone_mode=False)
+        # Standalone-off, click returns the code of an explicit exit (``exit_with``, ``--help``)
+        # instead of raising it; commands themselves return None.
+        returned = group.main(standalone_mode=False)
     except click.exceptions.Abort:
         click.echo("calwatch: aborted", err=True)
         return EXIT_ERROR
@@ -34,7 +42,7 @@ def run_mapped(group: click.Group) -> int:
         return int(exc.exit_code)
     except CalwatchError as exc:
         click.echo(f"calwatch: error: {exc}", err=True)
-        return EXIT_ERROR
+        return int(code_for_error(exc))
     except OSError as exc:
         click.echo(f"calwatch: error: {exc}", err=True)
         return EXIT_ERROR
@@ -42,4 +50,4 @@ def run_mapped(group: click.Group) -> int:
         log.debug("internal error", exc_info=True)
         click.echo(f"calwatch: internal error: {type(exc).__name__}: {exc}", err=True)
         return EXIT_INTERNAL
-    return 0
+    return returned if isinstance(returned, int) else 0

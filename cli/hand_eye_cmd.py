@@ -9,6 +9,7 @@ from typing import Any
 import click
 
 from cli.context import CliContext
+from cli.exit_codes import EXIT_CODES_HELP
 from cli.registry_opts import open_registry
 from cli.render import json_option, table
 from cli.solved import finish, register_solved, solve_options
@@ -80,7 +81,7 @@ def _text(run: HandEyeRun) -> str:
     return "\n".join(lines)
 
 
-@click.command("hand-eye")
+@click.command("hand-eye", epilog=EXIT_CODES_HELP)
 @click.option("--camera", default=None, help="Camera serial (needed to --register).")
 @click.option("--lens", default=None, help="Lens (needed to --register).")
 @click.option("--setup", type=click.Choice([s.value for s in Setup]), default=None)

@@ -14,6 +14,7 @@ import click
 
 from cli.context import CliContext
 from cli.errors import run_mapped
+from cli.exit_codes import EXIT_CODES_HELP
 
 __all__ = ["cli", "main"]
 
@@ -41,7 +42,7 @@ COMMANDS: list[str] = [
 ]
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(context_settings={"help_option_names": ["-h", "--help"]}, epilog=EXIT_CODES_HELP)
 @click.option(
     "--db",
     "db_url",

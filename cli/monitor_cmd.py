@@ -11,6 +11,7 @@ from typing import Any, TypeVar
 import click
 
 from cli.context import CliContext
+from cli.exit_codes import EXIT_CODES_HELP, code_for_verdict, exit_with
 from cli.registry_opts import open_registry
 from cli.render import emit, format_ns, json_option, table
 from monitor.calibration import load_snapshot
@@ -37,9 +38,8 @@ def _camera(cfg: CameraConfig) -> Iterator[CameraHandle]:
         yield cam
 
 
-def _frames_option(default: int | None) -> Callable[[F], F]:
-    help_text = "Frames to grab" + ("" if default is None else f" (default {default})") + "."
-    return click.option("--frames", type=int, default=default, help=help_text)
+def _frames_option(default: int | None, note: str) -> Callable[[F], F]:
+    return click.option("--frames", type=int, default=default, help=f"Frames to grab ({note}).")
 
 
 @click.group()
@@ -49,7 +49,7 @@ def monitor() -> None:
 
 @monitor.command()
 @click.option("--camera", "serial", required=True, help="Camera serial from [monitor] cameras.")
-@_frames_option(20)
+@_frames_option(20, "default 20, at least 2")
 @click.option("--reason", default="commissioning", show_default=True, help="Why (the event).")
 @json_option
 @click.pass_obj
@@ -120,13 +120,16 @@ def _v(n: int | None) -> str:
     return "-" if n is None else f"v{n}"
 
 
-@monitor.command()
+@monitor.command(epilog=EXIT_CODES_HELP)
 @click.option("--camera", "serial", required=True, help="Camera serial from [monitor] cameras.")
-@_frames_option(None)
+@_frames_option(None, "2-100; default frames_per_check")
 @json_option
 @click.pass_obj
 def check(ctx: CliContext, serial: str, frames: int | None, as_json: bool) -> None:
-    """Grab frames, compare the fiducial with its reference, store and print the verdict."""
+    """Grab frames, compare the fiducial with its reference, store and print the verdict.
+
+    Exits with the verdict's code: 0 ok, 10 warn, 11 alarm, 12 failed, 13 uncommissioned (the
+    verdict is printed and stored first)."""
     cfg = _camera_config(ctx, serial)
     if frames is not None:
         check_frame_count(frames, "--frames")
@@ -137,6 +140,7 @@ def check(ctx: CliContext, serial: str, frames: int | None, as_json: bool) -> No
                 click.echo(f"warning: camera {serial}: {w.message}", err=True)
         result = CheckRunner(cfg, cam, registry).run(Trigger.MANUAL, frames=frames)
     emit(result.record.to_json(), as_json, lambda: _record_human(result.record))
+    exit_with(code_for_verdict(result.record.verdict))
 
 
 @monitor.command()

@@ -13,6 +13,7 @@ from typing import Any, get_args
 import click
 
 from cli.context import CliContext
+from cli.exit_codes import EXIT_CODES_HELP
 from cli.registry_opts import key_options, make_key, open_registry
 from cli.render import emit, json_option, short_hash
 from registry.artefacts import ArtefactKind, Lineage, StreamKey
@@ -95,7 +96,7 @@ def _read(path: Path) -> str:
         raise InvalidArtefactFile(str(path), f"not UTF-8 text ({exc.reason})") from exc
 
 
-@click.command()
+@click.command(epilog=EXIT_CODES_HELP)
 @key_options
 @click.argument("file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option(

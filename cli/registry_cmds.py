@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from cli.context import CliContext
+from cli.exit_codes import EXIT_CODES_HELP, ExitCode, exit_with
 from cli.registry_opts import key_options, make_key, open_registry, parse_kind
 from cli.render import emit, format_ns, json_option, parse_iso_ns, short_hash, table
 from registry.artefacts import (
@@ -415,11 +416,14 @@ def active(obj: CliContext, camera: str, at: str | None, as_json: bool) -> None:
     emit(data, as_json, human)
 
 
-@click.command()
+@click.command(epilog=EXIT_CODES_HELP)
 @json_option
 @click.pass_obj
 def status(obj: CliContext, as_json: bool) -> None:
-    """Streams, active versions, stale and rejected flags."""
+    """Streams, active versions, stale and rejected flags.
+
+    Exits 10 (warn) when an active calibration is stale (solved under other intrinsics than the
+    active ones), else 0."""
     with open_registry(obj) as reg:
         found = reg.status()
     rows = [
@@ -437,3 +441,4 @@ def status(obj: CliContext, as_json: bool) -> None:
     ]
     headers = ["kind", "camera", "lens", "part", "active", "latest", "rejected", "flags"]
     emit(found, as_json, lambda: table(headers, rows) if found else "registry is empty")
+    exit_with(ExitCode.WARN if any(s.stale for s in found) else ExitCode.OK)

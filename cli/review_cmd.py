@@ -13,6 +13,7 @@ from pathlib import Path
 import click
 
 from cli import review_db
+from cli.exit_codes import EXIT_CODES_HELP, ExitCode, VerdictError
 from monitor.picklog import CorruptMcapFile, directory_in_use, repair_file, verify_file
 from registry.errors import CalwatchError
 
@@ -26,11 +27,13 @@ def review() -> None:
     """Review the pick log: find, show, export and replay picks; verify and repair files."""
 
 
-@review.command("verify")
+@review.command("verify", epilog=EXIT_CODES_HELP)
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per file on stdout.")
 def verify_cmd(files: tuple[Path, ...], as_json: bool) -> None:
-    """Check FILES: readable, every message decodes, counts match the statistics, picks complete."""
+    """Check FILES: readable, every message decodes, counts match the statistics, picks complete.
+
+    Exits 11 (alarm) when any file fails verification, after reporting every file."""
     failed = 0
     for path in files:
         try:
@@ -53,7 +56,7 @@ def verify_cmd(files: tuple[Path, ...], as_json: bool) -> None:
             text = f"{path}: FAILED: " + "; ".join(report.problems)
         _emit(as_json, report.to_dict(), text)
     if failed:
-        raise _Failed(f"{failed} of {len(files)} files failed verification")
+        raise VerdictError(ExitCode.ALARM, f"{failed} of {len(files)} files failed verification")
 
 
 @review.command("repair")

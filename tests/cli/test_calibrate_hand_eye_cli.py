@@ -168,12 +168,12 @@ def test_millimetres_declared_as_metres_are_refused(sim_sets: Path, tmp_path: Pa
     rows = tmp_path / "poses.csv"
     rows.write_text("\n".join((he / "poses.csv").read_text().splitlines()[1:]) + "\n")
     r = _solve_cli(he, rows, "kuka", "m")
-    assert r.code == 1
+    assert r.code == 11  # alarm: error diagnostics, a verdict against (cli/exit_codes.py)
     codes = {d["code"]: d for d in json.loads(r.out)["diagnostics"]}
     assert codes["units-mismatch"]["severity"] == "error"
     assert "1000" in codes["units-mismatch"]["message"]
     r = _solve_cli(he, rows, "fanuc", "mm")
-    assert r.code == 1
+    assert r.code == 11
     codes = {d["code"]: d for d in json.loads(r.out)["diagnostics"]}
     assert "rotation-convention-mismatch" in codes
     assert "kuka" in codes["rotation-convention-mismatch"]["message"]

@@ -76,8 +76,8 @@ def test_a_wrong_target_is_refused_and_registers_nothing(
         "1",
     )
     # A 7x5 sub-pattern is found inside the 9x6 board in a few views, at random offsets: the fit
-    # is nonsense and must be refused, not registered.
-    assert r.code == 1
+    # is nonsense and must be refused, not registered (exit 11: a verdict against).
+    assert r.code == 11
     assert "error diagnostics (reprojection-high): nothing registered" in r.err
     assert snapshot(migrated_url) == before
 

@@ -142,8 +142,9 @@ def test_the_done_when_walk(migrated_url: str, shared_data: Path, tmp_path: Path
 
     out = ok(*db, "rollback", "intrinsics", *KEY, "--reason", "re-import was a mistake")
     assert "rolled back 3 -> 2" in out
-    status = ok(*db, "status")
-    assert "STALE: solved with intrinsics v3, active is v2" in status
+    r = calwatch(*db, "status")
+    assert r.code == 10, r.err  # warn: an active calibration is stale
+    assert "STALE: solved with intrinsics v3, active is v2" in r.out
     then = json.loads(ok(*db, "active", "--camera", "S1", "--at", format_ns(t_between), "--json"))
     assert [
         (a["version"]["artefact"]["key"]["kind"], a["version"]["version"]) for a in then["active"]
@@ -193,18 +194,18 @@ def test_calwatch_json_export_reimports_losslessly(migrated_url: str, tmp_path: 
     )
 
 
-def test_gate_failure_is_stored_rejected_and_exits_1(migrated_url: str, tmp_path: Path) -> None:
+def test_gate_failure_is_stored_rejected_and_exits_11(migrated_url: str, tmp_path: Path) -> None:
     db = ["--db", migrated_url]
     key = ["--camera", f.CAMERA, "--lens", f.LENS]
     src = tmp_path / "bad.json"
     src.write_text(dump_artefact(f.intrinsics(rms_px=0.9)))
     r = calwatch(*db, "register", "intrinsics", *key, str(src))
-    assert r.code == 1
+    assert r.code == 11  # alarm: a verdict against (cli/exit_codes.py)
     assert "fails acceptance gate(s) rms_px 0.9 px > 0.5 px" in r.err
     assert "stored as rejected" in r.err and "version 1" in r.out
     assert json.loads(ok(*db, "list", "--json"))[0]["status"] == "rejected"
     r = calwatch(*db, "activate", "intrinsics", *key, "--version", "1", "--reason", "x")
-    assert r.code == 1 and "pass --force" in r.err
+    assert r.code == 11 and "pass --force" in r.err  # the same gate verdict
     ok(*db, "activate", "intrinsics", *key, "--version", "1", "--reason", "no other", "--force")
     assert json.loads(ok(*db, "list", "--json"))[0]["status"] == "active"
 
@@ -516,7 +517,9 @@ def test_grasp_and_fiducial_reference_streams(migrated_url: str, tmp_path: Path)
         *key,
         _file(tmp_path, "i2.json", dump_artefact(f.intrinsics(1201.0))),
     )
-    status = {s["key"]["kind"]: s for s in json.loads(ok(*db, "status", "--json"))}
+    r = calwatch(*db, "status", "--json")
+    assert r.code == 10, r.err  # warn: an active calibration is stale
+    status = {s["key"]["kind"]: s for s in json.loads(r.out)}
     assert status["fiducial-reference"]["stale"] == "solved with intrinsics v1, active is v2"
     d = json.loads(ok(*db, "diff", "intrinsics", *key, "1", "2", "--json"))
     assert d["d_fx_px"] == pytest.approx(1.0)

@@ -57,7 +57,7 @@ def test_verify_truncated_corrupt_and_missing_files(good: Path, tmp_path: Path) 
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"\x00" * 64)
     res = run("review", "verify", str(good), str(torn), str(junk), str(tmp_path / "nope.mcap"))
-    assert res.returncode == 1
+    assert res.returncode == 11  # alarm: files fail verification (cli/exit_codes.py)
     lines = res.stdout.splitlines()
     assert lines[0].endswith(": ok: 5 picks, 46 messages, 6 chunks")
     assert lines[1].startswith(f"{torn}: FAILED: torn summary section at byte")
