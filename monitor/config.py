@@ -77,10 +77,7 @@ class CameraConfig(BaseModel):
     )
     fiducial: str = Field(description="fiducial spec, e.g. aruco:DICT_5X5_250:7:0.100")
     frames_per_check: StrictInt = Field(
-        5,
-        ge=MIN_FRAMES_PER_CHECK,
-        le=MAX_FRAMES_PER_CHECK,
-        description="frames grabbed per check (2-100: one frame cannot estimate its own noise)",
+        5, description="frames grabbed per check (2-100: one frame cannot estimate its own noise)"
     )
     warn_mm: float = Field(0.5, gt=0, description="translation drift warn threshold, mm")
     alarm_mm: float = Field(1.0, gt=0, description="translation drift alarm threshold, mm")
@@ -108,6 +105,16 @@ class CameraConfig(BaseModel):
             raise ValueError(
                 f"frame source {v!r}: expected opencv:<index|device|pipeline>, files:<glob> or "
                 "sim:<scenario>"
+            )
+        return v
+
+    @field_validator("frames_per_check")
+    @classmethod
+    def _frames(cls, v: int) -> int:
+        if not MIN_FRAMES_PER_CHECK <= v <= MAX_FRAMES_PER_CHECK:
+            raise ValueError(
+                f"{v}: expected {MIN_FRAMES_PER_CHECK} to {MAX_FRAMES_PER_CHECK} frames per check "
+                "(the noise is estimated from the frame-to-frame scatter; one frame has none)"
             )
         return v
 
