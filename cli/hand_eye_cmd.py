@@ -9,6 +9,7 @@ from typing import Any
 import click
 
 from cli.context import CliContext
+from cli.exit_codes import EXIT_CODES_HELP
 from cli.registry_opts import db_target, open_registry, sqlite_path
 from cli.render import json_option, table
 from cli.solved import cache_report, detection_cache, finish, register_solved, solve_options
@@ -112,7 +113,7 @@ def _text(run: HandEyeRun) -> str:
     return "\n".join(lines)
 
 
-@click.command("hand-eye")
+@click.command("hand-eye", epilog=EXIT_CODES_HELP)
 @click.option("--camera", default=None, help="Camera serial (needed to --register).")
 @click.option("--lens", default=None, help="Lens (needed to --register).")
 @click.option("--setup", type=click.Choice([s.value for s in Setup]), default=None)

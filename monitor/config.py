@@ -28,6 +28,7 @@ from pydantic import (
     ConfigDict,
     Field,
     SecretStr,
+    StrictInt,
     field_validator,
     model_validator,
 )
@@ -35,7 +36,7 @@ from pydantic_settings import (
     SettingsConfigDict,
 )
 
-from registry.core.drift import DriftThresholds
+from registry.core.drift import MAX_FRAMES_PER_CHECK, MIN_FRAMES_PER_CHECK, DriftThresholds
 from registry.core.fiducial import MarkerFiducial
 from registry.core.frames import FramedTransform
 from registry.core.poses import PoseFormat, T_from_pose
@@ -80,7 +81,9 @@ class CameraConfig(BaseModel):
         )
     )
     fiducial: str = Field(description="fiducial spec, e.g. aruco:DICT_5X5_250:7:0.100")
-    frames_per_check: int = Field(5, ge=1, le=100, description="frames grabbed per check")
+    frames_per_check: StrictInt = Field(
+        5, description="frames grabbed per check (2-100: one frame cannot estimate its own noise)"
+    )
     warn_mm: float = Field(0.5, gt=0, description="translation drift warn threshold, mm")
     alarm_mm: float = Field(1.0, gt=0, description="translation drift alarm threshold, mm")
     warn_deg: float = Field(0.05, gt=0, description="rotation drift warn threshold, deg")
@@ -114,6 +117,16 @@ class CameraConfig(BaseModel):
             why = gstreamer_refusal(v)
             if why is not None:
                 raise ValueError(why)
+        return v
+
+    @field_validator("frames_per_check")
+    @classmethod
+    def _frames(cls, v: int) -> int:
+        if not MIN_FRAMES_PER_CHECK <= v <= MAX_FRAMES_PER_CHECK:
+            raise ValueError(
+                f"{v}: expected {MIN_FRAMES_PER_CHECK} to {MAX_FRAMES_PER_CHECK} frames per check "
+                "(the noise is estimated from the frame-to-frame scatter; one frame has none)"
+            )
         return v
 
     @field_validator("fiducial")
