@@ -11,6 +11,13 @@ right-handed in the image (a board seen from its printed side) and corner 0 is p
 *black* corner square (the target frame's convention). With an even number of squares in total
 (e.g. 8x6 squares) a 180° turn maps the board onto itself and no image can settle it; use an odd x
 even square count (9x6 inner corners = 10x7 squares) or ChArUco.
+
+Distortion: given the ``camera``, chessboard and ChArUco corners are refined (by the chosen
+refinement) in locally undistorted patches (:mod:`registry.core.undistorted_refine`), where the
+board's edges are straight. Refined in the distorted image, both refinements move every corner
+towards the convex side of its bent edges: under barrel distortion the board's image grows by
+~0.5e-4 (k1 = -0.35, ``bench_board_scale``) and X moves along the optical axis. Pass the camera
+whenever the intrinsics are known (hand-eye, fiducial checks).
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from registry.core.camera import CameraModel
 from registry.core.subpix import WindowMask, refine_quads, refine_saddles
 from registry.core.targets import (
     ArucoGridSpec,
@@ -34,6 +42,7 @@ from registry.core.targets import (
     aruco_dictionary,
     make_board,
 )
+from registry.core.undistorted_refine import ToPatch, refine_undistorted
 from registry.errors import InvalidInput
 
 __all__ = [
@@ -149,14 +158,23 @@ def detect_target(
     *,
     min_corners: int | None = None,
     refinement: CornerRefinement = CornerRefinement.OPENCV,
+    camera: CameraModel | None = None,
 ) -> Detection:
-    """Detect ``spec`` in a grey uint8 image (H, W); see the module docstring."""
+    """Detect ``spec`` in a grey uint8 image (H, W); see the module docstring.
+
+    ``camera``: the intrinsics of the image, when known; chessboard and ChArUco corners are then
+    refined in locally undistorted patches (no distortion bias). Its image size must match."""
     img = check_grey(image)
     mc = default_min_corners(spec) if min_corners is None else int(min_corners)
+    if camera is not None and camera.image_size != (img.shape[1], img.shape[0]):
+        raise InvalidInput(
+            f"image is {img.shape[1]}x{img.shape[0]} px but the camera's intrinsics are for "
+            f"{camera.width}x{camera.height}"
+        )
     if isinstance(spec, ChessboardSpec):
-        return _detect_chessboard(img, spec, mc, refinement)
+        return _detect_chessboard(img, spec, mc, refinement, camera)
     if isinstance(spec, CharucoSpec):
-        return _detect_charuco(img, spec, mc, refinement)
+        return _detect_charuco(img, spec, mc, refinement, camera)
     if isinstance(spec, ArucoGridSpec):
         return _detect_grid(img, spec, mc)
     return _detect_single(img, spec, mc)
@@ -216,14 +234,19 @@ def _refine_x_corners(
 
 
 def _charuco_mask(
-    spec: CharucoSpec, ids: NDArray[np.int64], uv: NDArray[np.float64], sigma_px: float
+    spec: CharucoSpec,
+    ids: NDArray[np.int64],
+    uv: NDArray[np.float64],
+    sigma_px: float,
+    to_frame: ToPatch | None = None,
 ) -> tuple[WindowMask, NDArray[np.float64]]:
     """Window mask hiding the markers around each ChArUco corner, and the usable radius px.
 
     A local homography (board -> image, from the 8 nearest detected corners) maps window pixels
     to board coordinates; pixels where both |dx| and |dy| from the corner exceed the marker
     margin (less a guard band for the smoothing) are dropped. The mask is point-symmetric about
-    the corner, like the X-corner itself, so it does not bias the estimate.
+    the corner, like the X-corner itself, so it does not bias the estimate. ``to_frame(i, uv)``
+    maps image points into the coordinates corner i is refined in (default: the image's).
     """
     P = spec.object_points()[ids][:, :2]
     n = len(ids)
@@ -234,12 +257,13 @@ def _charuco_mask(
         near = np.argsort(np.linalg.norm(P - P[i], axis=1))[: min(9, n)]
         if len(near) < 5:
             continue
-        H, _ = cv2.findHomography(P[near], uv[near], 0)
+        pts = uv[near] if to_frame is None else to_frame(i, uv[near])
+        H, _ = cv2.findHomography(P[near], pts, 0)
         if H is None:
             continue
         Hinv[i] = np.linalg.inv(H)
         okH[i] = True
-        d = np.linalg.norm(uv[near[1:]] - uv[i], axis=1)
+        d = np.linalg.norm(pts[1:] - pts[0], axis=1)
         D = np.linalg.norm(P[near[1:]] - P[i], axis=1)
         scale[i] = float(np.median(D / np.maximum(d, 1e-9)))
     margin = (spec.square_m - spec.marker_m) / 2
@@ -256,8 +280,33 @@ def _charuco_mask(
     return keep, radius_px
 
 
+def _subpix_patches(win: int, criteria: tuple[int, int, float]) -> Any:
+    """A patch refiner running ``cv2.cornerSubPix`` with half-window ``win``."""
+
+    def run(f: NDArray[np.float32], starts: NDArray[np.float64], _: ToPatch) -> Any:
+        got = cv2.cornerSubPix(
+            f, starts.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), criteria
+        )
+        return np.asarray(got, dtype=np.float64).reshape(-1, 2)
+
+    return run
+
+
+def _saddle_patches(radius: NDArray[np.float64], sigma: float) -> Any:
+    """A patch refiner running :func:`refine_saddles` with per-corner window ``radius``."""
+
+    def run(f: NDArray[np.float32], starts: NDArray[np.float64], _: ToPatch) -> Any:
+        return refine_saddles(f, starts, radius, sigma_px=sigma)
+
+    return run
+
+
 def _detect_chessboard(
-    img: NDArray[np.uint8], spec: ChessboardSpec, mc: int, refinement: CornerRefinement
+    img: NDArray[np.uint8],
+    spec: ChessboardSpec,
+    mc: int,
+    refinement: CornerRefinement,
+    camera: CameraModel | None = None,
 ) -> Detection:
     size = (spec.cols, spec.rows)
     flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
@@ -269,7 +318,15 @@ def _detect_chessboard(
             return _empty(spec, mc)
         log.debug("chessboard found by the classic detector (SB failed)")
     uv = np.asarray(corners, dtype=np.float64).reshape(-1, 2)
-    if refinement is CornerRefinement.OPENCV:
+    if camera is not None:
+        if refinement is CornerRefinement.OPENCV:
+            refiner = _subpix_patches(11, _OPENCV_SAMPLE_SUBPIX)
+            uv = refine_undistorted(img, uv, camera, refiner, 14)
+        else:
+            radius = np.clip(0.3 * _corner_spacing(uv, spec.cols, spec.rows), 1.5, 8.0)
+            sigma = float(np.clip(np.median(radius) / 4.0, 0.7, 2.0))
+            uv = refine_undistorted(img, uv, camera, _saddle_patches(radius, sigma), 18)
+    elif refinement is CornerRefinement.OPENCV:
         refined = cv2.cornerSubPix(
             img, uv.astype(np.float32).reshape(-1, 1, 2), (11, 11), (-1, -1), _OPENCV_SAMPLE_SUBPIX
         )
@@ -317,8 +374,22 @@ def detect_markers(
     return ids_a[order], C[order]
 
 
+def _opencv_charuco_windows(
+    uv: NDArray[np.float64], marker_corners: NDArray[np.float64]
+) -> NDArray[np.int64]:
+    """OpenCV's ChArUco sub-pixel half-window per corner: the distance to the nearest detected
+    marker corner less 2 px, clipped to 1..10 (``_getMaximumSubPixWindowSizes``)."""
+    M = marker_corners.reshape(-1, 2)
+    d = np.linalg.norm(uv[:, None, :] - M[None, :, :], axis=2).min(axis=1)
+    return np.asarray(np.clip((d - 2).astype(np.int64), 1, 10), dtype=np.int64)
+
+
 def _detect_charuco(
-    img: NDArray[np.uint8], spec: CharucoSpec, mc: int, refinement: CornerRefinement
+    img: NDArray[np.uint8],
+    spec: CharucoSpec,
+    mc: int,
+    refinement: CornerRefinement,
+    camera: CameraModel | None = None,
 ) -> Detection:
     board = make_board(spec)
     if refinement is CornerRefinement.OPENCV:  # OpenCV's defaults, as its tutorials use them
@@ -332,19 +403,41 @@ def _detect_charuco(
     _, img_pts = board.matchImagePoints(ch_corners, ch_ids)
     ids = np.asarray(ch_ids, dtype=np.int64).ravel()
     uv = np.asarray(img_pts, dtype=np.float64).reshape(-1, 2)
+    M = np.asarray(m_corners, dtype=np.float64).reshape(-1, 4, 2)
     if refinement is CornerRefinement.OPENCV:
+        if camera is not None:  # OpenCV's own refinement, in undistorted patches
+            p = detector.getDetectorParameters()
+            crit = (
+                cv2.TERM_CRITERIA_MAX_ITER | cv2.TERM_CRITERIA_EPS,
+                int(p.cornerRefinementMaxIterations),
+                float(p.cornerRefinementMinAccuracy),
+            )
+            wins = _opencv_charuco_windows(uv, M)
+            for win in np.unique(wins):
+                sel = wins == win
+                refiner = _subpix_patches(int(win), crit)
+                uv[sel] = refine_undistorted(img, uv[sel], camera, refiner, int(win) + 4)
         order = np.argsort(ids)
         return Detection(
             spec.to_string(), ids[order], uv[order], spec.object_points()[ids[order]], mc
         )
     # The saddle window must not see the markers: mask them (or stay inside their margin).
-    M = np.asarray(m_corners, dtype=np.float64).reshape(-1, 4, 2)
     side_px = float(np.median(np.linalg.norm(M - np.roll(M, 1, axis=1), axis=2)))
     margin_px = side_px / spec.marker_m * (spec.square_m - spec.marker_m) / 2
     fallback = np.full(len(uv), (margin_px - 1.0) / 1.5)
-    keep, radius = _charuco_mask(spec, ids, uv, 1.0)
-    free = np.where(radius > 0, np.minimum(radius, 8.0), fallback)
-    uv = refine_saddles(img, uv, np.clip(free, 1.5, 8.0), sigma_px=1.0, keep=keep)
+    image_uv = uv.copy()
+
+    def saddles(
+        f: NDArray[np.generic], starts: NDArray[np.float64], to_frame: ToPatch | None
+    ) -> NDArray[np.float64]:
+        keep, radius = _charuco_mask(spec, ids, image_uv, 1.0, to_frame)
+        free = np.where(radius > 0, np.minimum(radius, 8.0), fallback)
+        return refine_saddles(f, starts, np.clip(free, 1.5, 8.0), sigma_px=1.0, keep=keep)
+
+    if camera is None:
+        uv = saddles(img, uv, None)
+    else:
+        uv = refine_undistorted(img, uv, camera, saddles, 18)
     order = np.argsort(ids)
     ids, uv = ids[order], uv[order]
     return Detection(spec.to_string(), ids, uv, spec.object_points()[ids], mc)

@@ -1,0 +1,123 @@
+"""Hand-eye on two independent renderers: calwatch (default options) against every OpenCV method.
+
+    python -m tests.benchmarks.bench_handeye_cross [--seeds 20] [--renderers sim,render2]
+
+Renderers: the virtual cell (``monitor.sim``: webcam-640, ChArUco 7x5 30/22 mm, 20 views) and the
+second, independent renderer ``tests.render2`` (strong radtan k1 = -0.35, ChArUco 9x6 25/18 mm
+DICT_4X4_50 legacy, 18 views, poses as KUKA rows in mm/deg); see ``tests/benchmarks/cross_data``.
+Eye-in-hand; per renderer and robot noise level (0.05 mm / 0.01 deg and 0.5 mm / 0.1 deg) the
+median rotation and translation error of calwatch's ``solve_hand_eye`` with *default options*
+(no noise stated), of each OpenCV method, the best single method (lowest median, with
+hindsight), the bound (the median error the refinement's covariance predicts; see
+``bench_handeye``), calwatch/best and calwatch/bound; then whether calwatch's covariance tells
+the truth: median(|error| / sqrt(trace of the predicted covariance)) per rotation and
+translation (an honest 3-D sigma gives ~0.89), median(error) / median(predicted), and the
+fraction of seeds whose error lies inside the 95 % ellipsoid (6-dof chi-square 12.59).
+Rendered images are cached on disk (``$CALWATCH_BENCH_CACHE``, default
+~/.cache/calwatch-bench): a rerun only detects and solves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from registry.core.handeye import HandEyeResult, Setup, solve_hand_eye
+from tests.benchmarks.bench_handeye import NOISES, collect, print_table
+from tests.benchmarks.cross_data import RENDERERS, CrossSet
+
+Arr = NDArray[np.float64]
+CHI2_6_95 = 12.592
+CHI2_6_99 = 16.812
+
+
+def error_vector(X_est: Arr, X_true: Arr) -> Arr:
+    """The right perturbation ``(rotvec, t)`` (rad, m) with ``X_true = X_est @ exp``: the
+    parameterisation of the refinement's ``x_covariance``."""
+    R = X_est[:3, :3].T @ X_true[:3, :3]
+    ang = np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    rv = w * (0.5 * ang / np.sin(ang)) if ang > 1e-12 else 0.5 * w
+    return np.concatenate([rv, X_est[:3, :3].T @ (X_true[:3, 3] - X_est[:3, 3])])
+
+
+@dataclass
+class Honesty:
+    """Per seed: |error| / sqrt(trace C) for rotation and translation, and the 6-dof
+    Mahalanobis distance squared of the error under calwatch's covariance."""
+
+    z_rot: list[float] = field(default_factory=list)
+    z_trans: list[float] = field(default_factory=list)
+    maha2: list[float] = field(default_factory=list)
+
+    def add(self, res: HandEyeResult, X_true: Arr) -> None:
+        if res.refinement is None or res.selected.method != "refined":
+            return  # no covariance for a closed-form selection
+        C = np.array(res.refinement.x_covariance)
+        e = error_vector(res.transform.matrix, X_true)
+        self.z_rot.append(float(np.linalg.norm(e[:3]) / np.sqrt(np.trace(C[:3, :3]))))
+        self.z_trans.append(float(np.linalg.norm(e[3:]) / np.sqrt(np.trace(C[3:, 3:]))))
+        self.maha2.append(float(e @ np.linalg.solve(C, e)))
+
+    def print(self, errs: dict[str, list[tuple[float, float]]]) -> None:
+        n = len(self.maha2)
+        if n == 0:
+            print("  honesty: calwatch never selected the refined X (no covariance)")
+            return
+        cw = np.median(np.array(errs["calwatch"]), axis=0)
+        bound = np.median(np.array(errs["bound"]), axis=0)
+        inside = np.mean(np.array(self.maha2) <= CHI2_6_95)
+        print(
+            f"  honesty ({n} seeds with a covariance): median |e|/sigma rotation "
+            f"{np.median(self.z_rot):.2f}, translation {np.median(self.z_trans):.2f} "
+            "(honest ~0.89)"
+        )
+        print(
+            f"  median(error)/median(predicted): rotation {cw[1] / bound[1]:.2f}, "
+            f"translation {cw[0] / bound[0]:.2f}; inside the 95 % ellipsoid: {inside:.0%}"
+        )
+
+
+def run(renderer: str, seeds: int) -> None:
+    errs: dict[tuple[float, float], dict[str, list[tuple[float, float]]]] = {n: {} for n in NOISES}
+    honesty = {n: Honesty() for n in NOISES}
+    selected: dict[tuple[float, float], dict[str, int]] = {n: {} for n in NOISES}
+    t0 = time.perf_counter()
+    name = renderer
+    for seed in range(seeds):
+        data: CrossSet = RENDERERS[renderer](seed)
+        name = data.name
+        obs = data.observations()
+        for level, (sigma_mm, sigma_deg) in enumerate(NOISES):
+            rng = np.random.default_rng(9000 + 10 * seed + level)
+            poses = data.report(rng, sigma_mm, sigma_deg)
+            res = solve_hand_eye(Setup.EYE_IN_HAND, list(poses), obs, camera=data.camera)
+            noise = (sigma_mm, sigma_deg)
+            collect(errs[noise], res, data.X, np.random.default_rng(seed))
+            honesty[noise].add(res, data.X)
+            sel = selected[noise]
+            sel[res.selected.method] = sel.get(res.selected.method, 0) + 1
+    print(f"\n== {name}: {seeds} seeds in {time.perf_counter() - t0:.0f} s (default options)")
+    for noise in NOISES:
+        title = f"{name}, robot noise {noise[0]} mm / {noise[1]} deg, {seeds} seeds"
+        print_table(title, errs[noise])
+        honesty[noise].print(errs[noise])
+        picks = ", ".join(f"{k} {v}" for k, v in sorted(selected[noise].items()))
+        print(f"  selected: {picks}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--renderers", default=",".join(RENDERERS))
+    args = parser.parse_args()
+    for renderer in args.renderers.split(","):
+        run(renderer, args.seeds)
+
+
+if __name__ == "__main__":
+    main()
