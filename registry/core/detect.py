@@ -143,9 +143,12 @@ class CornerRefinement(StrEnum):
     ``calwatch``: the saddle-point refinement of :mod:`registry.core.subpix`: lower corner noise
     (0.024 vs 0.037 px on the virtual cell's 640x480 renders) and a third of OpenCV's focal
     length error for ChArUco intrinsics (0.040 % vs 0.116 %, ``bench_corner_refinement``), but
-    it shrinks each board's image by about 1e-4 (``cornerSubPix`` grows it by 0.8e-4), and on
-    rendered eye-in-hand data that bias doubles the translation error of X (0.124 vs 0.072 mm
-    median at 0.05 mm robot noise).
+    on ChArUco boards with narrow marker margins (18 of 25 mm, 22 of 30 mm) its masked window is
+    small and its corners are 2-4x noisier than OpenCV's (``bench_board_scale``).
+    Both fit straight edges: refined in the distorted image they grow the board's image under
+    barrel distortion (edges bent to their convex side; +0.5e-4 with cornerSubPix at
+    k1 = -0.35, +0.3e-4 with the saddles, 0 without distortion). Give ``detect_target`` the
+    camera to refine in locally undistorted patches instead (:mod:`.undistorted_refine`).
     """
 
     CALWATCH = "calwatch"

@@ -13,6 +13,8 @@ hindsight), the bound (the median error the refinement's covariance predicts; se
 the truth: median(|error| / sqrt(trace of the predicted covariance)) per rotation and
 translation (an honest 3-D sigma gives ~0.89), median(error) / median(predicted), and the
 fraction of seeds whose error lies inside the 95 % ellipsoid (6-dof chi-square 12.59).
+Corners are refined in locally undistorted patches (``detect_target(..., camera=...)``);
+``--refine-in-image`` refines them in the distorted image instead, as calwatch did before.
 Rendered images are cached on disk (``$CALWATCH_BENCH_CACHE``, default
 ~/.cache/calwatch-bench): a rerun only detects and solves.
 """
@@ -82,7 +84,7 @@ class Honesty:
         )
 
 
-def run(renderer: str, seeds: int) -> None:
+def run(renderer: str, seeds: int, undistorted: bool = True) -> None:
     errs: dict[tuple[float, float], dict[str, list[tuple[float, float]]]] = {n: {} for n in NOISES}
     honesty = {n: Honesty() for n in NOISES}
     selected: dict[tuple[float, float], dict[str, int]] = {n: {} for n in NOISES}
@@ -91,7 +93,7 @@ def run(renderer: str, seeds: int) -> None:
     for seed in range(seeds):
         data: CrossSet = RENDERERS[renderer](seed)
         name = data.name
-        obs = data.observations()
+        obs = data.observations(undistorted)
         for level, (sigma_mm, sigma_deg) in enumerate(NOISES):
             rng = np.random.default_rng(9000 + 10 * seed + level)
             poses = data.report(rng, sigma_mm, sigma_deg)
@@ -101,7 +103,11 @@ def run(renderer: str, seeds: int) -> None:
             honesty[noise].add(res, data.X)
             sel = selected[noise]
             sel[res.selected.method] = sel.get(res.selected.method, 0) + 1
-    print(f"\n== {name}: {seeds} seeds in {time.perf_counter() - t0:.0f} s (default options)")
+    where = "undistorted patches" if undistorted else "the distorted image"
+    print(
+        f"\n== {name}: {seeds} seeds in {time.perf_counter() - t0:.0f} s (default options; "
+        f"corners refined in {where})"
+    )
     for noise in NOISES:
         title = f"{name}, robot noise {noise[0]} mm / {noise[1]} deg, {seeds} seeds"
         print_table(title, errs[noise])
@@ -114,9 +120,14 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--renderers", default=",".join(RENDERERS))
+    parser.add_argument(
+        "--refine-in-image",
+        action="store_true",
+        help="refine corners in the distorted image (as before the distortion-bias fix)",
+    )
     args = parser.parse_args()
     for renderer in args.renderers.split(","):
-        run(renderer, args.seeds)
+        run(renderer, args.seeds, not args.refine_in_image)
 
 
 if __name__ == "__main__":

@@ -53,11 +53,12 @@ class CrossSet:
     T_base_flange: Arr
     report: Callable[[np.random.Generator, float, float], Arr]
 
-    def observations(self) -> list[ViewObservation | None]:
-        """Detect (the library's default refinement) and PnP every view with the true K."""
+    def observations(self, undistorted: bool = True) -> list[ViewObservation | None]:
+        """Detect (the library's default refinement; in undistorted patches unless
+        ``undistorted`` is False) and PnP every view with the true intrinsics."""
         out = []
         for img in self.images:
-            det = detect_target(img, self.spec)
+            det = detect_target(img, self.spec, camera=self.camera if undistorted else None)
             out.append(observation_from_corners(det.image_points, det.object_points, self.camera))
         return out
 
