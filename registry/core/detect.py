@@ -145,10 +145,11 @@ class CornerRefinement(StrEnum):
     length error for ChArUco intrinsics (0.040 % vs 0.116 %, ``bench_corner_refinement``), but
     on ChArUco boards with narrow marker margins (18 of 25 mm, 22 of 30 mm) its masked window is
     small and its corners are 2-4x noisier than OpenCV's (``bench_board_scale``).
-    Both fit straight edges: refined in the distorted image they grow the board's image under
-    barrel distortion (edges bent to their convex side; +0.5e-4 with cornerSubPix at
-    k1 = -0.35, +0.3e-4 with the saddles, 0 without distortion). Give ``detect_target`` the
-    camera to refine in locally undistorted patches instead (:mod:`.undistorted_refine`).
+    Both fit straight edges: refined in the distorted image they grow a chessboard's image
+    under barrel distortion (edges bent to their convex side; +0.5e-4 with cornerSubPix at
+    k1 = -0.35, +0.3e-4 with the saddles, 0 without distortion), and the saddles shrink a
+    narrow-margin ChArUco board's by ~1e-3 there. Give ``detect_target`` the camera to refine
+    in locally undistorted patches instead (:mod:`.undistorted_refine`).
     """
 
     CALWATCH = "calwatch"

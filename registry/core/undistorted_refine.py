@@ -7,8 +7,11 @@ on an edge of curvature ``kappa`` (px^-1) the tangent lines the estimator fits m
 way by about ``kappa * <s^2> / 2``. Barrel distortion bows every line away from the distortion
 centre, so every corner moves outwards, roughly in proportion to its radius: the board's image
 grows, PnP puts the board too close and X moves along the optical axis. Measured on exact
-renders (``bench_board_scale``, strong radtan k1 = -0.35): +0.5e-4 in scale with
-``cornerSubPix`` and the saddle refinement alike, 0 without distortion.
+renders (``bench_board_scale``, strong radtan k1 = -0.35, 9x6 chessboard, 16 views): +0.42 to
++0.57e-4 in scale with ``cornerSubPix`` (11 px half-window) at 32 px squares, +1.6e-4 at 20 px,
++0.31 to +0.36e-4 with the saddle refinement; in these patches -0.16 to +0.07e-4; through a
+pinhole camera 0 within 0.15e-4 either way. OpenCV's ChArUco windows are small (the
+distance to the nearest marker corner less 2 px), so its distortion share is smaller.
 
 The cure here: resample a small patch around each corner through the lens model into a
 *locally rectified* grid — pixel ``q`` of the patch is the ray ``x0 + A^-1 (q - c)``, with ``x0``
