@@ -1,16 +1,16 @@
 """The daemon's HTTP API (FastAPI): health, metrics, trigger a check, picks, active calibrations.
 
-Every route needs ``Authorization: Bearer <token>`` when a token is configured (401 otherwise,
-compared in constant time); request bodies over ``max_request_bytes`` get 413 before they are
-read into memory; malformed bodies get 422. The virtual cell's fault injection
-(``POST /v1/sim/faults``) exists only for ``sim:`` cameras (404 for any other).
+Every route needs ``Authorization: Bearer <token>`` when a token is configured (401 otherwise;
+the scheme in any case, the token compared in constant time); request bodies over
+``max_request_bytes`` get 413 before they are read into memory, picks already over the largest
+frame a calibrated camera can send (:mod:`monitor.api_guard`); malformed bodies get 422. The virtual
+cell's fault injection (``POST /v1/sim/faults``) exists only for ``sim:`` cameras (404 for any
+other).
 """
 
 from __future__ import annotations
 
-import hmac
 import logging
-from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Annotated, Any
 
 import numpy as np
@@ -20,6 +20,7 @@ from fastapi.responses import JSONResponse, Response
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 from pydantic import BaseModel, ConfigDict, Field
 
+from monitor.api_guard import BodyLimit, Guard, pick_body_limit
 from monitor.check_store import Trigger
 from monitor.daemon_state import DaemonState
 from monitor.pick_api import add_pick_route
@@ -31,12 +32,6 @@ from registry.errors import CalwatchError
 __all__ = ["CheckRequest", "FaultRequest", "make_app"]
 
 log = logging.getLogger(__name__)
-
-Scope = MutableMapping[str, Any]
-Message = MutableMapping[str, Any]
-Receive = Callable[[], Awaitable[Message]]
-Send = Callable[[Message], Awaitable[None]]
-ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
 
 class CheckRequest(BaseModel):
@@ -63,71 +58,6 @@ class FaultRequest(BaseModel):
     duration_s: float | None = Field(None, gt=0, le=1e7)
     translation_mm: tuple[_Mm, _Mm, _Mm] = (0.0, 0.0, 0.0)
     rotation_deg: tuple[_Deg, _Deg, _Deg] = (0.0, 0.0, 0.0)
-
-
-async def _reply(send: Send, status: int, detail: str, headers: list[tuple[bytes, bytes]]) -> None:
-    body = ('{"detail":"' + detail + '"}').encode()
-    await send(
-        {
-            "type": "http.response.start",
-            "status": status,
-            "headers": [
-                (b"content-type", b"application/json"),
-                (b"content-length", str(len(body)).encode()),
-                *headers,
-            ],
-        }
-    )
-    await send({"type": "http.response.body", "body": body})
-
-
-class Guard:
-    """ASGI middleware: bearer token (401) and request size limit (413)."""
-
-    def __init__(self, app: ASGIApp, token: str | None, max_bytes: int) -> None:
-        self.app = app
-        self.token = None if token is None else token.encode()
-        self.max_bytes = max_bytes
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        headers = dict(scope.get("headers") or [])
-        if self.token is not None:
-            given = headers.get(b"authorization", b"")
-            if not hmac.compare_digest(given, b"Bearer " + self.token):
-                await _reply(
-                    send, 401, "missing or wrong bearer token", [(b"www-authenticate", b"Bearer")]
-                )
-                return
-        length = headers.get(b"content-length")
-        if length is not None and (not length.isdigit() or int(length) > self.max_bytes):
-            await _reply(send, 413, f"request body over {self.max_bytes} bytes", [])
-            return
-        seen = 0
-        refused = False
-
-        async def counted() -> Message:
-            # A body without Content-Length (chunked) is counted as it streams; past the limit
-            # the 413 goes out at once and the app sees the client gone.
-            nonlocal seen, refused
-            if refused:
-                return {"type": "http.disconnect"}
-            message = await receive()
-            if message["type"] == "http.request":
-                seen += len(message.get("body", b""))
-                if seen > self.max_bytes:
-                    refused = True
-                    await _reply(send, 413, f"request body over {self.max_bytes} bytes", [])
-                    return {"type": "http.disconnect"}
-            return message
-
-        async def guarded_send(message: Message) -> None:
-            if not refused:
-                await send(message)
-
-        await self.app(scope, counted, guarded_send)
 
 
 def make_app(state: DaemonState) -> Any:
@@ -196,4 +126,14 @@ def make_app(state: DaemonState) -> Any:
         log.warning("sim camera %s: fault %s injected", req.camera, req.kind.value)
         return {"camera": req.camera, "kind": req.kind.value, "start_ns": now, "end_ns": end}
 
-    return Guard(app, state.token, state.max_request_bytes)
+    def limit(path: str) -> BodyLimit:
+        if path == "/v1/picks":
+            sizes = [
+                r.snapshot.intrinsics.image_size_wh
+                for r in state.runners
+                if r.snapshot is not None and r.snapshot.intrinsics is not None
+            ]
+            return pick_body_limit(sizes, state.max_request_bytes)
+        return BodyLimit(state.max_request_bytes, "[daemon] max_request_bytes")
+
+    return Guard(app, state.token, limit)

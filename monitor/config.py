@@ -216,7 +216,28 @@ class DaemonSettings(ConfigSection):
     port: int = Field(9468, ge=0, le=65535, description="TCP port (0: any free port)")
     token: SecretStr | None = Field(None, description="bearer token of the HTTP API")
     max_request_bytes: int = Field(
-        16 * 1024 * 1024, gt=0, description="larger request bodies get 413"
+        16 * 1024 * 1024,
+        gt=0,
+        description="larger request bodies get 413 (POST /v1/picks: also the frame bound)",
+    )
+    header_timeout_s: float = Field(
+        10.0,
+        gt=0,
+        le=3600,
+        description="a request's line and headers must arrive within this of the connection "
+        "opening or the previous response (else closed)",
+    )
+    body_timeout_s: float = Field(
+        60.0, gt=0, le=3600, description="a request's body must arrive within this (else 408)"
+    )
+    keep_alive_timeout_s: int = Field(
+        5, ge=1, le=3600, description="an idle keep-alive connection is closed after this"
+    )
+    max_connections: int = Field(
+        64, ge=2, le=65536, description="requests beyond this many open connections get 503"
+    )
+    max_header_bytes: int = Field(
+        16 * 1024, ge=1024, le=1024 * 1024, description="larger request line + headers get 400"
     )
     check_every_s: float | None = Field(
         None, gt=0, description="demo/accelerated: check every camera every N s instead of shifts"

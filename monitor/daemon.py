@@ -40,6 +40,7 @@ from monitor.checks import CheckRunner
 from monitor.commission import predicted_floor
 from monitor.config import DaemonSettings, MonitorSettings, PickLogSettings, load_section
 from monitor.daemon_state import DaemonState
+from monitor.http_server import HttpLimits, make_server
 from monitor.metrics import SUCCESSFUL, MonitorMetrics, RestoredCheck
 from monitor.pick_service import PickLogService, pick_directory
 from monitor.picklog.index import PickIndex
@@ -234,15 +235,21 @@ def _serve(
     env: dict[str, str],
 ) -> int:
     stop = threading.Event()
-    config = uvicorn.Config(
-        make_app(state),
-        host=daemon.host,
-        port=daemon.port if port is None else port,
-        log_config=None,
-        access_log=False,
-        lifespan="off",
+    limits = HttpLimits(
+        header_timeout_s=daemon.header_timeout_s,
+        body_timeout_s=daemon.body_timeout_s,
+        keep_alive_timeout_s=daemon.keep_alive_timeout_s,
+        max_connections=daemon.max_connections,
+        max_header_bytes=daemon.max_header_bytes,
     )
-    server = uvicorn.Server(config)
+    server = make_server(
+        make_app(state),
+        daemon.host,
+        daemon.port if port is None else port,
+        limits,
+        state.metrics_registry,
+    )
+    config = server.config
 
     def on_signal(sig: int, frame: FrameType | None) -> None:
         # uvicorn stops serving on the signal and re-raises it afterwards; this handler takes

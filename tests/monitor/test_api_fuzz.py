@@ -152,7 +152,8 @@ def test_guard_refuses_without_the_token(
         r = c.get(path, headers=headers)
     except UnicodeEncodeError:  # not a header value a client can send
         return
-    if auth == f"Bearer {TOKEN}":
+    scheme, _, given = (auth or "").partition(" ")
+    if scheme.lower() == "bearer" and given.lstrip(" ") == TOKEN:  # RFC 7235: scheme in any case
         assert r.status_code != 401
     else:
         assert r.status_code == 401 and r.headers["www-authenticate"] == "Bearer"
