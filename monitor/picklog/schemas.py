@@ -36,6 +36,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from numpy.typing import NDArray
 
 from monitor.picklog.calibration import CalibrationSet
+from monitor.picklog.palette import Palette
 from monitor.picklog.record import PickRecord
 from registry.core.frames import FramedTransform
 
@@ -215,18 +216,23 @@ def camera_calibration_message(cal: CalibrationSet, time_ns: int) -> bytes:
     return bytes(msg.SerializeToString())
 
 
+def _color(p: Palette) -> Color:
+    r, g, b = p.value.rgb
+    return Color(r=r, g=g, b=b, a=1.0)
+
+
 def image_annotations_message(
     record: PickRecord, reprojected_uv_px: list[tuple[float, float]]
 ) -> bytes:
-    """Detected keypoints (green points) and, where model points are known, their reprojection
-    under the recorded pose and intrinsics (magenta points), in pixels."""
+    """Detected keypoints and, where model points are known, their reprojection under the
+    recorded pose and intrinsics, in pixels; coloured by :mod:`monitor.picklog.palette`."""
     stamp = _stamp(record.time_ns)
     groups = [
         PointsAnnotation(
             timestamp=stamp,
             type=PointsAnnotation.POINTS,
             points=[Point2(x=u, y=v) for u, v in record.uv_px],
-            outline_color=Color(r=0.1, g=0.9, b=0.2, a=1.0),
+            outline_color=_color(Palette.KEYPOINT),
             thickness=4.0,
         )
     ]
@@ -236,7 +242,7 @@ def image_annotations_message(
                 timestamp=stamp,
                 type=PointsAnnotation.POINTS,
                 points=[Point2(x=u, y=v) for u, v in reprojected_uv_px],
-                outline_color=Color(r=0.9, g=0.1, b=0.9, a=1.0),
+                outline_color=_color(Palette.MODEL_POINT),
                 thickness=2.0,
             )
         )

@@ -1,9 +1,12 @@
 """Export one pick: its frame as PNG, an overlay PNG, and its record as JSON, all or nothing.
 
 The overlay draws, on the frame (a black canvas of the recorded image size when the frame was
-dropped): the object axes (x red, y green, z blue, BGR) projected under the recorded intrinsics and
-``T_cam_obj``; the model points projected the same way (yellow rings); and the detected keypoints
-(magenta filled dots, drawn last so the pixel at each keypoint is magenta).
+dropped), in the colours of the MCAP file's annotations (:mod:`monitor.picklog.palette`): the
+object axes (x red, y green, z blue lines) projected under the recorded intrinsics and
+``T_cam_obj``; the model points projected the same way (magenta rings); and the detected
+keypoints (green filled dots, drawn last so the pixel at each keypoint is the keypoint colour).
+A legend strip below the frame names each colour, so no pixel of the frame is hidden: the
+overlay is (H + strip, W, 3) and its top H rows are the frame's pixel grid.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from numpy.typing import NDArray
 
 from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
 from monitor.picklog.errors import CorruptMcapFile
+from monitor.picklog.palette import LEGEND, Palette, bgr
 from monitor.picklog.reader import StoredPick
 from monitor.picklog.record import PickRecord
 from monitor.picklog.schemas import Topics
@@ -31,9 +35,6 @@ from registry.errors import InvalidInput
 from registry.io.images import to_uint8
 
 __all__ = [
-    "AXIS_BGR",
-    "KEYPOINT_BGR",
-    "MODEL_POINT_BGR",
     "ExportResult",
     "decode_frame",
     "draw_overlay",
@@ -41,9 +42,8 @@ __all__ = [
     "project",
 ]
 
-KEYPOINT_BGR = (255, 0, 255)
-MODEL_POINT_BGR = (0, 255, 255)
-AXIS_BGR = ((0, 0, 255), (0, 255, 0), (255, 0, 0))
+_AXES = (Palette.AXIS_X, Palette.AXIS_Y, Palette.AXIS_Z)
+LEGEND_ROW_PX = 20
 
 
 @dataclass(frozen=True)
@@ -91,7 +91,7 @@ def _pt(uv: NDArray[Any]) -> tuple[int, int]:
 def draw_overlay(
     frame: NDArray[Any] | None, record: PickRecord, cal: CalibrationSet
 ) -> NDArray[np.uint8]:
-    """The overlay image (H, W, 3) BGR uint8 (see the module docstring)."""
+    """The overlay image (H + legend, W, 3) BGR uint8 (see the module docstring)."""
     if frame is None:
         w, h = cal.image_size_px
         img: NDArray[np.uint8] = np.zeros((h, w, 3), np.uint8)
@@ -107,14 +107,41 @@ def draw_overlay(
     axes = project(
         np.array([[0, 0, 0], [length, 0, 0], [0, length, 0], [0, 0, length]]), record, cal
     )
-    for i, color in enumerate(AXIS_BGR):
-        cv2.line(img, _pt(axes[0]), _pt(axes[i + 1]), color, 2, cv2.LINE_AA)
+    for i, axis in enumerate(_AXES):
+        cv2.line(img, _pt(axes[0]), _pt(axes[i + 1]), bgr(axis), 2, cv2.LINE_AA)
     if P is not None and len(P):
         for uv in project(P, record, cal):
-            cv2.circle(img, _pt(uv), 7, MODEL_POINT_BGR, 1, cv2.LINE_AA)
+            cv2.circle(img, _pt(uv), 7, bgr(Palette.MODEL_POINT), 1, cv2.LINE_AA)
     for u, v in record.uv_px:
-        cv2.circle(img, _pt(np.array([u, v])), 3, KEYPOINT_BGR, -1)
-    return img
+        cv2.circle(img, _pt(np.array([u, v])), 3, bgr(Palette.KEYPOINT), -1)
+    return np.vstack([img, legend_strip(img.shape[1])])
+
+
+def legend_strip(width_px: int) -> NDArray[np.uint8]:
+    """The legend (LEGEND_ROW_PX rows per colour, dark grey) for an overlay ``width_px`` wide:
+    a swatch drawn as it is drawn on the frame, and its label."""
+    rows = len(LEGEND) * LEGEND_ROW_PX + LEGEND_ROW_PX // 2
+    strip = np.full((rows, width_px, 3), 40, np.uint8)
+    for k, p in enumerate(LEGEND):
+        y = LEGEND_ROW_PX * k + LEGEND_ROW_PX // 2 + 4
+        c = bgr(p)
+        if p is Palette.KEYPOINT:
+            cv2.circle(strip, (16, y), 3, c, -1)
+        elif p is Palette.MODEL_POINT:
+            cv2.circle(strip, (16, y), 7, c, 1, cv2.LINE_AA)
+        else:
+            cv2.line(strip, (6, y), (26, y), c, 2, cv2.LINE_AA)
+        cv2.putText(
+            strip,
+            p.value.label,
+            (36, y + 5),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.45,
+            (235, 235, 235),
+            1,
+            cv2.LINE_AA,
+        )
+    return strip
 
 
 def _png(path: Path, img: NDArray[Any]) -> None:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from cli.render import format_ns
+from monitor.picklog.palette import Palette, bgr
 from tests.cli.helpers import calwatch
 from tests.monitor.picklog import scenario
 from tests.monitor.picklog.scenario import PICK_TIMES, T0, S, Scenario
@@ -129,8 +130,8 @@ def test_export_frame_overlay_record(sc: Scenario, tmp_path: Path) -> None:
     np.testing.assert_array_equal(frame, sc.frame)  # PNG is lossless
     overlay = cv2.imread(str(out / "overlay.png"), cv2.IMREAD_COLOR)
     pick = sc.picks[0]
-    for u, v in pick.uv_px:  # the keypoints: magenta dots at the detected positions
-        assert tuple(overlay[round(v), round(u)]) == (255, 0, 255)
+    for u, v in pick.uv_px:  # the keypoints: dots in the annotations' keypoint colour
+        assert tuple(overlay[round(v), round(u)]) == bgr(Palette.KEYPOINT)
     # the object's x axis (red) runs from the projected origin towards +x of the object:
     # project independently with the recorded (v2) intrinsics and check the line's midpoint
     rvec, _ = cv2.Rodrigues(pick.T_cam_obj.R)
@@ -139,14 +140,19 @@ def test_export_frame_overlay_record(sc: Scenario, tmp_path: Path) -> None:
         np.array([[0, 0, 0], [L, 0, 0], [0, L, 0]], float), rvec, pick.T_cam_obj.t, sc.K2, sc.dist
     )
     ends = ends.reshape(-1, 2)
-    for axis, bgr in ((1, (0, 0, 255)), (2, (0, 255, 0))):
+    for axis, colour in ((1, bgr(Palette.AXIS_X)), (2, bgr(Palette.AXIS_Y))):
         mid = 0.6 * ends[0] + 0.4 * ends[axis]
         patch = overlay[
             round(mid[1]) - 1 : round(mid[1]) + 2, round(mid[0]) - 1 : round(mid[0]) + 2
         ]
-        assert (np.abs(patch.reshape(-1, 3).astype(int) - bgr).sum(axis=1) < 60).any()
+        assert (np.abs(patch.reshape(-1, 3).astype(int) - colour).sum(axis=1) < 60).any()
     assert (
-        np.count_nonzero(np.any(overlay != cv2.cvtColor(sc.frame, cv2.COLOR_GRAY2BGR), axis=2)) > 50
+        np.count_nonzero(
+            np.any(
+                overlay[: sc.frame.shape[0]] != cv2.cvtColor(sc.frame, cv2.COLOR_GRAY2BGR), axis=2
+            )
+        )
+        > 50
     )
     rec = json.loads((out / "record.json").read_text())
     assert rec["pick_id"] == "pick-0-0" and rec["calibration_versions"]["hand-eye"] == 2
