@@ -11,13 +11,19 @@ import click
 from cli.context import CliContext
 from cli.hand_eye_cmd import hand_eye
 from cli.render import json_option, table
-from cli.solved import finish, register_solved, solve_options
+from cli.solved import (
+    check_report_path,
+    finish,
+    register_solved,
+    report_gates,
+    solve_options,
+    start_report,
+)
 from registry.calibrate.intrinsics import IntrinsicsRun, intrinsics_artefact, run_intrinsics
 from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
 from registry.core.targets import parse_target_spec
 from registry.io.images import list_images
-from registry.report.html import HtmlReport
 from registry.report.intrinsics import add_intrinsics_section
 
 __all__ = ["calibrate"]
@@ -133,6 +139,7 @@ def intrinsics(
 ) -> None:
     """Calibrate camera intrinsics from images of a target."""
     spec = parse_target_spec(target_text)
+    check_report_path(report_path)
     files = list_images(images)
     with _progress(len(files), "detecting", as_json) as bar:
         run = run_intrinsics(
@@ -148,11 +155,6 @@ def intrinsics(
     out = _intrinsics_json(run)
     errors = [d for d in run.diagnostics if d["severity"] == "error"]
     refused = None
-    if report_path is not None:
-        report = HtmlReport(f"calwatch intrinsics: camera {camera}, lens {lens}")
-        report.paragraph(f"Target {spec.to_string()}; dataset {run.dataset_hash}", css="meta")
-        add_intrinsics_section(report, run.solution)
-        out["report"] = str(report.write(report_path))
     if do_register and (not errors or force):
         out["registered"], refused = register_solved(
             obj,
@@ -162,6 +164,17 @@ def intrinsics(
             force=force,
             dataset_hash=run.dataset_hash,
         )
+    if report_path is not None:  # after registering: the report names the version
+        report = start_report(
+            f"calwatch intrinsics: camera {camera}, lens {lens}",
+            out,
+            camera=camera,
+            lens=lens,
+            target=spec.to_string(),
+            dataset_hash=run.dataset_hash,
+        )
+        add_intrinsics_section(report, run.solution, report_gates(obj))
+        out["report"] = str(report.write(report_path))
 
     finish(
         out,

@@ -11,7 +11,14 @@ import click
 from cli.context import CliContext
 from cli.registry_opts import open_registry
 from cli.render import json_option, table
-from cli.solved import finish, register_solved, solve_options
+from cli.solved import (
+    check_report_path,
+    finish,
+    register_solved,
+    report_gates,
+    solve_options,
+    start_report,
+)
 from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
 from registry.calibrate.hand_eye import (
     HandEyeInputs,
@@ -29,7 +36,6 @@ from registry.core.targets import parse_target_spec
 from registry.errors import InvalidInput
 from registry.io.intrinsics_file import camera_model_from_payload, load_intrinsics_file
 from registry.report.hand_eye import METHOD_HEADER, add_hand_eye_section, method_rows
-from registry.report.html import HtmlReport
 from registry.store import Registry
 
 __all__ = ["hand_eye"]
@@ -156,6 +162,7 @@ def hand_eye(
         raise InvalidInput("--register needs --camera and --lens")
     if force and not (reason and reason.strip()):
         raise InvalidInput("--force needs a --reason saying why the diagnostics are overridden")
+    check_report_path(report_path)
     intr_version: int | None = None
     camera_model: CameraModel | None = None
     src = intrinsics_src or (None if dataset else "active")
@@ -214,11 +221,6 @@ def hand_eye(
         )
     r = run.result
     out: dict[str, Any] = {**r.to_dict(), "dataset_hash": run.dataset_hash}
-    if report_path is not None:
-        report = HtmlReport(f"calwatch hand-eye: camera {camera or '-'}, lens {lens or '-'}")
-        report.paragraph(f"Target {inputs.spec.to_string()}; dataset {run.dataset_hash}", "meta")
-        add_hand_eye_section(report, run)
-        out["report"] = str(report.write(report_path))
     refused = None
     if do_register and (r.ok or force):
         assert camera and lens and intr_version is not None
@@ -232,6 +234,24 @@ def hand_eye(
             force=force,
             dataset_hash=run.dataset_hash,
         )
+    if report_path is not None:  # after registering: the report names the version
+        if intr_version is not None:
+            used = f"intrinsics version {intr_version} of {camera}/{lens} (registry)"
+        elif src is not None:
+            used = f"file {src} (not a registry version)"
+        else:
+            used = "the dataset's own camera file (not a registry version)"
+        report = start_report(
+            f"calwatch hand-eye: camera {camera or '-'}, lens {lens or '-'}",
+            out,
+            camera=camera or "-",
+            lens=lens or "-",
+            target=inputs.spec.to_string(),
+            dataset_hash=run.dataset_hash,
+            versions=(("intrinsics solved with", used),),
+        )
+        add_hand_eye_section(report, run, report_gates(obj))
+        out["report"] = str(report.write(report_path))
 
     finish(
         out,

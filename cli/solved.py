@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -13,9 +14,21 @@ from cli.registry_opts import open_registry
 from cli.render import emit, short_hash
 from registry.artefacts import Artefact
 from registry.core.detect import CornerRefinement
-from registry.errors import AcceptanceGateFailed, CalibrationRefused
+from registry.errors import AcceptanceGateFailed, CalibrationRefused, InvalidInput
+from registry.gates import GateThresholds
+from registry.provenance import opencv_version, software_version
+from registry.report.html import HtmlReport
+from registry.report.provenance import ReportProvenance, add_provenance
+from registry.settings import load_registry_settings
 
-__all__ = ["finish", "register_solved", "solve_options"]
+__all__ = [
+    "check_report_path",
+    "finish",
+    "register_solved",
+    "report_gates",
+    "solve_options",
+    "start_report",
+]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -60,6 +73,58 @@ def solve_options(fn: F) -> F:
     ):
         fn = opt(fn)
     return fn
+
+
+def check_report_path(path: Path | None) -> None:
+    """Refuse a ``--report`` path whose folder does not exist, before anything is solved or
+    registered (so nothing is registered for a report that cannot be written)."""
+    if path is not None and not path.parent.is_dir():
+        raise InvalidInput(f"--report {path}: folder {path.parent} does not exist")
+
+
+def report_gates(obj: CliContext) -> GateThresholds:
+    """The acceptance gates the registry applies (``[registry]`` of the config), for the
+    report's verdict."""
+    return load_registry_settings(obj.config_path).gates()
+
+
+def start_report(
+    title: str,
+    out: dict[str, Any],
+    *,
+    camera: str,
+    lens: str,
+    target: str,
+    dataset_hash: str,
+    versions: tuple[tuple[str, str], ...] = (),
+) -> HtmlReport:
+    """A report opened with its provenance: now (UTC), calwatch and OpenCV versions, camera,
+    target, dataset hash, the registry ``versions`` it used and the version it was registered
+    as (``out["registered"]``, after :func:`register_solved`)."""
+    registered = out.get("registered")
+    if registered is None:
+        as_row = ("registered as", "not registered")
+    else:
+        state = registered["status"] + (", activated" if registered["activated"] else "")
+        as_row = (
+            "registered as",
+            f"version {registered['version']} {short_hash(registered['content_hash'])} ({state})",
+        )
+    report = HtmlReport(title)
+    add_provenance(
+        report,
+        ReportProvenance(
+            created_ns=time.time_ns(),
+            software=software_version(),
+            opencv=opencv_version(),
+            camera=camera,
+            lens=lens,
+            target=target,
+            dataset_hash=dataset_hash,
+            versions=(*versions, as_row),
+        ),
+    )
+    return report
 
 
 def register_solved(

@@ -65,6 +65,7 @@ from registry.io.intrinsics_file import camera_model_from_payload
 from registry.report.hand_eye import add_hand_eye_section
 from registry.report.html import HtmlReport
 from registry.report.intrinsics import add_intrinsics_section
+from registry.report.provenance import add_provenance, provenance_of_version
 from registry.store import Registry
 
 __all__ = ["DemoSummary", "run_demo"]
@@ -235,7 +236,8 @@ def _calibrate(
             dataset_hash=run.dataset_hash,
         )
         rep = HtmlReport(f"calwatch demo: intrinsics of {SERIAL}")
-        add_intrinsics_section(rep, sol)
+        add_provenance(rep, provenance_of_version(res.version, BOARD, time.time_ns()))
+        add_intrinsics_section(rep, sol, reg.gates)
         summary.reports.append(rep.write(work / "report-intrinsics.html"))
         say(
             f"   intrinsics v{res.version.version}: fx {sol.K[0, 0]:.2f} px (true "
@@ -273,7 +275,8 @@ def _calibrate(
         dataset_hash=run_he.dataset_hash,
     )
     rep = HtmlReport(f"calwatch demo: hand-eye of {SERIAL} ({tag})")
-    add_hand_eye_section(rep, run_he)
+    add_provenance(rep, provenance_of_version(res.version, BOARD, time.time_ns()))
+    add_hand_eye_section(rep, run_he, reg.gates)
     summary.reports.append(rep.write(work / f"report-hand-eye-{tag}.html"))
     dt, dr = r.transform.distance_to(rig.X)
     say(

@@ -21,7 +21,14 @@ from registry.artefacts import (
 )
 from registry.errors import MissingResiduals
 
-__all__ = ["GateReport", "GateThresholds", "Grade", "evaluate_gates"]
+__all__ = [
+    "GateReport",
+    "GateThresholds",
+    "Grade",
+    "evaluate_gates",
+    "grade_hand_eye",
+    "grade_intrinsics",
+]
 
 
 class Grade(StrEnum):
@@ -59,33 +66,45 @@ def _over(name: str, value: float, limit: float | None, unit: str) -> list[str]:
     return []
 
 
+def _report(fails: list[str], good: bool) -> GateReport:
+    if fails:
+        return GateReport(grade=Grade.REJECTED, failures=tuple(fails))
+    return GateReport(grade=Grade.GOOD if good else Grade.ACCEPTABLE)
+
+
+def grade_intrinsics(rms_px: float, limits: GateThresholds) -> GateReport:
+    """The gate outcome of an intrinsics solve with reprojection RMS ``rms_px``."""
+    fails = _over("rms_px", rms_px, limits.intrinsics_rms_max_px, "px")
+    return _report(fails, rms_px < limits.intrinsics_rms_good_px)
+
+
+def grade_hand_eye(
+    consistency_mean_mm: float, consistency_mean_deg: float, limits: GateThresholds
+) -> GateReport:
+    """The gate outcome of a hand-eye solve with these fixed-target consistencies (mean)."""
+    fails = _over(
+        "consistency_mean_mm", consistency_mean_mm, limits.hand_eye_consistency_max_mm, "mm"
+    )
+    fails += _over(
+        "consistency_mean_deg", consistency_mean_deg, limits.hand_eye_consistency_max_deg, "deg"
+    )
+    return _report(fails, consistency_mean_mm < limits.hand_eye_consistency_good_mm)
+
+
 def evaluate_gates(artefact: Artefact, limits: GateThresholds) -> GateReport:
     """Grade ``artefact``'s residuals; raise :class:`MissingResiduals` if it has none."""
     res = artefact.residuals
     if res is None:
         raise MissingResiduals(artefact.key.kind.value, ["residuals"])
-    fails: list[str] = []
-    good = True
     if isinstance(res, IntrinsicsResiduals):
-        fails += _over("rms_px", res.rms_px, limits.intrinsics_rms_max_px, "px")
-        good = res.rms_px < limits.intrinsics_rms_good_px
-    elif isinstance(res, HandEyeResiduals):
-        fails += _over(
-            "consistency_mean_mm", res.consistency_mean_mm, limits.hand_eye_consistency_max_mm, "mm"
-        )
-        fails += _over(
-            "consistency_mean_deg",
-            res.consistency_mean_deg,
-            limits.hand_eye_consistency_max_deg,
-            "deg",
-        )
-        good = res.consistency_mean_mm < limits.hand_eye_consistency_good_mm
-    elif isinstance(res, GraspResiduals):
+        return grade_intrinsics(res.rms_px, limits)
+    if isinstance(res, HandEyeResiduals):
+        return grade_hand_eye(res.consistency_mean_mm, res.consistency_mean_deg, limits)
+    fails: list[str] = []
+    if isinstance(res, GraspResiduals):
         fails += _over("error_mm", res.error_mm, limits.grasp_error_max_mm, "mm")
     elif isinstance(res, FiducialReferenceResiduals):
         fails += _over(
             "noise_translation_mm", res.noise_translation_mm, limits.fiducial_noise_max_mm, "mm"
         )
-    if fails:
-        return GateReport(grade=Grade.REJECTED, failures=tuple(fails))
-    return GateReport(grade=Grade.GOOD if good else Grade.ACCEPTABLE)
+    return _report(fails, True)

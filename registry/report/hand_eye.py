@@ -8,7 +8,9 @@ from matplotlib.figure import Figure
 
 from registry.calibrate.hand_eye import HandEyeRun
 from registry.core.handeye import Setup
+from registry.gates import GateThresholds
 from registry.report.html import HtmlReport
+from registry.report.verdict import hand_eye_verdict
 
 __all__ = ["METHOD_HEADER", "add_hand_eye_section", "method_rows"]
 
@@ -32,7 +34,7 @@ def method_rows(run: HandEyeRun) -> list[list[str]]:
 
 def _methods_figure(run: HandEyeRun) -> Figure:
     ok = [(m.method, m.residuals) for m in run.result.methods if m.residuals is not None]
-    fig = Figure(figsize=(8, 3))
+    fig = Figure(figsize=(8, 3), layout="constrained")
     ax = fig.add_subplot()
     x = np.arange(len(ok))
     ax.bar(x - 0.2, [r.consistency_mean_mm for _, r in ok], 0.4, label="mean mm")
@@ -46,7 +48,7 @@ def _methods_figure(run: HandEyeRun) -> Figure:
 
 def _per_view_figure(run: HandEyeRun) -> Figure:
     res = run.result.residuals
-    fig = Figure(figsize=(8, 3))
+    fig = Figure(figsize=(8, 3), layout="constrained")
     ax = fig.add_subplot()
     idx = list(run.result.views_used)
     ax.bar(range(len(idx)), res.per_view_mm, color="#47a")
@@ -76,12 +78,14 @@ def _target_in_base(run: HandEyeRun) -> np.ndarray:
 def _positions_figure(run: HandEyeRun) -> Figure:
     P = _target_in_base(run) * 1000
     flange = np.asarray([run.inputs.poses[i][:3, 3] for i in run.result.views_used]) * 1000
-    fig = Figure(figsize=(8, 4))
+    fig = Figure(figsize=(8, 4), layout="constrained")
     for k, (a, b, name) in enumerate(((0, 1, "x-y"), (0, 2, "x-z"))):
         ax = fig.add_subplot(1, 2, k + 1)
         ax.scatter(flange[:, a], flange[:, b], s=12, marker="x", label="flange")
         ax.scatter(P[:, a], P[:, b], s=12, label="target (through X)")
         ax.set_title(f"base frame {name} [mm]")
+        ax.set_xlabel(f"{name[0]} [mm]")
+        ax.set_ylabel(f"{name[2]} [mm]")
         ax.set_aspect("equal", adjustable="datalim")
         if k == 0:
             ax.legend(fontsize=7)
@@ -99,25 +103,31 @@ def _diversity_figure(run: HandEyeRun) -> Figure:
                 axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
                 rv.append(axis / np.linalg.norm(axis) * np.degrees(angle))
     V = np.asarray(rv).reshape(-1, 3)
-    fig = Figure(figsize=(8, 4))
+    fig = Figure(figsize=(8, 4), layout="constrained")
+    fig.suptitle("relative rotations between poses: axis x angle [deg]")
     for k, (a, b, name) in enumerate(((0, 1, "x-y"), (0, 2, "x-z"))):
         ax = fig.add_subplot(1, 2, k + 1)
         ax.scatter(V[:, a], V[:, b], s=6)
-        ax.set_title(f"relative rotations, axis x angle [deg], {name}")
+        ax.set_title(f"projected on {name}")
+        ax.set_xlabel(f"{name[0]} [deg]")
+        ax.set_ylabel(f"{name[2]} [deg]")
         ax.set_aspect("equal", adjustable="datalim")
     return fig
 
 
-def add_hand_eye_section(report: HtmlReport, run: HandEyeRun) -> None:
-    """Append X, the method comparison, residuals and diagnostics of ``run`` to ``report``."""
+def add_hand_eye_section(report: HtmlReport, run: HandEyeRun, limits: GateThresholds) -> None:
+    """Append X, the verdict under the registry's acceptance ``limits``, the method comparison,
+    residuals and diagnostics of ``run`` to ``report``."""
     r = run.result
     res = r.residuals
     report.heading(f"Hand-eye ({r.setup.value}): {r.transform.name}")
-    verdict = "error" if not r.ok else "good"
-    report.paragraph(
-        "Verdict: " + ("not trustworthy (error diagnostics)" if not r.ok else "usable"),
-        css=f"verdict-{verdict}",
+    verdict = hand_eye_verdict(
+        res.consistency_mean_mm,
+        res.consistency_mean_deg,
+        limits,
+        error_codes=tuple(d.code.value for d in r.errors),
     )
+    report.paragraph(verdict.text, css=verdict.css)
     report.table(
         ["row", "c0", "c1", "c2", "c3"],
         [[f"r{i}", *(f"{v:.6f}" for v in row)] for i, row in enumerate(r.transform.matrix)],

@@ -6,13 +6,15 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from registry.core.intrinsics import IntrinsicsSolution
+from registry.gates import GateThresholds
 from registry.report.html import HtmlReport
+from registry.report.verdict import intrinsics_verdict
 
 __all__ = ["add_intrinsics_section"]
 
 
 def _per_view_figure(sol: IntrinsicsSolution) -> Figure:
-    fig = Figure(figsize=(8, 3))
+    fig = Figure(figsize=(8, 3), layout="constrained")
     ax = fig.add_subplot()
     names = list(sol.per_view_rms_px)
     ax.bar(range(len(names)), [sol.per_view_rms_px[n] for n in names], color="#4a7")
@@ -25,7 +27,7 @@ def _per_view_figure(sol: IntrinsicsSolution) -> Figure:
 
 def _residual_field_figure(sol: IntrinsicsSolution) -> Figure:
     w, h = sol.image_size
-    fig = Figure(figsize=(8, 8 * h / w))
+    fig = Figure(figsize=(8, 8 * h / w), layout="constrained")
     ax = fig.add_subplot()
     uv = np.concatenate([sol.image_points[n] for n in sol.views_used])
     r = np.concatenate([sol.residuals_px[n] for n in sol.views_used])
@@ -52,10 +54,14 @@ def _residual_field_figure(sol: IntrinsicsSolution) -> Figure:
     return fig
 
 
-def add_intrinsics_section(report: HtmlReport, sol: IntrinsicsSolution) -> None:
-    """Append the numbers, verdict and plots of ``sol`` to ``report``."""
+def add_intrinsics_section(
+    report: HtmlReport, sol: IntrinsicsSolution, limits: GateThresholds
+) -> None:
+    """Append the numbers, the verdict under the registry's acceptance ``limits`` and the plots
+    of ``sol`` to ``report``."""
     report.heading("Intrinsics")
-    report.paragraph(f"Verdict: {sol.quality.value}", css=f"verdict-{sol.quality.value}")
+    verdict = intrinsics_verdict(sol.rms_px, limits)
+    report.paragraph(verdict.text, css=verdict.css)
     fx, fy, cx, cy = sol.K[0, 0], sol.K[1, 1], sol.K[0, 2], sol.K[1, 2]
     sx, sy, scx, scy = sol.K_std
     report.table(

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import pytest
 
@@ -64,7 +65,7 @@ def sim_sets(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
-    sim_sets: Path, migrated_url: str
+    sim_sets: Path, migrated_url: str, tmp_path: Path
 ) -> None:
     intr = calwatch(
         "--db",
@@ -80,6 +81,8 @@ def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
         "--images",
         str(sim_sets / "intr"),
         "--register",
+        "--report",
+        str(tmp_path / "intr.html"),
         "--json",
         "--workers",
         "2",
@@ -112,12 +115,32 @@ def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
         "--robot-noise-deg",
         "0.01",
         "--register",
+        "--report",
+        str(tmp_path / "he.html"),
         "--json",
         "--workers",
         "2",
     )
     assert r.code == 0, r.err
     out = json.loads(r.out)
+    # Both reports carry their provenance: date, versions of calwatch and OpenCV, target,
+    # dataset hash, the registered version and (hand-eye) the intrinsics version used.
+    for name, data, extra in (
+        ("intr.html", json.loads(intr.out), []),
+        ("he.html", out, ["intrinsics version 1 of SIM/L (registry)", "Verdict: good — "]),
+    ):
+        text = (tmp_path / name).read_text()
+        short = data["registered"]["content_hash"].removeprefix("sha256:")[:12]
+        for needle in [
+            "report date (UTC)",
+            "calwatch ",
+            f"opencv {cv2.__version__}",
+            CHARUCO,
+            data["dataset_hash"],
+            f"version 1 {short} (active, activated)",
+            *extra,
+        ]:
+            assert needle in text, (name, needle)
     assert {m["method"] for m in out["methods"]} >= {
         "tsai",
         "park",
