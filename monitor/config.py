@@ -234,7 +234,11 @@ class DaemonSettings(ConfigSection):
         5, ge=1, le=3600, description="an idle keep-alive connection is closed after this"
     )
     max_connections: int = Field(
-        64, ge=2, le=65536, description="requests beyond this many open connections get 503"
+        64,
+        ge=2,
+        le=65536,
+        description="open connections: beyond, the one longest waiting for headers is closed "
+        "(503 when every one carries a request)",
     )
     max_header_bytes: int = Field(
         16 * 1024, ge=1024, le=1024 * 1024, description="larger request line + headers get 400"

@@ -5,7 +5,9 @@ loopback without a token is refused); open the registry (an unmigrated or newer 
 unreachable database, is a one-line error and exit 1); open the cameras; load each camera's
 calibration; export the configuration and restore the metrics from the ``checks`` table (so a
 restart fakes no overdue alert); start the scheduler (a missed shift runs once as ``catch-up``);
-serve; tell systemd ``READY=1`` and ping the watchdog while the scheduler runs.
+serve (uvicorn bounded against slow clients by the ``[daemon]`` limits:
+:mod:`monitor.http_server`); tell systemd ``READY=1`` and ping the watchdog while the scheduler
+runs.
 
 SIGTERM/SIGINT: stop serving, stop the scheduler (the running check finishes), ``STOPPING=1``,
 close the cameras and the registry, exit 0. Logs go to stderr (journald).

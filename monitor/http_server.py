@@ -11,9 +11,15 @@ file descriptor, and with a body a task) for as long as it likes. :class:`Deadli
   gets ``408`` (``Connection: close``) if nothing was answered yet, the app sees the client
   gone, and the connection is closed.
 
-Each closed connection counts in ``calwatch_http_requests_timed_out_total{phase}``. The rest
-is uvicorn's: ``timeout_keep_alive`` (idle connections), ``limit_concurrency`` (requests beyond
-it get 503) and ``h11_max_incomplete_event_size`` (request line and headers over it get 400).
+- **connections**: a new connection that finds ``max_connections`` open evicts the one that
+  has waited longest for its request line and headers (an idle keep-alive or a slow client),
+  so a flood of slow connections cannot lock out a client that sends its request at once;
+  only when every connection carries a request in progress do new requests get 503
+  (uvicorn's ``limit_concurrency``).
+
+Each closed connection counts in ``calwatch_http_requests_timed_out_total{phase}`` (phase
+``headers``, ``body`` or ``evicted``). The rest is uvicorn's: ``timeout_keep_alive`` (idle
+connections) and ``h11_max_incomplete_event_size`` (request line and headers over it get 400).
 """
 
 from __future__ import annotations
@@ -43,6 +49,9 @@ class Phase(Enum):
     BODY = "body"
 
 
+EVICTED = "evicted"  # the counter's label for connections closed to make room
+
+
 @dataclass(frozen=True)
 class HttpLimits:
     """How long, how large and how many: the ``[daemon]`` settings of the HTTP server."""
@@ -66,11 +75,33 @@ class DeadlineProtocol(H11Protocol):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self._phase: Phase | None = None
+        self._since = 0.0  # loop time the current phase started
         self._deadline: asyncio.TimerHandle | None = None
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
         self._track()
+        if len(self.connections) >= self.limits.max_connections:
+            self._evict_one()
+
+    def _evict_one(self) -> None:
+        waiting = [
+            c
+            for c in self.connections
+            if isinstance(c, DeadlineProtocol)
+            and c is not self
+            and c._phase is Phase.HEADERS
+            and not c.transport.is_closing()
+        ]
+        if not waiting:
+            return  # every other connection carries a request: uvicorn answers 503
+        oldest = min(waiting, key=lambda c: c._since)
+        self.timeouts.labels(EVICTED).inc()
+        log.debug("%s: evicted to make room (waiting for headers)", oldest.client)
+        oldest._phase = None
+        oldest._cancel()
+        oldest.transport.close()
+        self.connections.discard(oldest)  # gone now for uvicorn's count, not at connection_lost
 
     def data_received(self, data: bytes) -> None:
         super().data_received(data)
@@ -100,6 +131,7 @@ class DeadlineProtocol(H11Protocol):
             return
         self._cancel()
         self._phase = phase
+        self._since = self.loop.time()
         if phase is Phase.HEADERS:
             self._deadline = self.loop.call_later(self.limits.header_timeout_s, self._expired)
         elif phase is Phase.BODY:
@@ -150,8 +182,8 @@ def make_server(
         ["phase"],
         registry=metrics_registry,
     )
-    for p in Phase:
-        timeouts.labels(p.value)  # every series from 0, so increase() sees the first one
+    for label in (*(p.value for p in Phase), EVICTED):
+        timeouts.labels(label)  # every series from 0, so increase() sees the first one
 
     class Protocol(DeadlineProtocol):
         pass

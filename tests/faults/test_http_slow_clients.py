@@ -125,10 +125,7 @@ def test_slowloris_headers_are_cut_off_while_a_normal_client_is_served(daemon: D
         assert r.closed_after_s is not None
         assert HEADER_TIMEOUT_S * 0.9 <= r.closed_after_s <= HEADER_TIMEOUT_S + SLACK_S
         assert r.received == b""  # no response to a request that never arrived
-    with daemon.client() as c:
-        text = c.get("/metrics").text
-    m = re.search(r'calwatch_http_requests_timed_out_total\{phase="headers"\} (\S+)', text)
-    assert m is not None and float(m.group(1)) >= n, text[-2000:]
+    assert metric(daemon, "calwatch_http_requests_timed_out_total", 'phase="headers"') >= n
 
 
 @pytest.mark.parametrize(
@@ -166,24 +163,60 @@ def test_idle_keep_alive_connection_is_closed(daemon: Daemon) -> None:
     assert r.closed_after_s is not None and r.closed_after_s <= KEEP_ALIVE_S + SLACK_S
 
 
-def test_connections_beyond_the_limit_get_503(daemon: Daemon) -> None:
-    """Fault: 31 connections opened and left silent, then one more request (32 = the limit).
-    Must hold: that request gets 503 at once instead of queueing; once the silent ones are
-    gone the next request is served."""
+def metric(d: Daemon, name: str, labels: str) -> float:
+    with d.client() as c:
+        text = c.get("/metrics").text
+    m = re.search(re.escape(f"{name}{{{labels}}}") + r" (\S+)", text)
+    assert m is not None, f"{name}{{{labels}}} not exported"
+    return float(m.group(1))
+
+
+def test_a_flood_of_silent_connections_cannot_lock_out_a_client(daemon: Daemon) -> None:
+    """Fault: twice the connection limit (64) opened and left silent, then one real request.
+    Must hold: the request is served at once (the connections waiting longest for headers are
+    evicted to make room, and counted), not 503 until the header deadline frees a slot."""
+    before = metric(daemon, "calwatch_http_requests_timed_out_total", 'phase="evicted"')
     idle = [
         socket.create_connection(("127.0.0.1", daemon.port), timeout=5)
-        for _ in range(MAX_CONNECTIONS - 1)
+        for _ in range(2 * MAX_CONNECTIONS)
     ]
     try:
+        t0 = time.monotonic()
         status = healthz_status(daemon)
+        took = time.monotonic() - t0
     finally:
         for s in idle:
             s.close()
-    assert status == 503
-    deadline = time.monotonic() + HEADER_TIMEOUT_S + SLACK_S
-    while time.monotonic() < deadline and healthz_status(daemon) != 200:
-        time.sleep(0.1)
-    assert healthz_status(daemon) == 200
+    assert status == 200
+    assert took < HEADER_TIMEOUT_S  # not waiting for the deadline to free a slot
+    after = metric(daemon, "calwatch_http_requests_timed_out_total", 'phase="evicted"')
+    assert after - before >= MAX_CONNECTIONS
+
+
+def test_requests_beyond_the_limit_get_503(daemon: Daemon) -> None:
+    """Fault: 31 requests in progress (headers sent, body withheld), then one more (32 = the
+    limit). Must hold: that one gets 503 at once instead of queueing or evicting a request in
+    progress; once the body deadline ends the 31, the next request is served."""
+    head = (
+        f"POST /v1/checks HTTP/1.1\r\nHost: calwatch\r\nAuthorization: Bearer {TOKEN}\r\n"
+        "Content-Type: application/json\r\nContent-Length: 4000\r\n\r\n"
+    ).encode()
+    busy = []
+    for _ in range(MAX_CONNECTIONS - 1):
+        s = socket.create_connection(("127.0.0.1", daemon.port), timeout=5)
+        s.sendall(head)
+        busy.append(s)
+    try:
+        time.sleep(0.3)  # every request's headers parsed: each is a request in progress
+        assert healthz_status(daemon) == 503
+        deadline = time.monotonic() + BODY_TIMEOUT_S + SLACK_S
+        while time.monotonic() < deadline and healthz_status(daemon) != 200:
+            time.sleep(0.1)
+        assert healthz_status(daemon) == 200  # the server ended them (408), not the client
+        assert all(s.recv(64).startswith(b"HTTP/1.1 408 ") for s in busy)
+    finally:
+        for s in busy:
+            s.close()
 
 
 def raw_request(port: int, head: bytes, body: bytes = b"") -> bytes:
