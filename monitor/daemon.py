@@ -5,7 +5,9 @@ loopback without a token is refused); open the registry (an unmigrated or newer 
 unreachable database, is a one-line error and exit 1); open the cameras; load each camera's
 calibration; export the configuration and restore the metrics from the ``checks`` table (so a
 restart fakes no overdue alert); start the scheduler (a missed shift runs once as ``catch-up``);
-serve; tell systemd ``READY=1`` and ping the watchdog while the scheduler runs.
+serve (uvicorn bounded against slow clients by the ``[daemon]`` limits:
+:mod:`monitor.http_server`); tell systemd ``READY=1`` and ping the watchdog while the scheduler
+runs.
 
 SIGTERM/SIGINT: stop serving, stop the scheduler (the running check finishes), ``STOPPING=1``,
 close the cameras and the registry, exit 0. Logs go to stderr (journald).
@@ -41,6 +43,7 @@ from monitor.commission import predicted_floor
 from monitor.config import DaemonSettings, MonitorSettings, PickLogSettings, load_section
 from monitor.credentials import daemon_token
 from monitor.daemon_state import DaemonState
+from monitor.http_server import HttpLimits, make_server
 from monitor.metrics import SUCCESSFUL, MonitorMetrics, RestoredCheck
 from monitor.opencv_build import video_support
 from monitor.pick_service import PickLogService, pick_directory
@@ -238,15 +241,21 @@ def _serve(
     env: dict[str, str],
 ) -> int:
     stop = threading.Event()
-    config = uvicorn.Config(
-        make_app(state),
-        host=daemon.host,
-        port=daemon.port if port is None else port,
-        log_config=None,
-        access_log=False,
-        lifespan="off",
+    limits = HttpLimits(
+        header_timeout_s=daemon.header_timeout_s,
+        body_timeout_s=daemon.body_timeout_s,
+        keep_alive_timeout_s=daemon.keep_alive_timeout_s,
+        max_connections=daemon.max_connections,
+        max_header_bytes=daemon.max_header_bytes,
     )
-    server = uvicorn.Server(config)
+    server = make_server(
+        make_app(state),
+        daemon.host,
+        daemon.port if port is None else port,
+        limits,
+        state.metrics_registry,
+    )
+    config = server.config
 
     def on_signal(sig: int, frame: FrameType | None) -> None:
         # uvicorn stops serving on the signal and re-raises it afterwards; this handler takes
