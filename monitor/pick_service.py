@@ -12,6 +12,7 @@ check's frames are logged too, as picks of kind ``fiducial-check``
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -26,7 +27,7 @@ from monitor.checks import CheckCapture
 from monitor.config import CameraConfig, PickLogSettings
 from monitor.picklog.calibration import CalibrationSet, GraspOffset, RosDistortionModel
 from monitor.picklog.encoder import FrameFormat
-from monitor.picklog.errors import PickLogError
+from monitor.picklog.errors import InvalidPick, PickLogError
 from monitor.picklog.index import recent_pick_keys, reindex_files
 from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
 from monitor.picklog.record import Pick, PickOutcome
@@ -246,16 +247,29 @@ class PickLogService:
             self._keys = keys
             self._sets = {c.camera_serial: c for c in sets}
 
-    def log(self, pick: Pick) -> LogOutcome:
-        """Enqueue ``pick`` (returns at once, saying what it did); InvalidPick /
-        PickLogUnavailable otherwise."""
+    def image_size_px(self, camera: str) -> tuple[int, int] | None:
+        """(width, height) ``camera`` is calibrated for; ``None`` for a camera not in the log;
+        :class:`PickLogUnavailable` while the log is not started."""
+        return self._started().image_size_px(camera)
+
+    @property
+    def retry_after_s(self) -> int:
+        """Seconds a client should wait before retrying a pick the log could not take."""
+        return max(1, math.ceil(self._started().retry_interval_s))
+
+    def _started(self) -> PickLogger:
         with self._lock:
             logger = self.logger
         if logger is None:
             raise PickLogUnavailable(
                 "no configured camera has an active intrinsics and hand-eye version"
             )
-        return logger.log(pick)
+        return logger
+
+    def log(self, pick: Pick) -> LogOutcome:
+        """Enqueue ``pick`` (returns at once, saying what it did); InvalidPick /
+        PickLogUnavailable otherwise."""
+        return self._started().log(pick)
 
     def log_check(self, capture: CheckCapture) -> None:
         """Log a check's frames, one pick per frame (``CheckRunner.frame_sink``).
@@ -294,19 +308,23 @@ class PickLogService:
         }
         rms = float("nan") if outcome.rms_px is None else float(outcome.rms_px)
         for i, image in enumerate(capture.images):
-            logger.log(
-                Pick(
-                    pick_id=f"check-{capture.camera}-{rec.started_ns}-{i}",
-                    time_ns=rec.started_ns + i,
-                    camera_serial=capture.camera,
-                    T_cam_obj=T_cam_obj,
-                    frame=image,
-                    reprojection_rms_px=rms,
-                    outcome=PickOutcome.UNKNOWN,
-                    T_base_flange=pose,
-                    application={**app, "frame_index": i},
+            try:
+                logger.log(
+                    Pick(
+                        pick_id=f"check-{capture.camera}-{rec.started_ns}-{i}",
+                        time_ns=rec.started_ns + i,
+                        camera_serial=capture.camera,
+                        T_cam_obj=T_cam_obj,
+                        frame=image,
+                        reprojection_rms_px=rms,
+                        outcome=PickOutcome.UNKNOWN,
+                        T_base_flange=pose,
+                        application={**app, "frame_index": i},
+                    )
                 )
-            )
+            except InvalidPick as exc:  # e.g. a frame not of the calibrated size: the check
+                # itself is stored and counted; only its frame is not logged
+                log.warning("camera %s: check frame %d not logged: %s", capture.camera, i, exc)
 
     def health(self) -> dict[str, Any]:
         """``/healthz``'s ``pick_log``; ``ok`` is false while the log cannot write (the daemon

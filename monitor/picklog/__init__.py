@@ -16,6 +16,8 @@ from monitor.picklog.errors import (
     PickLogError,
     PickLogWriteError,
     PickNotFound,
+    PickNotWritten,
+    RepairRefused,
 )
 from monitor.picklog.index import PickIndex, ReindexReport, reindex
 from monitor.picklog.lock import DirectoryLock, directory_in_use
@@ -55,9 +57,11 @@ __all__ = [
     "PickLogWriter",
     "PickLogger",
     "PickNotFound",
+    "PickNotWritten",
     "PickOutcome",
     "PickRecord",
     "ReindexReport",
+    "RepairRefused",
     "RepairReport",
     "Retention",
     "RosDistortionModel",

@@ -8,6 +8,8 @@
     └── PickLogError                             the pick log itself
         ├── PickLogClosed (RuntimeError)         log() after close()
         ├── PickLogWriteError (OSError)          directory or file not writable (ENOSPC, EACCES)
+        ├── PickNotWritten (ValueError)          one pick its file cannot hold (only it is lost)
+        ├── RepairRefused (ValueError)           a file repair leaves alone (symlink, empty)
         ├── CorruptMcapFile (ValueError)         a file that is not, or no longer, a readable MCAP
         ├── DuplicatePick (ValueError)           a pick id indexed twice for one camera
         ├── AmbiguousPick (ValueError)           a pick id on several cameras: say which one
@@ -27,6 +29,8 @@ __all__ = [
     "PickLogError",
     "PickLogWriteError",
     "PickNotFound",
+    "PickNotWritten",
+    "RepairRefused",
 ]
 
 
@@ -60,6 +64,24 @@ class PickLogWriteError(PickLogError, OSError):
 
     def __str__(self) -> str:
         return f"cannot write the pick log at {self.path}: {self.problem}"
+
+
+class PickNotWritten(PickLogError, ValueError):
+    """One pick could not be encoded into its file; the log goes on with the next pick."""
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"pick not written to {path}: {problem}")
+
+
+class RepairRefused(PickLogError, ValueError):
+    """A file that repair leaves alone: a symbolic link, or one that holds nothing to keep."""
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"{path}: not repaired: {problem}")
 
 
 class CorruptMcapFile(PickLogError, ValueError):

@@ -7,11 +7,15 @@ the *frame* of new picks first (metadata is kept) once ``max_queued_frames`` are
 pick without its frame when the frame is not encoded ``max_frame_wait_s`` after ``log()`` (so
 metadata reaches the file, and the fsync, within a bounded time), and drops whole picks only when
 ``max_queued_picks`` records wait; every drop is counted. Write errors (disk full,
-unwritable directory) are logged, counted and exported, the pick is dropped, and the writer tries
-a new file after ``retry_interval_s``: the pick cycle never hangs on the log.
+unwritable directory) are logged, counted and exported, the pick is dropped, and from then on
+``log()`` refuses picks (:attr:`LogOutcome.NOT_WRITABLE`: retry later) until the writer thread,
+trying a new file every ``retry_interval_s``, writes again: the pick cycle never hangs on the log,
+and no pick is acknowledged while the log cannot write it. A pick its file cannot hold (a value
+the MCAP encoder refuses) is dropped and counted alone; the next pick goes into a new file.
 
 ``log()`` says what it did (:class:`LogOutcome`): queued, queued without its frame, dropped (the
-queue is full: a caller that can retry should), or refused as a duplicate — a pick id this
+queue is full: a caller that can retry should), not writable (the log cannot write now: retry
+later), or refused as a duplicate — a pick id this
 camera logged already among the last ``recent_ids`` picks (a client retrying a pick that did
 arrive), so that a retry never writes a pick twice. A pick lost to a write error leaves the
 recent ids, so its retry is written.
@@ -38,7 +42,7 @@ from prometheus_client import CollectorRegistry
 
 from monitor.picklog.calibration import CalibrationSet
 from monitor.picklog.encoder import EncodedFrame, EncoderKind, FrameEncoder, FrameFormat
-from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError
+from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError, PickNotWritten
 from monitor.picklog.lock import DirectoryLock
 from monitor.picklog.messages import ResolvedPick, pick_messages, resolve_pick
 from monitor.picklog.metrics import DropReason, PickLogMetrics
@@ -61,6 +65,7 @@ class LogOutcome(StrEnum):
     FRAME_DROPPED = "frame-dropped"  # queued without its frame: too many frames pending
     DROPPED = "dropped"  # not queued: the queue is full (counted); retry later
     DUPLICATE = "duplicate"  # not queued: this camera logged this pick id already
+    NOT_WRITABLE = "not-writable"  # not queued: the log cannot write (disk full); retry later
 
 
 @dataclass(frozen=True)
@@ -126,6 +131,7 @@ class PickLogger:
         clock: Callable[[], int] = time.time_ns,
         index_sink: Callable[[PickIndexEntry], None] | None = None,
         recent_ids: int = 65536,
+        max_clock_ahead_s: float = 86400.0,
     ) -> None:
         self.directory = Path(directory)
         self.metrics = PickLogMetrics(registry)
@@ -135,6 +141,8 @@ class PickLogger:
         self._max_picks = max_queued_picks
         self._max_frame_wait_s = max_frame_wait_s
         self._retry_ns = int(retry_interval_s * 1e9)
+        self._max_ahead_ns = int(max_clock_ahead_s * 1e9)
+        self._idle_s = min(fsync_interval_s, retry_interval_s)
         self._retention = retention
         self._index_sink = index_sink
         self._check_directory()
@@ -169,6 +177,7 @@ class PickLogger:
         self._closing = False
         self._closed = False
         self._failed_at_ns: int | None = None
+        self._unwritable = False  # log() refuses picks until the writer writes again
         self.last_error: PickLogWriteError | None = None
         self._thread = threading.Thread(target=self._run, name="picklog-writer", daemon=True)
         self._thread.start()
@@ -200,8 +209,16 @@ class PickLogger:
 
     def log(self, pick: Pick) -> LogOutcome:
         """Enqueue ``pick``; returns at once, saying what it did. Raises :class:`InvalidPick` for a
-        pick that can never be logged (unknown camera, eye-in-hand without ``T_base_flange``) and
-        :class:`PickLogClosed` after :meth:`close`."""
+        pick that can never be logged (unknown camera, a frame not of the camera's calibrated
+        size, a capture time more than ``max_clock_ahead_s`` ahead of the clock, eye-in-hand
+        without ``T_base_flange``) and :class:`PickLogClosed` after :meth:`close`."""
+        ahead_ns = pick.time_ns - self._clock()
+        if ahead_ns > self._max_ahead_ns:
+            raise InvalidPick(
+                pick.pick_id,
+                f"time_ns {pick.time_ns} is {ahead_ns / 1e9:.0f} s ahead of this host's clock "
+                f"(at most {self._max_ahead_ns / 1e9:.0f} s): check the sender's clock",
+            )
         while True:
             cal = self._cals.get(pick.camera_serial)
             if cal is None:
@@ -209,6 +226,14 @@ class PickLogger:
                     pick.pick_id,
                     f"no calibration set for camera {pick.camera_serial!r} "
                     f"(known: {', '.join(sorted(self._cals))})",
+                )
+            if pick.frame is not None and pick.frame.shape[1::-1] != cal.image_size_px:
+                h, w = pick.frame.shape[:2]
+                cw, ch = cal.image_size_px
+                raise InvalidPick(
+                    pick.pick_id,
+                    f"frame is {w}x{h} px, camera {pick.camera_serial!r} is calibrated for "
+                    f"{cw}x{ch} px",
                 )
             resolved = resolve_pick(pick, cal)
             with self._cond:
@@ -225,6 +250,16 @@ class PickLogger:
             while len(self._recent) > self._recent_max:
                 self._recent.popitem(last=False)
 
+    def image_size_px(self, camera_serial: str) -> tuple[int, int] | None:
+        """(width, height) the camera is calibrated for, or ``None`` for an unknown camera."""
+        cal = self._cals.get(camera_serial)
+        return None if cal is None else cal.image_size_px
+
+    @property
+    def retry_interval_s(self) -> float:
+        """How often the writer tries again after a write error (a client's Retry-After)."""
+        return self._retry_ns / 1e9
+
     @property
     def recent_ids(self) -> int:
         """How many (camera, pick id) the duplicate check remembers."""
@@ -240,6 +275,11 @@ class PickLogger:
         if key in self._recent:
             self.metrics.picks_duplicate.labels(serial).inc()
             return LogOutcome.DUPLICATE
+        if self._unwritable:
+            self.metrics.picks_dropped.labels(serial, DropReason.WRITE_ERROR).inc()
+            if pick.frame is not None:
+                self.metrics.frames_dropped.labels(serial, DropReason.WRITE_ERROR).inc()
+            return LogOutcome.NOT_WRITABLE
         if len(self._queue) >= self._max_picks:
             self.metrics.picks_dropped.labels(serial, DropReason.OVERLOAD).inc()
             if pick.frame is not None:
@@ -306,22 +346,17 @@ class PickLogger:
         while True:
             with self._cond:
                 while not self._queue and not inflight and not self._closing:
-                    self._cond.wait(self._fsync_s)
+                    # while failing, wake often enough to try again every retry interval
+                    self._cond.wait(self._idle_s if self._unwritable else self._fsync_s)
                     if not self._queue:
                         break
-                while self._queue and len(inflight) < lookahead:
-                    item = self._queue.popleft()
-                    fut = None
-                    frame = item.pick.frame if isinstance(item, _Item) else None
-                    if isinstance(item, _Item) and frame is not None and not item.frame_dropped:
-                        fut = self._submit(frame)
-                    inflight.append((item, fut))
+                self._fill(inflight, lookahead)
                 self.metrics.queue_depth.set(len(self._queue))
                 done = self._closing and not self._queue and not inflight
             if inflight:
-                item, fut = inflight.popleft()
+                # no local keeps the pick: its frame is freed once written, not at the next pick
                 try:
-                    self._write_one(item, fut)
+                    self._write_one(*inflight.popleft())
                 except Exception:  # last resort: the writer thread must outlive any one pick
                     log.exception("pick log: unexpected error writing a pick; pick dropped")
                     self.metrics.write_errors.inc()
@@ -329,6 +364,19 @@ class PickLogger:
                 self._tick()
             if done:
                 return
+
+    def _fill(
+        self,
+        inflight: deque[tuple[_Item | FileHeader, Future[EncodedFrame] | None]],
+        lookahead: int,
+    ) -> None:
+        """Move queued picks to ``inflight``, handing their frames to the encoder (cond held)."""
+        while self._queue and len(inflight) < lookahead:
+            item = self._queue.popleft()
+            fut = None
+            if isinstance(item, _Item) and item.pick.frame is not None and not item.frame_dropped:
+                fut = self._submit(item.pick.frame)
+            inflight.append((item, fut))
 
     def _submit(self, frame: NDArray[Any]) -> Future[EncodedFrame]:
         """Hand ``frame`` to the encoder; a broken pool (a worker died) is replaced once."""
@@ -349,6 +397,23 @@ class PickLogger:
             self._writer.check_sync()
         except PickLogWriteError as exc:
             self._on_write_error(exc)
+            return
+        failed = self._failed_at_ns
+        if failed is None or self._clock() - failed < self._retry_ns:
+            return
+        try:  # no pick comes while log() refuses them: try a new file without one
+            self._writer.probe()
+        except PickLogWriteError as exc:
+            self._on_write_error(exc)
+            return
+        self._recovered()
+
+    def _recovered(self) -> None:
+        log.warning("pick log: writing again after an error")
+        self._failed_at_ns = None
+        self.metrics.writable.set(1)
+        with self._cond:
+            self._unwritable = False
 
     def _write_one(self, item: _Item | FileHeader, fut: Future[EncodedFrame] | None) -> None:
         if isinstance(item, FileHeader):
@@ -376,15 +441,20 @@ class PickLogger:
             return
         messages = pick_messages(item.resolved, encoded, frame_dropped=item.frame_dropped)
         try:
-            path, seq = self._writer.write_pick(pick.time_ns, messages)
+            path, seq = self._writer.write_pick(pick.time_ns, messages, serial)
         except PickLogWriteError as exc:
             self._on_write_error(exc)
             self._count_lost(pick, encoded)
             return
+        except PickNotWritten as exc:
+            log.error("pick %r dropped: %s; the next pick starts a new file", pick.pick_id, exc)
+            self.metrics.write_errors.inc()
+            self._count_lost(pick, encoded, DropReason.INVALID)
+            if self._writer.finished:
+                self._after_rotation()
+            return
         if self._failed_at_ns is not None:
-            log.warning("pick log: writing again after an error")
-            self._failed_at_ns = None
-            self.metrics.writable.set(1)
+            self._recovered()
         self.metrics.picks_logged.labels(serial).inc()
         if self._writer.finished:
             self._after_rotation()
@@ -409,12 +479,17 @@ class PickLogger:
         with self._cond:
             self._frames_pending -= 1
 
-    def _count_lost(self, pick: Pick, encoded: EncodedFrame | None) -> None:
+    def _count_lost(
+        self,
+        pick: Pick,
+        encoded: EncodedFrame | None,
+        reason: DropReason = DropReason.WRITE_ERROR,
+    ) -> None:
         with self._cond:  # not written: a retry of this pick must be
             self._recent.pop((pick.camera_serial, pick.pick_id), None)
-        self.metrics.picks_dropped.labels(pick.camera_serial, DropReason.WRITE_ERROR).inc()
+        self.metrics.picks_dropped.labels(pick.camera_serial, reason).inc()
         if encoded is not None:
-            self.metrics.frames_dropped.labels(pick.camera_serial, DropReason.WRITE_ERROR).inc()
+            self.metrics.frames_dropped.labels(pick.camera_serial, reason).inc()
 
     def _on_write_error(self, exc: PickLogWriteError) -> None:
         self.metrics.write_errors.inc()
@@ -425,6 +500,8 @@ class PickLogger:
             )
         self._failed_at_ns = self._clock()
         self.last_error = exc
+        with self._cond:
+            self._unwritable = True
 
     def _after_rotation(self) -> None:
         self._writer.finished.clear()

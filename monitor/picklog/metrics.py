@@ -17,6 +17,7 @@ class DropReason(StrEnum):
     WRITE_ERROR = "write_error"  # the file or directory could not be written
     ENCODE_ERROR = "encode_error"  # the encoder rejected the frame
     LATE = "late"  # frame: not encoded within max_frame_wait_s of log()
+    INVALID = "invalid"  # pick: a value its file could not hold (that pick only)
 
 
 class PickLogMetrics:
@@ -29,7 +30,7 @@ class PickLogMetrics:
         )
         self.picks_dropped = Counter(
             "calwatch_picks_dropped",
-            "Picks not written at all (queue full, write error).",
+            "Picks not written at all (queue full, log not writable, invalid value).",
             ["camera", "reason"],
             registry=registry,
         )

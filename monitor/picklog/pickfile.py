@@ -92,10 +92,15 @@ class FileHeader:
 class PickFile:
     """One open ``*.mcap.active`` file. Not thread-safe: one writer thread owns it."""
 
-    def __init__(self, path: Path, header: FileHeader, now_ns: int) -> None:
+    def __init__(
+        self, path: Path, header: FileHeader, now_ns: int, first_time_ns: int | None = None
+    ) -> None:
         self.path = path
         self.opened_ns = now_ns
         self.picks = 0
+        self._calibrations = dict(header.calibrations)
+        stamp = now_ns if first_time_ns is None else min(now_ns, first_time_ns)
+        self._calibration_ns = dict.fromkeys(self._calibrations, stamp)
         self._lock = threading.Lock()  # the syncer thread fsyncs while the writer writes
         self._closed = False
         self._stream: BinaryIO = open(path, "xb")  # noqa: SIM115 (closed by finish/abandon)
@@ -106,7 +111,7 @@ class PickFile:
             self._writer.start(
                 profile="", library=f"calwatch picklog / mcap-python {mcap.__version__}"
             )
-            self._write_header(header, now_ns)
+            self._write_header(header, now_ns, stamp)
             self.sync()
             fsync_dir(path.parent)
         except BaseException:
@@ -115,7 +120,7 @@ class PickFile:
                 path.unlink()  # holds no pick yet: leave no empty leftover behind
             raise
 
-    def _write_header(self, header: FileHeader, now_ns: int) -> None:
+    def _write_header(self, header: FileHeader, now_ns: int, stamp_ns: int) -> None:
         serials = sorted(header.calibrations)
         self._writer.add_metadata(
             "calwatch",
@@ -143,21 +148,40 @@ class PickFile:
             )
         self.channels: Channels = register_channels(self._writer, serials)
         for serial in serials:
-            self._writer.add_message(
-                self.channels[Topics.calibration(serial)],
-                log_time=now_ns,
-                data=camera_calibration_message(header.calibrations[serial], now_ns),
-                publish_time=now_ns,
-                sequence=0,
-            )
+            self._add_calibration(serial, stamp_ns, now_ns)
         self._writer.flush()  # type: ignore[no-untyped-call]
+
+    def _add_calibration(self, serial: str, stamp_ns: int, now_ns: int) -> None:
+        self._writer.add_message(
+            self.channels[Topics.calibration(serial)],
+            log_time=stamp_ns,
+            data=camera_calibration_message(self._calibrations[serial], stamp_ns),
+            publish_time=now_ns,
+            sequence=0,
+        )
+        self._calibration_ns[serial] = stamp_ns
 
     @property
     def size_bytes(self) -> int:
         return self._stream.tell()
 
-    def write_pick(self, time_ns: int, messages: Sequence[tuple[str, bytes]], now_ns: int) -> int:
-        """Write one pick's messages (frame last) as one chunk; return its sequence number."""
+    def write_pick(
+        self,
+        time_ns: int,
+        messages: Sequence[tuple[str, bytes]],
+        now_ns: int,
+        camera: str | None = None,
+    ) -> int:
+        """Write one pick's messages (frame last) as one chunk; return its sequence number.
+
+        ``camera``: the pick's camera serial; a pick captured before that camera's
+        ``CameraCalibration`` stamp gets a new one at its own time, first in its chunk. Raises
+        ValueError, before anything is written, for a time MCAP cannot hold (uint64 ns)."""
+        if not 0 <= time_ns < 2**64 or not 0 <= now_ns < 2**64:
+            raise ValueError(f"log time {time_ns} ns is outside MCAP's uint64 range")
+        stamp = self._calibration_ns.get(camera) if camera is not None else None
+        if camera is not None and stamp is not None and time_ns < stamp:
+            self._add_calibration(camera, time_ns, now_ns)
         self.picks += 1
         for topic, data in messages:
             self._writer.add_message(

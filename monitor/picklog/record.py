@@ -28,9 +28,57 @@ from pydantic import (
 from monitor.picklog.errors import InvalidPick
 from registry.core.frames import FramedTransform
 
-__all__ = ["FrameInfo", "JsonValue", "Pick", "PickOutcome", "PickRecord", "Transform"]
+__all__ = [
+    "INT32_MAX",
+    "INT64_MAX",
+    "MAX_ID_CHARS",
+    "MIN_TIME_NS",
+    "FrameInfo",
+    "JsonValue",
+    "Pick",
+    "PickOutcome",
+    "PickRecord",
+    "Transform",
+    "id_problem",
+    "time_problem",
+]
 
 JsonValue = str | int | float | bool | None | list[Any] | dict[str, Any]
+
+INT64_MAX = 2**63 - 1  # MCAP log times are uint64, the index's time column int64
+INT32_MAX = 2**31 - 1  # the index's count columns (PostgreSQL ``integer``)
+MIN_TIME_NS = 946_684_800_000_000_000  # 2000-01-01T00:00:00Z: earlier is a clock that was never set
+MAX_ID_CHARS = 128  # the index's id columns are VARCHAR(128)
+
+
+def id_problem(name: str, value: object) -> str | None:
+    """Why ``value`` is not a usable id (pick id, camera serial, part), or ``None``.
+
+    Ids are printed in tables and stored in the index: 1 to 128 printable characters, no NUL,
+    newline, tab or other control character."""
+    if not isinstance(value, str) or not value:
+        return f"{name} must be a non-empty string, got {value!r}"
+    if len(value) > MAX_ID_CHARS:
+        return f"{name} has {len(value)} characters, at most {MAX_ID_CHARS} allowed"
+    if not value.isprintable():
+        bad = next(c for c in value if not c.isprintable())
+        return (
+            f"{name} {value!r} holds the control character {bad!r}: expected printable "
+            "characters (no NUL, newline, tab or other control characters)"
+        )
+    return None
+
+
+def time_problem(name: str, value: object) -> str | None:
+    """Why ``value`` is not a plausible capture time (int ns since the Unix epoch), or ``None``."""
+    if not isinstance(value, int) or isinstance(value, bool):
+        return f"{name} must be an int (ns since the Unix epoch, UTC), got {value!r}"
+    if not MIN_TIME_NS <= value <= INT64_MAX:
+        return (
+            f"{name} {value} is out of range: expected ns since the Unix epoch between "
+            f"{MIN_TIME_NS} (2000-01-01) and {INT64_MAX} (int64)"
+        )
+    return None
 
 
 class PickOutcome(StrEnum):
@@ -108,12 +156,25 @@ class Pick:
     gripper: str | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.pick_id, str) or not self.pick_id:
-            raise InvalidPick(str(self.pick_id), "pick_id must be a non-empty string")
-        if not isinstance(self.time_ns, int) or self.time_ns < 0:
-            raise InvalidPick(
-                self.pick_id, f"time_ns must be a non-negative int, got {self.time_ns!r}"
-            )
+        problem = id_problem("pick_id", self.pick_id)
+        if problem is not None:
+            raise InvalidPick(str(self.pick_id), problem)
+        for name, value in (
+            ("camera_serial", self.camera_serial),
+            ("part", self.part),
+            ("gripper", self.gripper),
+        ):
+            if value is not None or name == "camera_serial":
+                problem = id_problem(name, value)
+                if problem is not None:
+                    raise InvalidPick(self.pick_id, problem)
+        for name in ("time_ns", "inliers"):  # numpy integers are ints here (no bool, no float)
+            value = getattr(self, name)
+            if isinstance(value, np.integer):
+                object.__setattr__(self, name, int(value))
+        problem = time_problem("time_ns", self.time_ns)
+        if problem is not None:
+            raise InvalidPick(self.pick_id, problem)
         if (self.T_cam_obj.parent, self.T_cam_obj.child) != ("cam", "obj"):
             raise InvalidPick(self.pick_id, f"expected T_cam_obj, got {self.T_cam_obj.name}")
         if self.T_base_flange is not None and (
@@ -141,8 +202,20 @@ class Pick:
                 raise InvalidPick(
                     self.pick_id, f"frame has shape {f.shape}, expected (H, W) or (H, W, 3)"
                 )
-        if self.inliers < 0:
-            raise InvalidPick(self.pick_id, f"inliers must be >= 0, got {self.inliers}")
+        if (
+            not isinstance(self.inliers, int)
+            or isinstance(self.inliers, bool)
+            or not 0 <= self.inliers <= INT32_MAX
+        ):
+            raise InvalidPick(
+                self.pick_id, f"inliers must be an int in [0, {INT32_MAX}], got {self.inliers!r}"
+            )
+        rms = self.reprojection_rms_px
+        if not math.isnan(rms) and not (math.isfinite(rms) and rms >= 0):
+            raise InvalidPick(
+                self.pick_id,
+                f"reprojection_rms_px must be finite and >= 0 (NaN: not given), got {rms!r}",
+            )
 
 
 class FrameInfo(BaseModel):

@@ -3,19 +3,25 @@
 Files are ``<prefix>-<UTC time>-<n>.mcap.active`` while open (:mod:`monitor.picklog.pickfile`);
 rotation (by size, duration, or a new file header) finishes the file: summary, fsync, rename to
 ``.mcap``, fsync of the directory.
+
+A pick the file cannot take (a value the MCAP encoder refuses) costs that pick only: the open file
+is closed where its last complete pick ends (repaired and renamed, as after a crash), the error is
+raised as :class:`PickNotWritten`, and the next pick starts a new file.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from monitor.picklog.errors import PickLogWriteError
-from monitor.picklog.pickfile import ACTIVE_SUFFIX, FileHeader, PickFile, finished_name
+from monitor.picklog.errors import CorruptMcapFile, PickLogWriteError, PickNotWritten
+from monitor.picklog.pickfile import ACTIVE_SUFFIX, FileHeader, PickFile, finished_name, fsync_dir
+from monitor.picklog.repair import repair_file
 
 __all__ = ["PickLogWriter", "Rotation"]
 
@@ -97,10 +103,10 @@ class PickLogWriter:
             if not path.exists() and not final.exists():
                 return path
 
-    def _open(self, now_ns: int) -> PickFile:
+    def _open(self, now_ns: int, first_time_ns: int | None) -> PickFile:
         path = self._new_path(now_ns)
         try:
-            f = PickFile(path, self.header, now_ns)
+            f = PickFile(path, self.header, now_ns, first_time_ns)
         except OSError as exc:
             raise PickLogWriteError(str(path), exc.strerror or str(exc)) from exc
         log.info("pick log: opened %s", path)
@@ -113,25 +119,69 @@ class PickLogWriter:
             return True
         return now_ns - f.opened_ns >= self.rotation.max_duration_s * 1e9
 
-    def write_pick(self, time_ns: int, messages: Sequence[tuple[str, bytes]]) -> tuple[Path, int]:
-        """Write one pick; return (the file's final path, sequence number in it)."""
+    def write_pick(
+        self, time_ns: int, messages: Sequence[tuple[str, bytes]], camera: str | None = None
+    ) -> tuple[Path, int]:
+        """Write one pick of ``camera``; return (the file's final path, sequence number in it).
+
+        Raises :class:`PickLogWriteError` for IO errors (the file is abandoned) and
+        :class:`PickNotWritten` for a pick the file cannot take (the file is closed at its last
+        complete pick; the next pick opens a new one)."""
         self.check_sync()
         now = self.clock()
         f = self._file
+        if f is not None and f.picks == 0 and self._rotate_next:
+            self._discard(f)  # opened by probe() under the previous header, holds no pick
+            f = None
         if f is not None and f.picks > 0 and self._needs_rotation(f, now):
             self.rotate()
             f = None
         if f is None:
-            f = self._open(now)
+            f = self._open(now, time_ns)
             self._rotate_next = False
         try:
-            seq = f.write_pick(time_ns, messages, now)
+            seq = f.write_pick(time_ns, messages, now, camera)
         except OSError as exc:
             self._fail(f)
             raise PickLogWriteError(str(f.path), exc.strerror or str(exc)) from exc
+        except Exception as exc:  # any encoder error: its state is unknown, drop the file
+            self._salvage(f)
+            raise PickNotWritten(
+                str(finished_name(f.path)), f"{type(exc).__name__}: {exc}"
+            ) from exc
         with self._state:
             self._dirty = True
         return finished_name(f.path), seq
+
+    def probe(self) -> None:
+        """Open the next file now if none is open (after a write error: can the log write
+        again?); raises :class:`PickLogWriteError` when it cannot."""
+        if self._file is None:
+            self._open(self.clock(), None)
+            self._rotate_next = False
+
+    def _discard(self, f: PickFile) -> None:
+        """Drop an open file that holds no pick (nothing of value is lost)."""
+        self._fail(f)
+        try:
+            f.path.unlink()
+        except OSError as exc:
+            log.warning("pick log: cannot remove the empty file %s: %s", f.path, exc)
+
+    def _salvage(self, f: PickFile) -> None:
+        """Close ``f`` where its last complete pick ends, as start-up repair would, and rename
+        it ``.mcap``; if that fails it stays ``.mcap.active`` for the next start's repair."""
+        self._fail(f)
+        try:
+            repair_file(f.path)
+            final = finished_name(f.path)
+            os.replace(f.path, final)
+            fsync_dir(final.parent)
+        except (CorruptMcapFile, PickLogWriteError, OSError) as exc:
+            log.error("pick log: %s left for repair at the next start: %s", f.path, exc)
+            return
+        log.warning("pick log: closed %s at its last complete pick (%d picks)", final, f.picks - 1)
+        self.finished.append(final)
 
     def _fail(self, f: PickFile) -> None:
         f.abandon()
@@ -152,9 +202,13 @@ class PickLogWriter:
         raise PickLogWriteError(str(path), f"fsync failed: {exc.strerror or exc}") from exc
 
     def rotate(self) -> Path | None:
-        """Finish the open file (summary, fsync, rename); the next pick opens a new one."""
+        """Finish the open file (summary, fsync, rename); the next pick opens a new one. A file
+        that holds no pick (opened by :meth:`probe`) is removed instead."""
         f = self._file
         if f is None:
+            return None
+        if f.picks == 0:
+            self._discard(f)
             return None
         with self._state:
             self._file = None
