@@ -80,7 +80,9 @@ def test_disk_full_counts_errors_never_blocks_and_recovers(tmp_path: Path) -> No
         logged_before = metric(reg, "calwatch_picks_logged_total", camera="cam0")
         # space returns: writing resumes in a new file after the retry interval
         filler.unlink()
-        time.sleep(0.3)
+        deadline = time.monotonic() + 10  # log() refuses picks until the writer writes again
+        while metric(reg, "calwatch_pick_log_writable") == 0 and time.monotonic() < deadline:
+            time.sleep(0.02)
         for i in range(100, 103):
             lg.log(synth.pick(i, rng, with_frame=False))
         t = time.perf_counter()
