@@ -15,7 +15,7 @@ from cli.context import CliContext
 from cli.registry_opts import open_registry
 from cli.render import emit, format_ns, json_option, parse_iso_ns, table
 from monitor.picklog import PickOutcome
-from monitor.picklog.index import reindex
+from monitor.picklog.reindex import reindex
 from monitor.review import (
     export_pick,
     file_calibration,

@@ -28,9 +28,9 @@ from monitor.config import CameraConfig, PickLogSettings
 from monitor.picklog.calibration import CalibrationSet, GraspOffset, RosDistortionModel
 from monitor.picklog.encoder import FrameFormat
 from monitor.picklog.errors import InvalidPick, PickLogError
-from monitor.picklog.index import recent_pick_keys, reindex_files
 from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
 from monitor.picklog.record import Pick, PickOutcome
+from monitor.picklog.reindex import recent_pick_keys, reindex_files
 from monitor.picklog.retention import Retention
 from monitor.picklog.writer import Rotation
 from registry.artefacts import (

@@ -19,13 +19,14 @@ from monitor.picklog.errors import (
     PickNotWritten,
     RepairRefused,
 )
-from monitor.picklog.index import PickIndex, ReindexReport, reindex
+from monitor.picklog.index import PickIndex
 from monitor.picklog.lock import DirectoryLock, directory_in_use
 from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
 from monitor.picklog.metrics import DropReason, PickLogMetrics
 from monitor.picklog.pickfile import FileHeader, PickFile
 from monitor.picklog.reader import StoredPick, find_picks, read_picks
 from monitor.picklog.record import FrameInfo, Pick, PickOutcome, PickRecord
+from monitor.picklog.reindex import ReindexReport, reindex
 from monitor.picklog.repair import RepairReport, repair_file, repair_leftovers
 from monitor.picklog.retention import Retention, apply_retention
 from monitor.picklog.schemas import Topics

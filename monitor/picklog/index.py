@@ -3,42 +3,36 @@
 :class:`PickIndex` is a ``PickLogger`` ``index_sink``: calling it only appends to an in-memory
 queue (no I/O in the logger's writer thread, so ``log()`` is never slowed by the database); its
 own thread inserts the entries in batches on its own engine. A database that is unreachable is
-retried every ``retry_interval_s`` (the entries wait, up to ``max_pending``); any other database
-error drops the batch from the index; a second pick with an indexed (camera, pick id) is a
-:class:`DuplicatePick`. Each is logged and counted; the pick itself is in its MCAP file whatever
-happens, and :func:`reindex` rebuilds the index from the files (e.g. after losing the database).
+retried every ``retry_interval_s`` (the entries wait, up to ``max_pending``); an entry with a
+value the index cannot hold (an id with a control character, a time past int64, a count past
+int32: :func:`index_problem`) is never sent; a batch the database refuses for any other reason is
+retried row by row, so one bad row never costs another; a second pick with an indexed (camera,
+pick id) is a :class:`DuplicatePick`. Each is logged and counted, and the index thread survives
+any error; the pick itself is in its MCAP file whatever happens, and :func:`reindex` rebuilds
+the index from the files (:mod:`monitor.picklog.reindex`, e.g. after losing the database).
 """
 
 from __future__ import annotations
 
-import json
 import logging
-import struct
+import math
 import threading
 from collections import deque
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, SeekingReader
 from prometheus_client import CollectorRegistry, Counter, Gauge
-from pydantic import ValidationError
-from sqlalchemy import Engine, insert, select, tuple_
+from sqlalchemy import Engine, insert
 from sqlalchemy.exc import DBAPIError, IntegrityError, InterfaceError, OperationalError
 
-from monitor.picklog.errors import CorruptMcapFile, DuplicatePick
+from monitor.picklog.errors import DuplicatePick
 from monitor.picklog.logger import PickIndexEntry
-from monitor.picklog.pickfile import ACTIVE_SUFFIX, finished_name
-from monitor.picklog.reader import has_trailing_magic
-from monitor.picklog.record import PickRecord
-from monitor.picklog.schemas import Topics
+from monitor.picklog.record import INT32_MAX, id_problem, time_problem
 from registry.db.engine import make_engine
 from registry.db.monitor_tables import picks
 
-__all__ = ["IndexErrorReason", "PickIndex", "PickIndexMetrics", "ReindexReport", "reindex"]
+__all__ = ["IndexErrorReason", "PickIndex", "PickIndexMetrics", "index_problem"]
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +40,8 @@ log = logging.getLogger(__name__)
 class IndexErrorReason(StrEnum):
     DUPLICATE = "duplicate"  # (camera, pick id) indexed already; the pick is in its file
     DB_UNAVAILABLE = "db_unavailable"  # connection failed: the batch is retried
-    DB_ERROR = "db_error"  # any other database error: the batch is not indexed
+    DB_ERROR = "db_error"  # any other database error: that row is not indexed
+    INVALID_ROW = "invalid_row"  # a value the index cannot hold: the row is not sent
     OVERFLOW = "overflow"  # more than max_pending entries waiting: the entry is not indexed
 
 
@@ -66,7 +61,31 @@ class PickIndexMetrics:
         )
 
 
-def _row(e: PickIndexEntry) -> dict[str, Any]:
+_MAX_FILE_CHARS = 512  # picks.file is VARCHAR(512)
+
+
+def index_problem(e: PickIndexEntry) -> str | None:
+    """Why the index cannot hold ``e`` (ids with control characters or too long, a time out of
+    int64, inliers or sequence out of int32, a non-finite rms), or ``None``."""
+    for name, value in (("pick_id", e.pick_id), ("camera", e.camera_serial)):
+        problem = id_problem(name, value)
+        if problem is not None:
+            return problem
+    problem = time_problem("time_ns", e.time_ns)
+    if problem is not None:
+        return problem
+    for name, n in (("inliers", e.inliers), ("sequence", e.sequence)):
+        if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n <= INT32_MAX:
+            return f"{name} {n!r} is out of range: expected an int in [0, {INT32_MAX}]"
+    rms = e.reprojection_rms_px
+    if rms is not None and not math.isfinite(rms):
+        return f"reprojection_rms_px {rms!r} is not finite"
+    if len(str(Path(e.path).absolute())) > _MAX_FILE_CHARS:
+        return f"file path longer than {_MAX_FILE_CHARS} characters"
+    return None
+
+
+def index_row(e: PickIndexEntry) -> dict[str, Any]:
     return {
         "pick_id": e.pick_id,
         "camera": e.camera_serial,
@@ -158,205 +177,100 @@ class PickIndex:
                 n = min(self._batch, len(self._queue))
                 batch = [self._queue.popleft() for _ in range(n)]
                 self._inflight = n
-            retry = False
+            retry: list[PickIndexEntry] = []
             if batch:
-                retry = not self._write(batch)
+                try:
+                    retry = self._write(batch)
+                except Exception:  # last resort: the index thread outlives any batch
+                    log.exception("pick index: %d entries not indexed", len(batch))
+                    self.metrics.errors.labels(IndexErrorReason.DB_ERROR).inc(len(batch))
             with self._cond:
                 if retry:
-                    self._queue.extendleft(reversed(batch))
+                    self._queue.extendleft(reversed(retry))
                 self._inflight = 0
                 self.metrics.pending.set(len(self._queue))
                 self._cond.notify_all()
                 if retry:
                     self._cond.wait_for(lambda: self._stop, self._retry)
 
-    def _write(self, batch: list[PickIndexEntry]) -> bool:
-        """Insert ``batch``; ``False`` when the database is unreachable (retry later)."""
+    def _write(self, batch: list[PickIndexEntry]) -> list[PickIndexEntry]:
+        """Insert ``batch``; return the entries to retry (the database is unreachable)."""
+        good = []
+        for e in batch:
+            problem = index_problem(e)
+            if problem is None:
+                good.append(e)
+                continue
+            self.metrics.errors.labels(IndexErrorReason.INVALID_ROW).inc()
+            log.error(
+                "pick index: pick %r of camera %r in %s not indexed: %s",
+                e.pick_id,
+                e.camera_serial,
+                e.path,
+                problem,
+            )
+        if not good:
+            return []
         try:
             conn = self.engine.connect()
         except DBAPIError as exc:
-            return self._unavailable(exc)
+            self._unavailable(exc)
+            return good
         with conn:
             try:
                 with conn.begin():
-                    conn.execute(insert(picks), [_row(e) for e in batch])
-                self.metrics.indexed.inc(len(batch))
-                return True
-            except IntegrityError:
-                pass  # a duplicate somewhere in the batch: find it row by row
+                    conn.execute(insert(picks), [index_row(e) for e in good])
+                self.metrics.indexed.inc(len(good))
+                return []
             except DBAPIError as exc:
-                if _transient(exc):
-                    return self._unavailable(exc)
-                self._db_error(exc, len(batch))
-                return True
-            for e in batch:
+                if is_transient(exc) and not isinstance(exc, IntegrityError):
+                    self._unavailable(exc)
+                    return good
+            except (ValueError, OverflowError, TypeError) as exc:  # the driver refused a value
+                log.warning("pick index: batch refused (%s); inserting row by row", exc)
+            # one row refused (a duplicate, a value the database cannot hold): row by row, so
+            # that it costs no other row
+            for n, e in enumerate(good):
                 try:
                     with conn.begin():
-                        conn.execute(insert(picks), [_row(e)])
+                        conn.execute(insert(picks), [index_row(e)])
                     self.metrics.indexed.inc()
                 except IntegrityError:
                     self.metrics.errors.labels(IndexErrorReason.DUPLICATE).inc()
                     dup = DuplicatePick(e.camera_serial, e.pick_id, str(e.path))
                     log.error("pick index: %s", dup)
                 except DBAPIError as exc:
-                    self._db_error(exc, 1)
-        return True
+                    if is_transient(exc):
+                        self._unavailable(exc)
+                        return good[n:]
+                    self._db_error(exc, e)
+                except (ValueError, OverflowError, TypeError) as exc:
+                    self._db_error(exc, e)
+        return []
 
-    def _unavailable(self, exc: DBAPIError) -> bool:
+    def _unavailable(self, exc: DBAPIError) -> None:
         self.metrics.errors.labels(IndexErrorReason.DB_UNAVAILABLE).inc()
-        log.error("pick index: database unavailable (%s); retrying", _first_line(exc))
-        return False
+        log.error("pick index: database unavailable (%s); retrying", first_line(exc))
 
-    def _db_error(self, exc: DBAPIError, n: int) -> None:
-        self.metrics.errors.labels(IndexErrorReason.DB_ERROR).inc(n)
+    def _db_error(self, exc: BaseException, e: PickIndexEntry) -> None:
+        self.metrics.errors.labels(IndexErrorReason.DB_ERROR).inc()
         log.error(
-            "pick index: %d entries not indexed (%s); `calwatch review reindex` rebuilds them",
-            n,
-            _first_line(exc),
+            "pick index: pick %r of camera %r not indexed (%s); the pick is in %s",
+            e.pick_id,
+            e.camera_serial,
+            first_line(exc),
+            e.path,
         )
 
 
-def _transient(exc: DBAPIError) -> bool:
+def is_transient(exc: DBAPIError) -> bool:
     """A lost connection or a locked SQLite file: worth retrying (not a schema problem)."""
     if exc.connection_invalidated or isinstance(exc, InterfaceError):
         return True
     return isinstance(exc, OperationalError) and "locked" in str(exc.orig)
 
 
-def _first_line(exc: BaseException) -> str:
+def first_line(exc: BaseException) -> str:
     orig = getattr(exc, "orig", None)
     lines = str(orig or exc).strip().splitlines()
     return lines[0] if lines else type(exc).__name__
-
-
-# -- rebuilding from the files ------------------------------------------------------------------
-
-
-@dataclass
-class ReindexReport:
-    """What :func:`reindex` found: files read, picks seen, rows added, and what was wrong."""
-
-    files: int = 0
-    picks: int = 0
-    inserted: int = 0
-    already: int = 0
-    duplicates: list[str] = field(default_factory=list)
-    problems: list[str] = field(default_factory=list)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "files": self.files,
-            "picks": self.picks,
-            "inserted": self.inserted,
-            "already_indexed": self.already,
-            "duplicates": list(self.duplicates),
-            "problems": list(self.problems),
-        }
-
-
-def _records(path: Path) -> Iterator[tuple[int, PickRecord]]:
-    """(sequence, record) of every pick in ``path``; an unfinished file up to its torn tail."""
-    with open(path, "rb") as f:
-        torn_ok = path.name.endswith(ACTIVE_SUFFIX)  # unfinished: read up to the torn tail
-        if has_trailing_magic(path):
-            it = SeekingReader(f).iter_messages(topics=[Topics.RECORD], log_time_order=False)
-        elif torn_ok:
-            it = NonSeekingReader(f).iter_messages(topics=[Topics.RECORD], log_time_order=False)
-        else:
-            raise CorruptMcapFile(
-                str(path), "no summary: truncated or not MCAP (`calwatch review repair` it)"
-            )
-        try:
-            for _s, _c, msg in it:
-                try:
-                    record = PickRecord.model_validate(json.loads(msg.data))
-                except (ValidationError, ValueError) as exc:
-                    raise CorruptMcapFile(str(path), f"pick record does not parse: {exc}") from exc
-                yield msg.sequence, record
-        except (McapError, EOFError, struct.error) as exc:
-            if not torn_ok:
-                raise CorruptMcapFile(str(path), f"not a readable MCAP file ({exc})") from exc
-
-
-def _entries(path: Path) -> Iterator[PickIndexEntry]:
-    final = finished_name(path) if path.name.endswith(ACTIVE_SUFFIX) else path
-    for seq, r in _records(path):
-        yield PickIndexEntry(
-            r.pick_id,
-            r.camera_serial,
-            r.time_ns,
-            r.outcome.value,
-            r.inliers,
-            final.absolute(),
-            seq,
-            r.reprojection_rms_px,
-        )
-
-
-def reindex(engine: Engine, directory: str | Path, *, batch_size: int = 500) -> ReindexReport:
-    """Add to the index every pick of the pick-log files in ``directory`` it does not hold.
-
-    Idempotent: a pick indexed at the same file and sequence is counted as ``already``; the same
-    (camera, pick id) elsewhere is a duplicate (listed, not indexed). Unreadable files are listed
-    in ``problems`` and skipped.
-    """
-    d = Path(directory)
-    return reindex_files(
-        engine, sorted([*d.glob("*.mcap"), *d.glob("*" + ACTIVE_SUFFIX)]), batch_size=batch_size
-    )
-
-
-def reindex_files(engine: Engine, files: Sequence[Path], *, batch_size: int = 500) -> ReindexReport:
-    """:func:`reindex` for the given pick-log ``files`` (e.g. the ones repaired at start-up)."""
-    report = ReindexReport()
-    for path in files:
-        try:
-            entries = list(_entries(path))
-        except (CorruptMcapFile, OSError, ValueError) as exc:
-            report.problems.append(str(exc))
-            continue
-        report.files += 1
-        report.picks += len(entries)
-        for i in range(0, len(entries), batch_size):
-            _reindex_batch(engine, entries[i : i + batch_size], report)
-    return report
-
-
-def recent_pick_keys(engine: Engine, limit: int) -> list[tuple[str, str]]:
-    """(camera, pick id) of the ``limit`` latest picks in the index, oldest first."""
-    query = (
-        select(picks.c.camera, picks.c.pick_id, picks.c.time_ns)
-        .order_by(picks.c.time_ns.desc(), picks.c.id.desc())
-        .limit(limit)
-    )
-    with engine.connect() as conn:
-        return [(r.camera, r.pick_id) for r in reversed(conn.execute(query).all())]
-
-
-def _reindex_batch(engine: Engine, batch: Sequence[PickIndexEntry], report: ReindexReport) -> None:
-    keys = [(e.camera_serial, e.pick_id) for e in batch]
-    with engine.begin() as conn:
-        found = {
-            (r.camera, r.pick_id): (r.file, r.sequence)
-            for r in conn.execute(
-                select(picks.c.camera, picks.c.pick_id, picks.c.file, picks.c.sequence).where(
-                    tuple_(picks.c.camera, picks.c.pick_id).in_(keys)
-                )
-            )
-        }
-        new: list[dict[str, Any]] = []
-        for e in batch:
-            row = _row(e)
-            where = found.get((e.camera_serial, e.pick_id))
-            if where == (row["file"], row["sequence"]):
-                report.already += 1
-            elif where is not None:
-                report.duplicates.append(
-                    str(DuplicatePick(e.camera_serial, e.pick_id, row["file"]))
-                )
-            else:
-                found[(e.camera_serial, e.pick_id)] = (row["file"], row["sequence"])
-                new.append(row)
-        if new:
-            conn.execute(insert(picks), new)
-        report.inserted += len(new)
