@@ -136,7 +136,7 @@ def test_unmigrated_database_is_a_counted_error_not_a_lost_pick(
 def test_unreachable_database_never_blocks_log_and_is_retried(tmp_path: Path) -> None:
     reg = CollectorRegistry()
     sink = PickIndex(DEAD_PG, registry=reg, retry_interval_s=0.05, close_timeout_s=0.5)
-    entry = PickIndexEntry("x", "cam0", 1, "success", 4, tmp_path / "a.mcap", 1)
+    entry = PickIndexEntry("x", "cam0", synth.T0_NS, "success", 4, tmp_path / "a.mcap", 1)
     t = time.perf_counter()
     for _ in range(1000):
         sink(entry)
@@ -155,7 +155,7 @@ def test_unreachable_database_never_blocks_log_and_is_retried(tmp_path: Path) ->
 def test_overflow_is_counted(tmp_path: Path) -> None:
     reg = CollectorRegistry()
     sink = PickIndex(DEAD_PG, registry=reg, max_pending=10, retry_interval_s=5, close_timeout_s=0)
-    entry = PickIndexEntry("x", "cam0", 1, "success", 4, tmp_path / "a.mcap", 1)
+    entry = PickIndexEntry("x", "cam0", synth.T0_NS, "success", 4, tmp_path / "a.mcap", 1)
     for _ in range(15):
         sink(entry)
     sink.close()
