@@ -61,7 +61,13 @@ def verify_cmd(files: tuple[Path, ...], as_json: bool) -> None:
 @click.option("--keep-name", is_flag=True, help=f"Do not rename '*{_ACTIVE}' to '*.mcap'.")
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per file on stdout.")
 def repair_cmd(files: tuple[Path, ...], keep_name: bool, as_json: bool) -> None:
-    """Repair unfinished or torn FILES in place: drop the torn tail, append a fresh summary."""
+    """Repair unfinished or damaged FILES, keeping every intact pick.
+
+    A torn tail (a crash) is cut and a fresh summary appended, in place. Damage in the middle
+    (a chunk whose CRC fails) never touches the file: every intact chunk is copied into
+    NAME.repaired.mcap beside it, which is verified. Symbolic links, empty files and files that
+    are not MCAP are refused and left alone.
+    """
     failed = 0
     for path in files:
         if path.name.endswith(_ACTIVE) and directory_in_use(path.parent):
@@ -84,21 +90,36 @@ def repair_cmd(files: tuple[Path, ...], keep_name: bool, as_json: bool) -> None:
             )
             continue
         out = report.to_dict()
-        final = path
+        final = report.output or path
         target = path.with_name(path.name.removesuffix(_ACTIVE) + ".mcap")
-        if path.name.endswith(_ACTIVE) and not keep_name and not target.exists():
+        if (
+            report.in_place
+            and path.name.endswith(_ACTIVE)
+            and not keep_name
+            and not target.exists()
+        ):
             os.replace(path, target)
             final = target
-        out["path"] = str(final)
-        if report.repaired:
-            text = (
-                f"{path}: repaired ({report.problem}): kept {report.chunks} chunks, "
-                f"{report.messages} messages, dropped {report.dropped_bytes} bytes"
-            )
-        else:
+        out["output"] = str(final)
+        if report.in_place:
+            out["path"] = str(final)  # where the input now is (renamed '.mcap')
+        if not report.repaired:
             text = f"{path}: complete already, nothing to repair"
-        if final != path:
-            text += f" -> {final}"
+        elif report.in_place:
+            text = (
+                f"{path}: repaired in place ({report.problem}): kept {report.picks} picks "
+                f"({report.chunks} chunks, {report.messages} messages), dropped the torn tail "
+                f"({report.dropped_bytes} bytes)"
+            )
+            if final != path:
+                text += f" -> {final}"
+        else:
+            ranges = ", ".join(f"bytes {s.start}-{s.end}" for s in report.skipped)
+            text = (
+                f"{path}: damaged ({report.problem}): wrote {final} with every intact pick "
+                f"({report.picks} picks, {report.chunks} chunks); skipped {ranges}; "
+                f"the original is left as it is"
+            )
         _emit(as_json, out, text)
     if failed:
         raise _Failed(f"{failed} of {len(files)} files could not be repaired")

@@ -1,8 +1,11 @@
 """A record-level scan of an MCAP file that tolerates a torn tail (for repair and verify).
 
-Reads records front to back with their byte offsets, checks each chunk's CRC and contents, and
-stops at the first record that is incomplete or garbled. What it returns is enough to rebuild a
-summary: schemas, channels, per-chunk message indexes, attachment and metadata indexes.
+Reads records front to back with their byte offsets and checks each chunk's CRC and contents. At
+a record that is incomplete or garbled it resynchronises: it searches forward, byte by byte, for
+the next chunk whose CRC holds (or the data-end record of a finished file) and goes on from
+there, listing the bytes it skipped; with nothing valid after it, the record is the file's torn
+tail and the scan stops. What it returns is enough to rebuild a summary: schemas, channels,
+per-chunk message indexes, attachment and metadata indexes.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from mcap.records import (
 )
 from mcap.stream_reader import CRCValidationError, get_chunk_data_stream
 
-__all__ = ["MAGIC", "ScanResult", "ScannedChunk", "scan_file"]
+__all__ = ["MAGIC", "ScanResult", "ScannedChunk", "Skipped", "scan_file"]
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEAD = 9  # opcode (1) + length (8)
@@ -44,6 +47,7 @@ class ScannedChunk:
     messages: list[tuple[int, Message]]  # (offset inside the uncompressed records, message)
     index_end: int  # end of the message index records that follow (== offset + length if none)
     index_offsets: dict[int, int] = field(default_factory=dict)  # channel -> MessageIndex offset
+    defines: set[int] = field(default_factory=set)  # channel ids whose Channel record it holds
 
     @property
     def channels(self) -> set[int]:
@@ -52,6 +56,18 @@ class ScannedChunk:
     @property
     def indexes_complete(self) -> bool:
         return set(self.index_offsets) == self.channels
+
+
+@dataclass(frozen=True)
+class Skipped:
+    """Bytes ``[start, end)`` of the data section the scan could not read and skipped."""
+
+    start: int
+    end: int
+    problem: str
+
+    def to_dict(self) -> dict[str, object]:
+        return {"start": self.start, "end": self.end, "problem": self.problem}
 
 
 @dataclass
@@ -65,8 +81,9 @@ class ScanResult:
     metadata: list[tuple[int, int, Metadata]] = field(default_factory=list)
     data_end_offset: int | None = None  # where the DataEnd record starts
     good_end: int = 0  # end of the last complete record of the data section
-    problem: str | None = None  # why the scan stopped early (None: clean)
+    problem: str | None = None  # the first thing wrong (None: clean)
     problem_offset: int | None = None
+    skipped: list[Skipped] = field(default_factory=list)  # damage with valid records after it
     footer: Footer | None = None
     trailing_magic: bool = False
 
@@ -125,62 +142,132 @@ def _scan(m: mmap.mmap, size: int) -> ScanResult:
     pos = len(MAGIC)
     res.good_end = pos
     last_chunk: ScannedChunk | None = None
-    while True:
-        if pos == size:
-            break
-        if pos + _RECORD_HEAD > size:
-            res.problem, res.problem_offset = "torn record header", pos
-            break
-        opcode, length = struct.unpack_from("<BQ", m, pos)
-        if opcode not in _KNOWN:
-            res.problem, res.problem_offset = f"unknown record opcode 0x{opcode:02x}", pos
-            break
-        end = pos + _RECORD_HEAD + length
-        if end > size:
-            res.problem, res.problem_offset = f"torn {Opcode(opcode).name} record", pos
-            break
-        stream = ReadDataStream(io.BytesIO(m[pos + _RECORD_HEAD : end]))
-        try:
-            if opcode == Opcode.HEADER:
-                res.header = Header.read(stream)
-            elif opcode == Opcode.CHUNK:
-                chunk = Chunk.read(stream)
-                messages, schemas, channels = _parse_chunk(chunk)
-                for s in schemas:
-                    res.schemas[s.id] = s
-                for c in channels:
-                    res.channels[c.id] = c
-                last_chunk = ScannedChunk(pos, end - pos, chunk, messages, end)
-                res.chunks.append(last_chunk)
-            elif opcode == Opcode.MESSAGE_INDEX:
-                if last_chunk is None or last_chunk.index_end != pos:
-                    raise ValueError("message index not directly after its chunk")
-                last_chunk.index_offsets[MessageIndex.read(stream).channel_id] = pos
-                last_chunk.index_end = end
-            elif opcode == Opcode.ATTACHMENT:
-                res.attachments.append((pos, end - pos, Attachment.read(stream)))
-            elif opcode == Opcode.METADATA:
-                res.metadata.append((pos, end - pos, Metadata.read(stream)))
-            elif opcode == Opcode.SCHEMA:
-                s = Schema.read(stream)
-                res.schemas[s.id] = s
-            elif opcode == Opcode.CHANNEL:
-                c = Channel.read(stream)
-                res.channels[c.id] = c
-            elif opcode == Opcode.DATA_END:
-                res.data_end_offset = pos
-                res.good_end = pos
-                _scan_summary(m, size, end, res)
-                return res
-            elif opcode == Opcode.FOOTER:
-                raise ValueError("footer before the data-end record")
-            # Message records outside chunks and anything else known: accepted, not indexed.
-        except (McapError, ValueError, struct.error, UnicodeDecodeError) as exc:
-            res.problem, res.problem_offset = f"garbled {Opcode(opcode).name} record: {exc}", pos
-            break
-        pos = end
+    while pos < size:
+        problem = _record(m, size, pos, res, last_chunk)
+        if isinstance(problem, ScannedChunk):
+            last_chunk = problem
+        elif problem is not None:
+            if res.problem is None:
+                res.problem, res.problem_offset = problem, pos
+            nxt = _resync(m, size, pos + 1)
+            if nxt is None:
+                break  # nothing valid after it: the torn tail
+            res.skipped.append(Skipped(pos, nxt, problem))
+            pos, last_chunk = nxt, None
+            continue
+        if res.data_end_offset is not None:
+            return res
+        pos = _record_end(m, pos)
         res.good_end = pos
     return res
+
+
+def _record_end(m: mmap.mmap, pos: int) -> int:
+    _, length = struct.unpack_from("<BQ", m, pos)
+    return int(pos + _RECORD_HEAD + length)
+
+
+def _record(
+    m: mmap.mmap, size: int, pos: int, res: ScanResult, last_chunk: ScannedChunk | None
+) -> ScannedChunk | str | None:
+    """Read the record at ``pos`` into ``res``: the new chunk, a problem, or ``None``."""
+    if pos + _RECORD_HEAD > size:
+        return "torn record header"
+    opcode, length = struct.unpack_from("<BQ", m, pos)
+    if opcode not in _KNOWN:
+        return f"unknown record opcode 0x{opcode:02x}"
+    end = pos + _RECORD_HEAD + length
+    if end > size:
+        return f"torn {Opcode(opcode).name} record"
+    stream = ReadDataStream(io.BytesIO(m[pos + _RECORD_HEAD : end]))
+    try:
+        if opcode == Opcode.HEADER:
+            res.header = Header.read(stream)
+        elif opcode == Opcode.CHUNK:
+            chunk = Chunk.read(stream)
+            messages, schemas, channels = _parse_chunk(chunk)
+            for s in schemas:
+                res.schemas[s.id] = s
+            for c in channels:
+                res.channels[c.id] = c
+            scanned = ScannedChunk(
+                pos, end - pos, chunk, messages, end, defines={c.id for c in channels}
+            )
+            res.chunks.append(scanned)
+            return scanned
+        elif opcode == Opcode.MESSAGE_INDEX:
+            if last_chunk is None or last_chunk.index_end != pos:
+                raise ValueError("message index not directly after its chunk")
+            last_chunk.index_offsets[MessageIndex.read(stream).channel_id] = pos
+            last_chunk.index_end = end
+            return last_chunk
+        elif opcode == Opcode.ATTACHMENT:
+            res.attachments.append((pos, end - pos, Attachment.read(stream)))
+        elif opcode == Opcode.METADATA:
+            res.metadata.append((pos, end - pos, Metadata.read(stream)))
+        elif opcode == Opcode.SCHEMA:
+            schema = Schema.read(stream)
+            res.schemas[schema.id] = schema
+        elif opcode == Opcode.CHANNEL:
+            channel = Channel.read(stream)
+            res.channels[channel.id] = channel
+        elif opcode == Opcode.DATA_END:
+            res.data_end_offset = pos
+            res.good_end = pos
+            _scan_summary(m, size, end, res)
+        elif opcode == Opcode.FOOTER:
+            raise ValueError("footer before the data-end record")
+        # Message records outside chunks and anything else known: accepted, not indexed.
+    except (McapError, ValueError, struct.error, UnicodeDecodeError) as exc:
+        return f"garbled {Opcode(opcode).name} record: {exc}"
+    return None
+
+
+def _resync(m: mmap.mmap, size: int, start: int) -> int | None:
+    """Offset of the next record after damage: a chunk whose CRC holds, or the data-end record
+    that the footer of a finished file points after; ``None`` when there is none."""
+    pos = start
+    while pos + _RECORD_HEAD <= size:
+        hits = [i for i in (m.find(b"\x06", pos), m.find(b"\x0f", pos)) if i >= 0]
+        if not hits:
+            return None
+        i = min(hits)
+        if _valid_chunk_at(m, size, i) or _data_end_at(m, size, i):
+            return i
+        pos = i + 1
+    return None
+
+
+def _valid_chunk_at(m: mmap.mmap, size: int, i: int) -> bool:
+    if i + _RECORD_HEAD > size or m[i] != Opcode.CHUNK:
+        return False
+    (length,) = struct.unpack_from("<Q", m, i + 1)
+    end = i + _RECORD_HEAD + length
+    if end > size or length < 8 + 8 + 8 + 4 + 4 + 8:
+        return False
+    try:
+        chunk = Chunk.read(ReadDataStream(io.BytesIO(m[i + _RECORD_HEAD : end])))
+        if chunk.uncompressed_crc == 0:
+            return False  # without a CRC a match would prove nothing
+        _parse_chunk(chunk)
+    except (McapError, ValueError, struct.error, UnicodeDecodeError):
+        return False
+    return True
+
+
+_FOOTER_LEN = _RECORD_HEAD + 8 + 8 + 4
+_DATA_END_LEN = _RECORD_HEAD + 4
+
+
+def _data_end_at(m: mmap.mmap, size: int, i: int) -> bool:
+    footer = size - len(MAGIC) - _FOOTER_LEN
+    if m[i] != Opcode.DATA_END or footer < i + _DATA_END_LEN or m[size - len(MAGIC) :] != MAGIC:
+        return False
+    (length,) = struct.unpack_from("<Q", m, i + 1)
+    if length != 4 or m[footer] != Opcode.FOOTER:
+        return False
+    (summary_start,) = struct.unpack_from("<Q", m, footer + _RECORD_HEAD)
+    return bool(summary_start == i + _DATA_END_LEN or (summary_start == 0 and footer == i + 13))
 
 
 def _scan_summary(m: mmap.mmap, size: int, pos: int, res: ScanResult) -> None:
@@ -190,6 +277,8 @@ def _scan_summary(m: mmap.mmap, size: int, pos: int, res: ScanResult) -> None:
         end = pos + _RECORD_HEAD + length
         if opcode not in _KNOWN or end > size:
             break
+        if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):  # the summary's copies: they restore
+            _summary_record(m, pos, end, opcode, res)  # what a damaged first chunk defined
         if opcode == Opcode.FOOTER:
             res.footer = Footer.read(ReadDataStream(io.BytesIO(m[pos + _RECORD_HEAD : end])))
             res.trailing_magic = m[end : end + len(MAGIC)] == MAGIC and end + len(MAGIC) == size
@@ -198,3 +287,16 @@ def _scan_summary(m: mmap.mmap, size: int, pos: int, res: ScanResult) -> None:
             return
         pos = end
     res.problem, res.problem_offset = "torn summary section", pos
+
+
+def _summary_record(m: mmap.mmap, pos: int, end: int, opcode: int, res: ScanResult) -> None:
+    stream = ReadDataStream(io.BytesIO(m[pos + _RECORD_HEAD : end]))
+    try:
+        if opcode == Opcode.SCHEMA:
+            schema = Schema.read(stream)
+            res.schemas.setdefault(schema.id, schema)
+        else:
+            channel = Channel.read(stream)
+            res.channels.setdefault(channel.id, channel)
+    except (McapError, ValueError, struct.error, UnicodeDecodeError):
+        return  # a damaged summary record: the data section's own copy is what counts

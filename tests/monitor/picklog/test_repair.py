@@ -11,7 +11,14 @@ import numpy as np
 import pytest
 from prometheus_client import CollectorRegistry
 
-from monitor.picklog import CorruptMcapFile, PickLogger, read_picks, repair_file, verify_file
+from monitor.picklog import (
+    CorruptMcapFile,
+    PickLogger,
+    RepairRefused,
+    read_picks,
+    repair_file,
+    verify_file,
+)
 from monitor.picklog.scan import scan_file
 from tests.monitor.picklog import synth
 
@@ -95,13 +102,13 @@ def test_unfinished_file_is_readable_before_repair_by_stream_readers(
     assert out["done"] is False and out["bytes_remaining"] == 30
 
 
-def test_empty_and_header_only_files_become_valid_empty_files(tmp_path: Path) -> None:
+def test_empty_and_header_only_files_are_refused_and_left_alone(tmp_path: Path) -> None:
     for n, name in [(0, "empty"), (5, "magic-part")]:
         f = tmp_path / f"{name}.mcap.active"
         f.write_bytes(b"\x89MCAP0\r\n"[:n])
-        repair_file(f)
-        v = verify_file(f)
-        assert v.ok and v.messages == 0, v.problems
+        with pytest.raises(RepairRefused, match="nothing to"):
+            repair_file(f)
+        assert f.read_bytes() == b"\x89MCAP0\r\n"[:n]
 
 
 def test_not_an_mcap_file_is_refused_and_left_alone(tmp_path: Path) -> None:
@@ -116,7 +123,7 @@ def test_not_an_mcap_file_is_refused_and_left_alone(tmp_path: Path) -> None:
         repair_file(tmp_path / "missing.mcap")
 
 
-def test_flipped_byte_in_a_chunk_is_reported_by_verify_and_cut_by_repair(
+def test_flipped_byte_in_a_chunk_is_reported_by_verify_and_skipped_by_repair(
     finished: Path, tmp_path: Path
 ) -> None:
     start, end, _ = chunk_ends(finished)[4]
@@ -127,9 +134,12 @@ def test_flipped_byte_in_a_chunk_is_reported_by_verify_and_cut_by_repair(
     v = verify_file(f)
     assert not v.ok
     assert "CRC mismatch" in v.problems[0]
-    repair_file(f)
-    assert verify_file(f).ok
-    assert len(list(read_picks(f))) == 3  # picks before the damaged chunk
+    report = repair_file(f)
+    assert f.read_bytes() == bytes(data)  # the damaged original is never touched
+    assert report.output == tmp_path / "flipped.repaired.mcap" and not report.in_place
+    assert verify_file(report.output).ok
+    ids = [s.record.pick_id for s in read_picks(report.output)]
+    assert ids == [f"p{i:06d}" for i in range(8) if i != 3]  # only the damaged chunk's pick
 
 
 def test_leftovers_are_repaired_at_start_and_the_next_start_uses_a_new_file(
