@@ -6,8 +6,9 @@
 // front to back, for unfinished or repaired files), decodes every message with the file's own
 // schemas (protobuf via protobufjs from the FileDescriptorSet in the schema record; JSON for
 // jsonschema channels) and prints one JSON object: counts per topic, the statistics record, the
-// pick ids seen and, per pick sequence number, the topics present and those its record announces. Exit 1 with {"error": ...} on
-// any read or decode failure.
+// pick ids seen and, per pick sequence number, the topics present and those its record announces,
+// and the log times (ns, as strings) of every topic in reading order. Exit 1 with {"error": ...}
+// on any read or decode failure.
 "use strict";
 
 const fs = require("fs");
@@ -43,6 +44,7 @@ class Tally {
     this.decoders = new Map();
     this.messages = 0;
     this.imageBytes = 0;
+    this.logTimes = {}; // topic -> [log time ns as a string]
   }
 
   add(msg, channel, schema) {
@@ -54,6 +56,7 @@ class Tally {
     const obj = decode(msg.data);
     this.messages += 1;
     this.counts[channel.topic] = (this.counts[channel.topic] || 0) + 1;
+    (this.logTimes[channel.topic] || (this.logTimes[channel.topic] = [])).push(String(msg.logTime));
     if (schema && schema.name === "foxglove.CompressedImage") {
       const data = obj.data;
       if (!data || data.length === 0) throw new Error(`empty image on ${channel.topic}`);
@@ -82,7 +85,7 @@ class Tally {
         }
       : null;
     return { mode, messages: this.messages, counts: this.counts, statistics: stats,
-      picks: this.picks, image_bytes: this.imageBytes, ...extra };
+      picks: this.picks, image_bytes: this.imageBytes, log_times: this.logTimes, ...extra };
   }
 }
 
