@@ -52,6 +52,13 @@ def _window(since: str | None, until: str | None) -> tuple[int | None, int | Non
     return s, u
 
 
+def _shown(text: object) -> str:
+    """``text`` for a terminal: control characters (a newline in an old file's pick id) as
+    Python escapes (``\\n``, ``\\x00``), so one pick stays one line."""
+    s = str(text)
+    return s if s.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in s)
+
+
 def _mm_deg(mm: float | None, deg: float | None) -> str:
     return "-" if mm is None or deg is None else f"{mm:.3f} mm, {deg:.4f} deg"
 
@@ -101,12 +108,12 @@ def list_cmd(
                 [
                     [
                         format_ns(r.time_ns),
-                        r.camera,
-                        r.pick_id,
-                        r.outcome,
+                        _shown(r.camera),
+                        _shown(r.pick_id),
+                        _shown(r.outcome),
                         r.inliers,
                         None if r.reprojection_rms_px is None else f"{r.reprojection_rms_px:.3f}",
-                        r.file.name,
+                        _shown(r.file.name),
                     ]
                     for r in rows
                 ],
@@ -164,7 +171,8 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
     def human() -> str:
         t_base_obj = rec.T_base_obj.t * 1e3
         lines = [
-            f"pick {rec.pick_id}  camera {rec.camera_serial}  {format_ns(rec.time_ns)}",
+            f"pick {_shown(rec.pick_id)}  camera {_shown(rec.camera_serial)}  "
+            f"{format_ns(rec.time_ns)}",
             f"outcome {rec.outcome.value}  inliers {rec.inliers}  "
             f"rms {rec.reprojection_rms_px if rec.reprojection_rms_px is not None else '-'} px  "
             f"keypoints {len(rec.uv_px)}  frame {rec.frame.encoding or 'none'}"
@@ -173,7 +181,10 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
             *(
                 []
                 if rec.part is None
-                else [f"part {rec.part}" + (f" (gripper {rec.gripper})" if rec.gripper else "")]
+                else [
+                    f"part {_shown(rec.part)}"
+                    + (f" (gripper {_shown(rec.gripper)})" if rec.gripper else "")
+                ]
             ),
             *(
                 []
@@ -182,7 +193,7 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
                     "T_base_grasp t = [{:.2f}, {:.2f}, {:.2f}] mm".format(*rec.T_base_grasp.t * 1e3)
                 ]
             ),
-            f"file {entry.file} (sequence {entry.sequence}, "
+            f"file {_shown(entry.file)} (sequence {entry.sequence}, "
             f"{'complete' if stored.complete else 'INCOMPLETE'})",
             "versions used: "
             + ", ".join(f"{k} v{v}" for k, v in sorted(rec.calibration_versions.items())),
@@ -265,7 +276,7 @@ def replay_cmd(
 
     def human() -> str:
         lines = [
-            f"pick {rec.pick_id} ({rec.outcome.value}) replayed with "
+            f"pick {_shown(rec.pick_id)} ({rec.outcome.value}) replayed with "
             + ", ".join(f"{k} v{v}" for k, v in sorted(used.items()))
             + " (recorded: "
             + ", ".join(f"{k} v{v}" for k, v in sorted(rec.calibration_versions.items()))
@@ -302,7 +313,10 @@ def timeline_cmd(
         lambda: (
             table(
                 ["time (UTC)", "kind", "camera", "what"],
-                [[format_ns(e.time_ns), e.kind.value, e.camera, e.summary] for e in events],
+                [
+                    [format_ns(e.time_ns), e.kind.value, _shown(e.camera), _shown(e.summary)]
+                    for e in events
+                ],
             )
             if events
             else "nothing in that window"
@@ -324,8 +338,8 @@ def reindex_cmd(ctx: CliContext, directory: Path, as_json: bool) -> None:
             f"{directory}: {report.files} files, {report.picks} picks: {report.inserted} added, "
             f"{report.already} already indexed, {len(report.duplicates)} duplicates"
         ]
-        lines += [f"duplicate: {d}" for d in report.duplicates]
-        lines += [f"skipped: {p}" for p in report.problems]
+        lines += [f"duplicate: {_shown(d)}" for d in report.duplicates]
+        lines += [f"skipped: {_shown(p)}" for p in report.problems]
         return "\n".join(lines)
 
     emit(report.to_dict(), as_json, human)
