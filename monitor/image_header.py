@@ -36,7 +36,7 @@ def read_image_header(data: bytes) -> ImageHeader:
         return _png(data)
     if data.startswith(_JPEG_SOI):
         return _jpeg(data)
-    raise ValueError("frame: neither a PNG nor a JPEG (no PNG signature, no JPEG SOI marker)")
+    raise ValueError("frame: not a PNG or JPEG (no PNG signature, no JPEG SOI marker)")
 
 
 def _png(data: bytes) -> ImageHeader:

@@ -32,7 +32,6 @@ from collections import OrderedDict, deque
 from collections.abc import Callable, Iterable
 from concurrent.futures import BrokenExecutor, Future
 from dataclasses import dataclass
-from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +45,7 @@ from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError
 from monitor.picklog.lock import DirectoryLock
 from monitor.picklog.messages import ResolvedPick, pick_messages, resolve_pick
 from monitor.picklog.metrics import DropReason, PickLogMetrics
+from monitor.picklog.outcome import LogOutcome, PickIndexEntry
 from monitor.picklog.pickfile import FileHeader, software_versions
 from monitor.picklog.record import Pick
 from monitor.picklog.repair import repair_leftovers
@@ -56,30 +56,6 @@ from registry.errors import InvalidInput
 __all__ = ["LogOutcome", "PickIndexEntry", "PickLogger"]
 
 log = logging.getLogger(__name__)
-
-
-class LogOutcome(StrEnum):
-    """What :meth:`PickLogger.log` did with a pick."""
-
-    QUEUED = "queued"
-    FRAME_DROPPED = "frame-dropped"  # queued without its frame: too many frames pending
-    DROPPED = "dropped"  # not queued: the queue is full (counted); retry later
-    DUPLICATE = "duplicate"  # not queued: this camera logged this pick id already
-    NOT_WRITABLE = "not-writable"  # not queued: the log cannot write (disk full); retry later
-
-
-@dataclass(frozen=True)
-class PickIndexEntry:
-    """Where a written pick is: what the registry's pick index stores (DB-backed review)."""
-
-    pick_id: str
-    camera_serial: str
-    time_ns: int
-    outcome: str
-    inliers: int
-    path: Path  # the finished (``.mcap``) name of the file
-    sequence: int  # the MCAP message ``sequence`` of the pick's messages in that file
-    reprojection_rms_px: float | None = None  # None when the vision app gave none
 
 
 @dataclass

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from monitor.picklog.errors import CorruptMcapFile, PickLogWriteError, PickNotWritten
+from monitor.picklog.errors import PickLogError, PickLogWriteError, PickNotWritten
 from monitor.picklog.pickfile import ACTIVE_SUFFIX, FileHeader, PickFile, finished_name, fsync_dir
 from monitor.picklog.repair import repair_file
 
@@ -173,11 +173,15 @@ class PickLogWriter:
         it ``.mcap``; if that fails it stays ``.mcap.active`` for the next start's repair."""
         self._fail(f)
         try:
-            repair_file(f.path)
-            final = finished_name(f.path)
-            os.replace(f.path, final)
+            report = repair_file(f.path)
+            final = report.output or finished_name(f.path)
+            if report.in_place:
+                os.replace(f.path, finished_name(f.path))
+                final = finished_name(f.path)
+            else:  # damaged on disk too: the intact picks are in the copy, the original kept
+                os.replace(f.path, f.path.with_name(f.path.name + ".corrupt"))
             fsync_dir(final.parent)
-        except (CorruptMcapFile, PickLogWriteError, OSError) as exc:
+        except (PickLogError, OSError) as exc:
             log.error("pick log: %s left for repair at the next start: %s", f.path, exc)
             return
         log.warning("pick log: closed %s at its last complete pick (%d picks)", final, f.picks - 1)

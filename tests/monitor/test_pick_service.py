@@ -29,6 +29,8 @@ from tests.cli.helpers import calwatch
 from tests.monitor.cellkit import camera_config, migrated_sqlite
 from tests.monitor.daemonkit import commissioned_db, free_port, write_config
 
+T_NS = 1_760_000_000_000_000_000  # a capture time (Oct 2025), ns
+
 
 def pick(i: int, serial: str = "SIM-DEMO") -> Pick:
     T = FramedTransform("cam", "obj", T_from_R_t(np.eye(3), np.array([0.0, 0.01 * i, 0.5])))
@@ -99,7 +101,7 @@ def test_each_part_is_logged_through_its_registered_grasp_offset(tmp_path: Path)
     T_co = T_from_R_t(np.eye(3), np.array([0.01, 0.02, 0.5])).reshape(-1).tolist()
 
     def post(i: int, part: str) -> Pick:
-        body = {"pick_id": f"g-{i}", "time_ns": 5 + i, "camera": cfg.serial, "T_cam_obj": T_co}
+        body = {"pick_id": f"g-{i}", "time_ns": T_NS + i, "camera": cfg.serial, "T_cam_obj": T_co}
         return pick_from_post(PickPost.model_validate({**body, "part": part}), None)
 
     with Registry.open(url) as reg:
@@ -188,7 +190,7 @@ def test_eye_in_hand_pick_from_http_form(tmp_path: Path) -> None:
     frame = cam.cell.render(time.time_ns())
     jpeg = cv2.imencode(".jpg", cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))[1].tobytes()
     T_co = T_from_R_t(np.eye(3), np.array([0.01, 0.02, 0.4])).reshape(-1).tolist()
-    base = {"pick_id": "eih-1", "time_ns": 5, "camera": cfg.serial, "T_cam_obj": T_co}
+    base = {"pick_id": "eih-1", "time_ns": T_NS, "camera": cfg.serial, "T_cam_obj": T_co}
     with Registry.open(url) as reg:
         register_truth(reg, cam.cell, cfg.lens)
         svc = PickLogService(
