@@ -121,6 +121,10 @@ def _parse_chunk(chunk: Chunk) -> tuple[list[tuple[int, Message]], list[Schema],
         elif opcode == Opcode.CHANNEL:
             channels.append(Channel.read(stream))
         pos += _RECORD_HEAD + length
+    if messages:  # the time bounds are outside the CRC: a flipped bit there misleads readers
+        times = [m.log_time for _, m in messages]
+        if (min(times), max(times)) != (chunk.message_start_time, chunk.message_end_time):
+            raise ValueError("chunk time bounds do not match its messages")
     return messages, schemas, channels
 
 

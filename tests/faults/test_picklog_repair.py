@@ -47,6 +47,8 @@ def damaged(finished: Path, tmp: Path, name: str, chunk: int, where: str) -> Pat
     data = bytearray(finished.read_bytes())
     if where == "data":  # one bit in the middle of the chunk's records
         data[c.offset + c.length // 2] ^= 0x10
+    elif where == "time":  # the chunk's start time, which its CRC does not cover
+        data[c.offset + 9 + 2] ^= 0x01
     else:  # the chunk's record length: the scan must search for the next chunk
         struct.pack_into("<Q", data, c.offset + 1, 2**40)
     out = tmp / name
@@ -54,14 +56,15 @@ def damaged(finished: Path, tmp: Path, name: str, chunk: int, where: str) -> Pat
     return out
 
 
-@pytest.mark.parametrize("where", ["data", "length"])
+@pytest.mark.parametrize("where", ["data", "length", "time"])
 def test_a_bad_chunk_in_the_middle_costs_only_its_pick(
     finished: Path, tmp_path: Path, where: str, node_reader: Any
 ) -> None:
-    """Fault: one flipped bit (or a garbled record length) in chunk 10 of a finished 110-pick
-    file. Holds: ``review repair`` exits 0, writes ``<name>.repaired.mcap`` with the 109 intact
-    picks, says what it skipped, leaves the original byte for byte; the copy verifies and opens
-    in @mcap/core's indexed reader."""
+    """Fault: one flipped bit in chunk 10 of a finished 110-pick file: in its records (CRC), in
+    its start time (outside the CRC), or its record length garbled. Holds: ``review repair``
+    exits 0, writes ``<name>.repaired.mcap`` with the 109 intact picks, says what it skipped,
+    leaves the original byte for byte; the copy verifies and opens in @mcap/core's indexed
+    reader."""
     f = damaged(finished, tmp_path, "picks.mcap", 10, where)
     original = f.read_bytes()
     r = calwatch("review", "repair", str(f), "--json")
