@@ -17,6 +17,7 @@ from monitor.picklog import (
     RepairRefused,
     read_picks,
     repair_file,
+    repair_leftovers,
     verify_file,
 )
 from monitor.picklog.scan import scan_file
@@ -191,3 +192,15 @@ def test_verify_reports_a_pick_missing_a_message_its_record_announces(tmp_path: 
     assert not v.ok
     assert v.incomplete_picks == ["p000001"]
     assert v.problems == ["1 picks miss messages their record announces"]
+
+
+def test_leftovers_that_hold_nothing_are_removed_and_symlinks_left_alone(tmp_path: Path) -> None:
+    (tmp_path / "picks-a.mcap.active").write_bytes(b"")  # died right after creating it
+    (tmp_path / "picks-b.mcap.active").write_bytes(b"\x89MCAP")  # died writing the magic
+    target = tmp_path / "elsewhere.bin"
+    target.write_bytes(b"\x89MCAP0\r\n" + b"\x01" * 40)
+    (tmp_path / "picks-c.mcap.active").symlink_to(target)
+    assert repair_leftovers(tmp_path) == []
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["elsewhere.bin", "picks-c.mcap.active"]
+    assert target.read_bytes() == b"\x89MCAP0\r\n" + b"\x01" * 40
