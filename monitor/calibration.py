@@ -95,7 +95,12 @@ def load_snapshot(registry: Registry, camera: str, lens: str, now_ns: int) -> Ca
     if vi is not None:
         p = vi.artefact.payload
         assert isinstance(p, IntrinsicsPayload)
-        intr = Intrinsics(p.K_array, np.array(p.distortion), (p.image_width_px, p.image_height_px))
+        intr = Intrinsics(
+            p.K_array,
+            np.array(p.distortion),
+            (p.image_width_px, p.image_height_px),
+            p.distortion_model,
+        )
     he = None
     if vh is not None:
         ph = vh.artefact.payload

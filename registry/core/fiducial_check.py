@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from registry.core.distortion import DistortionModel
 from registry.core.drift import (
     CalibrationSet,
     CheckOutcome,
@@ -48,14 +49,26 @@ Array = NDArray[np.float64]
 
 class Intrinsics:
     """What the check needs of an intrinsics artefact: ``K`` (3, 3), ``dist`` (k,),
-    ``image_size_wh`` (w, h) px."""
+    ``image_size_wh`` (w, h) px and the exact distortion ``model`` the coefficients belong to
+    (four coefficients are fisheye ``k1..k4`` or radtan ``k1, k2, p1, p2``: only the model says).
 
-    __slots__ = ("K", "dist", "image_size_wh")
+    Raises :class:`InvalidInput` when ``dist`` does not have the model's coefficient count.
+    """
 
-    def __init__(self, K: Array, dist: Array, image_size_wh: tuple[int, int]) -> None:
+    __slots__ = ("K", "dist", "image_size_wh", "model")
+
+    def __init__(
+        self, K: Array, dist: Array, image_size_wh: tuple[int, int], model: DistortionModel
+    ) -> None:
         self.K = np.asarray(K, dtype=np.float64)
         self.dist = np.asarray(dist, dtype=np.float64).reshape(-1)
         self.image_size_wh = (int(image_size_wh[0]), int(image_size_wh[1]))
+        self.model = DistortionModel(model)
+        if self.dist.size != self.model.n_coefficients:
+            raise InvalidInput(
+                f"{self.dist.size} distortion coefficients for model {self.model.value}: "
+                f"expected {self.model.n_coefficients}"
+            )
 
 
 def base_from_camera(
@@ -83,7 +96,13 @@ def measure_in_base(
     reference) resolves the IPPE ambiguity. Raises the fiducial errors."""
     prior = None if prior_base is None else T_base_cam.inverse() @ prior_base
     m = measure_marker(
-        frames, fiducial, intrinsics.K, intrinsics.dist, intrinsics.image_size_wh, prior
+        frames,
+        fiducial,
+        intrinsics.K,
+        intrinsics.dist,
+        intrinsics.image_size_wh,
+        prior,
+        fisheye=intrinsics.model.is_fisheye,
     )
     return to_base_frame(m, T_base_cam)
 

@@ -27,7 +27,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
@@ -46,6 +45,7 @@ from registry.core.fiducial import (
     roi_around,
 )
 from registry.core.frames import FramedTransform, T_from_R_t, rotation_angle
+from registry.core.lens_projection import point_jacobian
 from registry.errors import CalibrationError, InvalidInput
 
 __all__ = [
@@ -134,16 +134,18 @@ def geometric_median(X: Array, iterations: int = 100, tol: float = 1e-12) -> Arr
     return y
 
 
-def pose_jacobian(T_cam_fid: FramedTransform, P_fid: Array, K: Array, dist: Array) -> Array:
+def pose_jacobian(
+    T_cam_fid: FramedTransform, P_fid: Array, K: Array, dist: Array, *, fisheye: bool = False
+) -> Array:
     """Jacobian (2M, 6) of the projections of ``P_fid`` (M, 3) w.r.t. ``(dtheta, dt)`` in ``cam``.
 
-    ``d uv / d p_cam`` (lens distortion included) comes from ``cv2.projectPoints``' derivative
-    with respect to ``tvec`` at the camera-frame points; ``d p / d(dtheta, dt) = [-[R P]x, I]``.
+    ``d uv / d p_cam`` (lens distortion included, ``fisheye`` for ``cv2.fisheye``'s model) comes
+    from OpenCV's derivative with respect to ``tvec`` at the camera-frame points;
+    ``d p / d(dtheta, dt) = [-[R P]x, I]``.
     """
     RP = P_fid @ T_cam_fid.R.T
     P_cam = RP + T_cam_fid.t
-    _, J = cv2.projectPoints(P_cam, np.zeros(3), np.zeros(3), K, dist)
-    duv_dp = np.asarray(J, dtype=np.float64)[:, 3:6].reshape(-1, 2, 3)
+    duv_dp = point_jacobian(P_cam, K, dist, fisheye=fisheye)
     out = np.empty((P_fid.shape[0], 2, 6))
     for j in range(P_fid.shape[0]):
         x, y, z = RP[j]
@@ -158,17 +160,23 @@ def _delta(T: FramedTransform, centre_R: Array, centre_t: Array) -> Array:
     return np.concatenate([dtheta, T.t - centre_t])
 
 
-def _info(frame: FramePose, K: Array, dist: Array) -> Array:
-    J = pose_jacobian(frame.T_cam_fid, frame.P_fid, K, dist)
+def _info(frame: FramePose, K: Array, dist: Array, fisheye: bool) -> Array:
+    J = pose_jacobian(frame.T_cam_fid, frame.P_fid, K, dist, fisheye=fisheye)
     return J.T @ J
 
 
 def combine_frame_poses(
-    frames: Sequence[FramePose], K: Array, dist: Array, *, anisotropic: bool | None = None
+    frames: Sequence[FramePose],
+    K: Array,
+    dist: Array,
+    *,
+    anisotropic: bool | None = None,
+    fisheye: bool = False,
 ) -> FiducialMeasurement:
     """Robust mean ``T_cam_fid`` of per-frame poses of one static fiducial, with its covariance.
 
-    ``K`` (3, 3), ``dist`` (k,): the intrinsics the poses were solved with. Raises
+    ``K`` (3, 3), ``dist`` (k,): the intrinsics the poses were solved with (``fisheye``: ``dist``
+    is ``cv2.fisheye``'s ``k1..k4``). Raises
     :class:`FiducialUnstable` when fewer than a majority of frames are inliers.
     """
     if not frames:
@@ -176,7 +184,7 @@ def combine_frame_poses(
     n = len(frames)
     Km = np.asarray(K, dtype=np.float64)
     d = np.asarray(dist, dtype=np.float64).reshape(-1)
-    infos = [_info(f, Km, d) for f in frames]  # J^T J per frame (6, 6), px^2 per unit
+    infos = [_info(f, Km, d, fisheye) for f in frames]  # J^T J per frame (6, 6), px^2 per unit
     for info in infos:
         if np.linalg.cond(info) > 1e12:
             raise CalibrationError("fiducial pose is not observable from the detected points")
@@ -244,7 +252,7 @@ def combine_frame_poses(
         var_rt = np.full(2, float(np.sum(E**2)) / dof)
     cov = np.zeros((6, 6))
     for k, f in enumerate(used):
-        J = pose_jacobian(f.T_cam_fid, f.P_fid, Km, d).reshape(m, 2, 6)
+        J = pose_jacobian(f.T_cam_fid, f.P_fid, Km, d, fisheye=fisheye).reshape(m, 2, 6)
         A_inv = np.linalg.inv(np.einsum("mki,mkj->ij", J, J))
         if square:
             S = np.einsum("mak,a,mal->mkl", D[k], var_rt, D[k])  # per-corner (2, 2) covariance
@@ -325,6 +333,8 @@ def measure_marker(
     dist: Array,
     image_size_wh: tuple[int, int],
     prior: FramedTransform | None = None,
+    *,
+    fisheye: bool = False,
 ) -> FiducialMeasurement:
     """Detect, solve and combine a single-marker fiducial in grey ``frames`` (each (H, W) uint8).
 
@@ -334,7 +344,7 @@ def measure_marker(
     :class:`~registry.core.fiducial.FiducialNotFound` is raised. ``prior``: ``T_cam_fid`` used to
     resolve the IPPE ambiguity (the reference mapped into the camera). The marker is searched
     in a window around where the prior (or else the first frame) puts it, then in the whole
-    frame if it is not there.
+    frame if it is not there. ``fisheye``: ``dist`` is ``cv2.fisheye``'s ``k1..k4``, not radtan.
     """
     if not frames:
         raise InvalidInput("no frames: expected at least one frame per check")
@@ -346,7 +356,8 @@ def measure_marker(
         # Search where the reference puts the fiducial (a nudge moves it by a few pixels; a
         # bigger move falls back to the whole frame), with a margin of half a marker side.
         roi = _roi_for(
-            reproject(prior, marker_object_points(fiducial.side_m), K, dist), image_size_wh
+            reproject(prior, marker_object_points(fiducial.side_m), K, dist, fisheye=fisheye),
+            image_size_wh,
         )
     poses: list[FramePose] = []
     missing: FiducialNotFound | None = None
@@ -356,9 +367,9 @@ def measure_marker(
         except FiducialNotFound as exc:
             missing = exc
             continue
-        poses.append(estimate_marker_pose(uv, fiducial.side_m, K, dist, prior))
+        poses.append(estimate_marker_pose(uv, fiducial.side_m, K, dist, prior, fisheye=fisheye))
         if roi is None:  # no reference: search the later frames where the first one found it
             roi = _roi_for(uv, image_size_wh)
     if missing is not None and 2 * len(poses) <= len(frames):
         raise missing
-    return combine_frame_poses(poses, K, dist)
+    return combine_frame_poses(poses, K, dist, fisheye=fisheye)

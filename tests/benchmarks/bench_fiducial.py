@@ -27,6 +27,7 @@ import numpy as np
 from prometheus_client import CollectorRegistry
 
 from monitor.metrics import MonitorMetrics
+from registry.core.distortion import DistortionModel
 from registry.core.drift import (
     DriftThresholds,
     Verdict,
@@ -86,7 +87,7 @@ class Scene:
         self.K_crop = self.K.copy()
         self.K_crop[0, 2] -= x0
         self.K_crop[1, 2] -= y0
-        self.intr = Intrinsics(self.K_crop, self.dist, (x1 - x0, y1 - y0))
+        self.intr = Intrinsics(self.K_crop, self.dist, (x1 - x0, y1 - y0), DistortionModel.RADTAN5)
 
     def full_frame(self, T_cam_fid: np.ndarray) -> np.ndarray:
         """Noise-free float32 frame (H, W) of the whole sensor."""
@@ -167,7 +168,7 @@ def significance_rate(results: list[tuple]) -> float:
 
 
 def timing(scene: Scene, repeats: int) -> None:
-    intr_full = Intrinsics(scene.K, scene.dist, SIZE)
+    intr_full = Intrinsics(scene.K, scene.dist, SIZE, DistortionModel.RADTAN5)
     clean = scene.full_frame(T_CAM_FID)
     rng = np.random.default_rng(5)
     frames = [add_noise(clean, rng) for _ in range(N_FRAMES)]

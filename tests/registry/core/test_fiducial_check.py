@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from registry.core.distortion import DistortionModel
 from registry.core.drift import CalibrationSet, DriftThresholds, FailureReason, Verdict
 from registry.core.fiducial_check import (
     Intrinsics,
@@ -26,7 +27,7 @@ BASE_CAM = FramedTransform("base", "cam", T_from_R_t(R_from_rotvec([2.0, 0.1, 0.
 @pytest.fixture(scope="module")
 def cell() -> dict:
     fid, size, K, T = small_scene()
-    intr = Intrinsics(K, np.zeros(5), size)
+    intr = Intrinsics(K, np.zeros(5), size, DistortionModel.RADTAN5)
     rng = np.random.default_rng(11)
     clean = render_marker(fid, K, T, size)
     ref = measure_in_base([add_noise(clean, rng) for _ in range(10)], fid, intr, BASE_CAM)
