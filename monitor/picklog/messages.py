@@ -149,7 +149,7 @@ def _reproject(pick: Pick, cal: CalibrationSet) -> list[tuple[float, float]]:
     if pick.P_obj is None or len(pick.P_obj) == 0:
         return []
     rvec, _ = cv2.Rodrigues(pick.T_cam_obj.R)
-    tvec = pick.T_cam_obj.t.reshape(3, 1)
+    tvec = pick.T_cam_obj.t.reshape(3, 1).copy()  # cv2.fisheye refuses a strided view
     P = pick.P_obj.reshape(-1, 1, 3)
     if cal.model is RosDistortionModel.FISHEYE:
         uv, _ = cv2.fisheye.projectPoints(P, rvec, tvec, cal.K, cal.distortion)

@@ -75,7 +75,7 @@ def project(P_obj: NDArray[np.float64], record: PickRecord, cal: CalibrationSet)
     """Points ``P_obj`` (N, 3) m in the object frame to pixels (N, 2) under the recorded pose
     and intrinsics."""
     rvec, _ = cv2.Rodrigues(record.T_cam_obj.R)
-    tvec = record.T_cam_obj.t.reshape(3, 1)
+    tvec = record.T_cam_obj.t.reshape(3, 1).copy()  # cv2.fisheye refuses a strided view
     P = np.ascontiguousarray(P_obj, dtype=np.float64).reshape(-1, 1, 3)
     if cal.model is RosDistortionModel.FISHEYE:
         uv, _ = cv2.fisheye.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
