@@ -4,10 +4,12 @@
 of :meth:`CheckRunner.run` for what happens during a check: a missing camera, a fault in the
 frames or a database that cannot be reached each become a verdict, a metric and one log line,
 and so does a defect in the check itself (``failed`` with reason ``internal-error``, stored and
-counted like any other failure, its traceback logged). Only a frame count outside
-``MIN_FRAMES_PER_CHECK..MAX_FRAMES_PER_CHECK`` (a caller's mistake, validated by the config, the
-CLI and the API before) raises :class:`InvalidInput`. While the database is unreachable the
-runner keeps checking with the calibration it last loaded (:attr:`CheckRunner.db_fault` says so).
+counted like any other failure, its traceback logged); frames that repeat one another exactly
+are ``failed`` with reason ``frozen-frames`` (:mod:`monitor.frozen_frames`). Only a frame count
+outside ``MIN_FRAMES_PER_CHECK..MAX_FRAMES_PER_CHECK`` (a caller's mistake, validated by the
+config, the CLI and the API before) raises :class:`InvalidInput`. While the database is
+unreachable the runner keeps checking with the calibration it last loaded
+(:attr:`CheckRunner.db_fault` says so).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from monitor.calibration import CalibrationSnapshot, load_snapshot
 from monitor.capture import CameraHandle
 from monitor.check_store import DB_ERRORS, CheckRecord, Trigger, insert_check
 from monitor.config import CameraConfig
+from monitor.frozen_frames import FrozenFrames, refuse_frozen
 from monitor.metrics import MonitorMetrics
 from monitor.sources import CameraUnavailable
 from registry.core.drift import (
@@ -235,6 +238,7 @@ class CheckRunner:
             images = [im for im in grabbed if torn_rows(im) == 0]
             if 2 * len(images) <= len(grabbed):
                 raise TornFrames(len(grabbed) - len(images), len(grabbed))
+            refuse_frozen(images)  # a repeated frame would shrink the noise estimate
             he = None if snap is None else snap.hand_eye
             pose = self._robot_pose(T_request) if he is not None and he.parent == "flange" else None
             outcome, measured = check_fiducial(
@@ -252,6 +256,8 @@ class CheckRunner:
             outcome = failed_check(FailureReason.CAMERA_UNAVAILABLE, str(exc))
         except TornFrames as exc:
             outcome = failed_check(FailureReason.CORRUPTED_FRAME, str(exc))
+        except FrozenFrames as exc:
+            outcome = failed_check(FailureReason.FROZEN_FRAMES, str(exc))
         except CalwatchError as exc:  # a robot pose source or config fault: still a verdict
             outcome = failed_check(FailureReason.POSE_NOT_FOUND, str(exc))
         except Exception as exc:  # a defect in the check: a failed check all the same, never lost

@@ -104,6 +104,7 @@ class FailureReason(StrEnum):
 
     CAMERA_UNAVAILABLE = "camera-unavailable"
     CORRUPTED_FRAME = "corrupted-frame"
+    FROZEN_FRAMES = "frozen-frames"  # frames of one check repeat exactly (monitor.frozen_frames)
     FRAME_SIZE_MISMATCH = "frame-size-mismatch"
     FIDUCIAL_NOT_FOUND = "fiducial-not-found"
     FIDUCIAL_UNSTABLE = "fiducial-unstable"
