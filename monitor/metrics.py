@@ -42,6 +42,8 @@ __all__ = [
 PICK_LOG_METRICS = (
     "calwatch_picks_logged_total",
     "calwatch_pick_frames_dropped_total",
+    "calwatch_picks_dropped_total",
+    "calwatch_pick_log_write_errors_total",
     "calwatch_pick_log_queue_depth",
 )
 """Defined by the pick-log module; referenced by ``deploy/prometheus/alerts.yml``."""

@@ -108,6 +108,31 @@ groups:
             records are kept, their images are not.
           runbook: "README.md#calwatchpicklogdroppingframes"
 
+      # A lost pick is worse than a lost frame (its record, poses and keypoints are gone), so
+      # any dropped pick or pick-log write error fires at once, critical; same first-increment
+      # form as CalwatchPickLogDroppingFrames.
+      - alert: CalwatchPickLogLosingPicks
+        expr: >-
+          sum by (job, instance) (
+            (calwatch_picks_dropped_total unless calwatch_picks_dropped_total offset 10m)
+            or increase(calwatch_picks_dropped_total[10m])
+          ) > 0
+          or
+          sum by (job, instance) (
+            (calwatch_pick_log_write_errors_total unless calwatch_pick_log_write_errors_total offset 10m)
+            or increase(calwatch_pick_log_write_errors_total[10m])
+          ) > 0
+        labels:
+          severity: critical
+        annotations:
+          summary: "Pick log on {{ $labels.instance }} is losing picks"
+          description: >-
+            The pick log on {{ $labels.instance }} dropped whole picks (queue full or write error:
+            calwatch_picks_dropped_total{reason}) or failed to write its files
+            (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no
+            record at all.
+          runbook: "README.md#calwatchpickloglosingpicks"
+
       - alert: CalwatchDaemonDown
         expr: up{job="calwatch"} == 0
         for: 2m

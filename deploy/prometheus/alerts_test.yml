@@ -221,6 +221,85 @@ tests:
         alertname: CalwatchPickLogDroppingFrames
         exp_alerts: []
 
+  # Lost picks. cell1: camera A's `overload` appears with its first drop (2 picks at 20 min,
+  # no 0 sample before, as the real exporter does for a camera it learns late); camera B's
+  # `write_error` is exported at 0 from the start and counts 1 at 60 min. cell2: the write-error
+  # counter appears with its first error at 40 min. A frames-only drop on cell3 never fires it.
+  - interval: 1m
+    input_series:
+      - series: 'calwatch_picks_dropped_total{job="calwatch",instance="cell1:9468",camera="A",reason="overload"}'
+        values: '_x20 2+0x60'
+      - series: 'calwatch_picks_dropped_total{job="calwatch",instance="cell1:9468",camera="B",reason="write_error"}'
+        values: '0+0x59 1+0x20'
+      - series: 'calwatch_pick_log_write_errors_total{job="calwatch",instance="cell2:9468"}'
+        values: '_x40 1+0x40'
+      - series: 'calwatch_pick_frames_dropped_total{job="calwatch",instance="cell3:9468",camera="C",reason="late"}'
+        values: '_x10 4+0x70'
+    alert_rule_test:
+      - eval_time: 19m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts: []
+      - eval_time: 20m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts:
+          - exp_labels: {severity: critical, job: calwatch, instance: "cell1:9468"}
+            exp_annotations:
+              summary: "Pick log on cell1:9468 is losing picks"
+              description: "The pick log on cell1:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
+              runbook: "README.md#calwatchpickloglosingpicks"
+      - eval_time: 29m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts:
+          - exp_labels: {severity: critical, job: calwatch, instance: "cell1:9468"}
+            exp_annotations:
+              summary: "Pick log on cell1:9468 is losing picks"
+              description: "The pick log on cell1:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
+              runbook: "README.md#calwatchpickloglosingpicks"
+      - eval_time: 35m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts: []
+      - eval_time: 39m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts: []
+      - eval_time: 40m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts:
+          - exp_labels: {severity: critical, job: calwatch, instance: "cell2:9468"}
+            exp_annotations:
+              summary: "Pick log on cell2:9468 is losing picks"
+              description: "The pick log on cell2:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
+              runbook: "README.md#calwatchpickloglosingpicks"
+      - eval_time: 49m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts:
+          - exp_labels: {severity: critical, job: calwatch, instance: "cell2:9468"}
+            exp_annotations:
+              summary: "Pick log on cell2:9468 is losing picks"
+              description: "The pick log on cell2:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
+              runbook: "README.md#calwatchpickloglosingpicks"
+      - eval_time: 55m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts: []
+      - eval_time: 60m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts:
+          - exp_labels: {severity: critical, job: calwatch, instance: "cell1:9468"}
+            exp_annotations:
+              summary: "Pick log on cell1:9468 is losing picks"
+              description: "The pick log on cell1:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
+              runbook: "README.md#calwatchpickloglosingpicks"
+      - eval_time: 69m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts:
+          - exp_labels: {severity: critical, job: calwatch, instance: "cell1:9468"}
+            exp_annotations:
+              summary: "Pick log on cell1:9468 is losing picks"
+              description: "The pick log on cell1:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
+              runbook: "README.md#calwatchpickloglosingpicks"
+      - eval_time: 75m
+        alertname: CalwatchPickLogLosingPicks
+        exp_alerts: []
+
   # Daemon down at 11 min (scrapes fail: up == 0), then gone from service discovery at 30 min.
   - interval: 1m
     input_series:

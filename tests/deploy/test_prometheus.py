@@ -17,6 +17,7 @@ import yaml
 from prometheus_client import CollectorRegistry
 
 from monitor.metrics import PICK_LOG_METRICS, MonitorMetrics, RestoredCheck
+from monitor.picklog.metrics import PickLogMetrics
 from registry.core.drift import DriftThresholds, Verdict
 from tests.conftest import REPO, require_service
 
@@ -30,6 +31,7 @@ REQUIRED = {
     "CalwatchUncommissioned",
     "CalwatchCalibrationStale",
     "CalwatchPickLogDroppingFrames",
+    "CalwatchPickLogLosingPicks",
     "CalwatchDaemonDown",
     "CalwatchDaemonAbsent",
 }
@@ -44,6 +46,14 @@ LOOSENED = {
         "sum by (job, instance) ((calwatch_pick_frames_dropped_total unless"
         " calwatch_pick_frames_dropped_total offset 10m)"
         " or increase(calwatch_pick_frames_dropped_total[10m])) >= 0"
+    ),
+    "CalwatchPickLogLosingPicks": (
+        "sum by (job, instance) ((calwatch_picks_dropped_total unless"
+        " calwatch_picks_dropped_total offset 10m)"
+        " or increase(calwatch_picks_dropped_total[10m])) >= 0"
+        " or sum by (job, instance) ((calwatch_pick_log_write_errors_total unless"
+        " calwatch_pick_log_write_errors_total offset 10m)"
+        " or increase(calwatch_pick_log_write_errors_total[10m])) >= 0"
     ),
     "CalwatchDaemonDown": 'up{job="calwatch"} >= 0',
     "CalwatchDaemonAbsent": 'absent(calwatch_no_such_series{job="calwatch"})',
@@ -116,6 +126,10 @@ COUNTER_ALERTS_BEFORE_ISSUE_12 = {
     "CalwatchPickLogDroppingFrames": (
         "sum by (job, instance) (increase(calwatch_pick_frames_dropped_total[10m])) > 0"
     ),
+    "CalwatchPickLogLosingPicks": (  # the first-increment-blind form, never shipped
+        "sum by (job, instance) (increase(calwatch_picks_dropped_total[10m])) > 0"
+        " or sum by (job, instance) (increase(calwatch_pick_log_write_errors_total[10m])) > 0"
+    ),
 }
 
 
@@ -172,6 +186,10 @@ def test_alerts_reference_only_metrics_that_exist() -> None:
     for name in ("translation", "rotation"):
         getattr(m, name).labels("c").set(0)
     exported = {s.name for fam in reg.collect() for s in fam.samples}
+    picklog = CollectorRegistry()
+    PickLogMetrics(picklog, cameras=["c"])
+    picklog_exported = {s.name for fam in picklog.collect() for s in fam.samples}
+    assert set(PICK_LOG_METRICS) <= picklog_exported, set(PICK_LOG_METRICS) - picklog_exported
     known = exported | set(PICK_LOG_METRICS) | {"up"}
     for r in rules():
         used = set(re.findall(r"\b(calwatch_[a-z_]+|up)\b", r["expr"]))
