@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from monitor.calibration import load_snapshot
 from monitor.capture import CameraHandle
 from monitor.config import CameraConfig
+from monitor.frozen_frames import refuse_frozen
 from registry.artefacts import (
     Artefact,
     ArtefactKind,
@@ -79,7 +80,9 @@ def commission(
     frames: int = 20,
     reason: str = "commissioning",
 ) -> Commissioned:
-    """Measure ``T_base_fid`` from ``frames`` frames and register it (activated)."""
+    """Measure ``T_base_fid`` from ``frames`` frames and register it (activated); frames that
+    repeat one another exactly raise :class:`~monitor.frozen_frames.FrozenFrames` (nothing is
+    registered)."""
     if frames < 2:
         raise InvalidInput(f"--frames {frames}: commissioning needs at least 2 frames")
     snap = load_snapshot(registry, cfg.serial, cfg.lens, now_ns)
@@ -95,6 +98,7 @@ def commission(
             T_base_flange = cfg.T_base_flange()
     T_base_cam = base_from_camera(snap.hand_eye, T_base_flange)
     images = [camera.frames.grab().image for _ in range(frames)]
+    refuse_frozen(images)  # repeats would make the reference's noise (and so every floor) small
     m = measure_in_base(images, cfg.marker(), snap.intrinsics, T_base_cam)
     artefact = Artefact(
         key=StreamKey(kind=ArtefactKind.FIDUCIAL_REFERENCE, camera=cfg.serial, lens=cfg.lens),

@@ -44,15 +44,23 @@ def repeated_frames(images: Sequence[NDArray[np.uint8]]) -> int:
     seen: dict[bytes, list[NDArray[np.uint8]]] = {}
     repeats = 0
     for image in images:
-        h = hashlib.blake2b(repr((image.shape, image.dtype.str)).encode(), digest_size=16)
-        h.update(np.ascontiguousarray(image).data)
-        key = h.digest()
-        earlier = seen.setdefault(key, [])
-        if any(np.array_equal(image, e) for e in earlier):  # the digest only narrows it down
+        earlier = seen.setdefault(_fingerprint(image), [])
+        if any(np.array_equal(image, e) for e in earlier):  # the fingerprint only narrows it down
             repeats += 1
         else:
             earlier.append(image)
     return repeats
+
+
+FINGERPRINT_STRIDE = 61
+"""Every 61st pixel (in memory order) keys a frame: two exposures differ there long before a
+full comparison (the full one runs only on a match), at ~1/60 of the cost of hashing it all."""
+
+
+def _fingerprint(image: NDArray[np.uint8]) -> bytes:
+    h = hashlib.blake2b(repr((image.shape, image.dtype.str)).encode(), digest_size=16)
+    h.update(np.ascontiguousarray(image).reshape(-1)[::FINGERPRINT_STRIDE].tobytes())
+    return h.digest()
 
 
 def refuse_frozen(images: Sequence[NDArray[np.uint8]]) -> None:

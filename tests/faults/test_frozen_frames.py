@@ -10,6 +10,8 @@ exposure) still pass.
 
 from __future__ import annotations
 
+import json
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -18,14 +20,16 @@ import numpy as np
 import pytest
 from prometheus_client import CollectorRegistry
 
-from monitor.capture import CameraHandle
+from monitor.capture import CameraHandle, open_camera
 from monitor.check_store import Trigger, last_check
 from monitor.checks import CheckResult, CheckRunner
 from monitor.frozen_frames import repeated_frames
 from monitor.metrics import MonitorMetrics
 from monitor.sources import Frame, ImageFilesSource
 from registry.core.drift import FailureReason, Verdict
-from tests.monitor.cellkit import Kit, make_kit
+from tests.cli.helpers import calwatch
+from tests.cli.test_monitor_cli import setup_cell
+from tests.monitor.cellkit import FIDUCIAL, Kit, make_kit
 
 
 @pytest.fixture(scope="module")
@@ -124,3 +128,22 @@ def test_the_rule_is_exact_equality() -> None:
     assert repeated_frames([a, b]) == 0
     assert repeated_frames([a, a.reshape(60, 40), a.view(np.int8)]) == 0  # type: ignore[list-item]
     assert repeated_frames([a, b, a.copy(), b.copy(), a]) == 3
+
+
+def test_commissioning_on_frozen_frames_registers_nothing(tmp_path: Path) -> None:
+    """Fault: ``calwatch monitor commission`` through a ``files:`` source with one image (the
+    reference's noise, and so every later check's floor, would come out too small). Must hold:
+    exit 1 naming the repeated frames, and no fiducial reference registered."""
+    cfg, _ = setup_cell(tmp_path)
+    cam = open_camera("sim:demo", time.time_ns, serial="SIM-DEMO", fiducial=FIDUCIAL)
+    assert cam.cell is not None
+    (tmp_path / "one").mkdir()
+    cv2.imwrite(str(tmp_path / "one" / "f0.png"), cam.cell.grab().image)
+    frozen = tmp_path / "frozen.toml"
+    text = cfg.read_text(encoding="utf-8")
+    frozen.write_text(text.replace('source = "sim:demo"', f'source = "files:{tmp_path}/one/*.png"'))
+    r = calwatch("--config", str(frozen), "monitor", "commission", "--camera", "SIM-DEMO")
+    assert r.code == 1, (r.code, r.err)
+    assert "19 of 20 frames are exact repeats of an earlier frame" in r.err, r.err
+    r = calwatch("--config", str(cfg), "monitor", "check", "--camera", "SIM-DEMO", "--json")
+    assert json.loads(r.out)["verdict"] == "uncommissioned", r.out  # no reference was stored

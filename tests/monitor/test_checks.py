@@ -125,8 +125,9 @@ def test_faults_fail_with_their_reason(kit: Kit, fault: FaultKind, reason: Failu
 
 def test_frame_size_mismatch_fails(kit: Kit, tmp_path: Path) -> None:
     assert kit.camera.cell is not None
-    img = kit.camera.cell.render(kit.clock())
-    cv2.imwrite(str(tmp_path / "f0.png"), cv2.resize(img, (320, 240)))
+    for i in range(kit.cfg.frames_per_check):  # distinct exposures (one repeated is frozen)
+        img = kit.camera.cell.render(kit.clock())
+        cv2.imwrite(str(tmp_path / f"f{i}.png"), cv2.resize(img, (320, 240)))
     cam = CameraHandle(ImageFilesSource(str(tmp_path / "*.png"), kit.clock))
     r, _ = runner(kit, cam)
     res = r.run(Trigger.MANUAL)
