@@ -17,7 +17,8 @@ from cli.registry_opts import key_options, make_key, open_registry
 from cli.render import emit, json_option, short_hash
 from registry.artefacts import ArtefactKind, Lineage, StreamKey
 from registry.core.mount import Setup
-from registry.errors import AcceptanceGateFailed, InvalidArtefactFile, InvalidInput
+from registry.errors import AcceptanceGateFailed, InvalidInput
+from registry.io.files import FORMAT_LIMITS, read_text_bounded
 from registry.io.formats import FileFormat
 from registry.io.importer import ImportOptions, import_artefact, residual_fields
 from registry.store import Registry
@@ -88,13 +89,6 @@ def _default_lineage(
     return Lineage(intrinsics_version=found["intrinsics"], hand_eye_version=found.get("hand-eye"))
 
 
-def _read(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise InvalidArtefactFile(str(path), f"not UTF-8 text ({exc.reason})") from exc
-
-
 @click.command()
 @key_options
 @click.argument("file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
@@ -156,7 +150,7 @@ def register(
     """Register FILE as the next version of a stream (and activate it unless gates fail)."""
     key = make_key(kind, camera, lens, part, gripper)
     file_format = FileFormat(fmt)
-    text = _read(file)
+    text = read_text_bounded(file, FORMAT_LIMITS[file_format], f"{file_format} file")
     with open_registry(obj, create_default=True) as reg:
         lineage = Lineage()
         if file_format is not FileFormat.CALWATCH_JSON:

@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
-from pathlib import Path
-
 import click
 
 from cli.context import CliContext
@@ -25,6 +21,7 @@ from registry.io.calwatch_json import dump_artefact_version
 from registry.io.camera_info import write_camera_info
 from registry.io.formats import FileFormat
 from registry.io.opencv_storage import write_opencv_storage
+from registry.io.output import write_text_atomic
 from registry.io.tf import format_static_transform
 
 __all__ = [
@@ -327,20 +324,6 @@ def _export_text(v: ArtefactVersion, fmt: FileFormat) -> str:
     )
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and rename: never half a file."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as out:
-            out.write(text)
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 @click.command()
 @key_options
 @click.option("--version", "number", type=int, default=None, help="Default: active, else latest.")
@@ -352,7 +335,12 @@ def _write_atomic(path: Path, text: str) -> None:
     help="calwatch-json (any kind), camera-info / opencv / opencv-json (intrinsics), "
     "tf (hand-eye, grasp).",
 )
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None)
+@click.option(
+    "-o",
+    "--output",
+    default=None,
+    help="File to write (atomically: the old file or the whole new one, never half).",
+)
 @click.pass_obj
 def export(
     obj: CliContext,
@@ -363,7 +351,7 @@ def export(
     gripper: str | None,
     number: int | None,
     fmt: str,
-    output: Path | None,
+    output: str | None,
 ) -> None:
     """Export a version as a file (stdout without -o)."""
     key = make_key(kind, camera, lens, part, gripper)
@@ -373,7 +361,7 @@ def export(
     if output is None:
         click.echo(text, nl=False)
     else:
-        _write_atomic(output, text)
+        write_text_atomic(output, text)
         click.echo(f"wrote {key} version {v.version} as {fmt} to {output}", err=True)
 
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import logging
+import math
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime, timedelta
 from typing import Any
@@ -12,9 +14,11 @@ from pydantic import BaseModel
 
 from registry.errors import InvalidInput
 
-__all__ = ["emit", "format_ns", "json_option", "parse_iso_ns", "short_hash", "table"]
+__all__ = ["emit", "format_ns", "json_option", "parse_iso_ns", "short_hash", "table", "to_json"]
 
 _EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
+
+log = logging.getLogger(__name__)
 
 json_option = click.option("--json", "as_json", is_flag=True, help="Machine-readable JSON output.")
 
@@ -29,10 +33,35 @@ def _plain(data: Any) -> Any:
     return data
 
 
+def _finite(data: Any, path: str, bad: list[str]) -> Any:
+    """``data`` with every NaN/infinity replaced by ``None`` (JSON ``null``); their paths are
+    appended to ``bad``. JSON has no such numbers, and one old row holding one must not take a
+    whole listing down."""
+    if isinstance(data, float) and not math.isfinite(data):
+        bad.append(f"{path or '.'}={data!r}")
+        return None
+    if isinstance(data, list):
+        return [_finite(x, f"{path}[{i}]", bad) for i, x in enumerate(data)]
+    if isinstance(data, dict):
+        return {k: _finite(v, f"{path}.{k}", bad) for k, v in data.items()}
+    return data
+
+
+def to_json(data: Any) -> str:
+    """Sorted, indented JSON of ``data`` (models, lists, dicts); a non-finite number becomes
+    ``null`` with a warning naming where it was."""
+    bad: list[str] = []
+    clean = _finite(_plain(data), "", bad)
+    if bad:
+        shown = ", ".join(bad[:5]) + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
+        log.warning("non-finite number(s) written as null in the JSON output: %s", shown)
+    return json.dumps(clean, indent=2, sort_keys=True, allow_nan=False)
+
+
 def emit(data: Any, as_json: bool, human: Callable[[], str]) -> None:
-    """Print ``data`` as sorted JSON, or the text ``human()`` builds."""
+    """Print ``data`` as sorted JSON (:func:`to_json`), or the text ``human()`` builds."""
     if as_json:
-        click.echo(json.dumps(_plain(data), indent=2, sort_keys=True, allow_nan=False))
+        click.echo(to_json(data))
     else:
         text = human()
         if text:

@@ -38,7 +38,8 @@ from pydantic import (
 from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
 from registry.core.mount import Setup
-from registry.errors import HandEyeFrameMismatch, InvalidArtefact, InvalidInput
+from registry.core.plausible import translation_problem
+from registry.errors import HandEyeFrameMismatch, InvalidArtefact, InvalidInput, InvalidTransform
 
 __all__ = [
     "DISTORTION_COUNTS",
@@ -94,10 +95,15 @@ class Status(StrEnum):
 
 def _to_transform(value: Any) -> FramedTransform:
     if isinstance(value, FramedTransform):
-        return value
-    if isinstance(value, dict):
-        return FramedTransform.from_dict(value)
-    raise InvalidInput(f"expected a framed transform {{parent, child, matrix}}, got {value!r}")
+        T = value
+    elif isinstance(value, dict):
+        T = FramedTransform.from_dict(value)
+    else:
+        raise InvalidInput(f"expected a framed transform {{parent, child, matrix}}, got {value!r}")
+    implausible = translation_problem(T.t)
+    if implausible is not None:
+        raise InvalidTransform(T.name, implausible)
+    return T
 
 
 Transform = Annotated[
@@ -105,9 +111,13 @@ Transform = Annotated[
     BeforeValidator(_to_transform),
     PlainSerializer(lambda T: T.to_dict(), return_type=dict),
 ]
-"""A :class:`FramedTransform` field, serialised as ``{parent, child, matrix}`` (row-major, m)."""
+"""A :class:`FramedTransform` field, serialised as ``{parent, child, matrix}`` (row-major, m):
+finite, rigid (orthonormal rotation, checked by the transform) and no longer than a cell
+(:data:`~registry.core.plausible.MAX_TRANSLATION_M`)."""
 
-_FROZEN = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
+# allow_inf_nan=False: no float field of any artefact model takes NaN or infinity, from Python,
+# JSON (``Infinity``, ``NaN``) or strings ("inf"); a residual of infinity is not a residual.
+_FROZEN = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True, allow_inf_nan=False)
 _TOKEN = r"^[A-Za-z0-9][A-Za-z0-9._:+\-]{0,127}$"
 NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Count = Annotated[int, Field(ge=0)]

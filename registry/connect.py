@@ -5,11 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sqlalchemy.engine import make_url
-
-from registry.db.engine import make_engine
-from registry.db.migrate import head_revision, upgrade
-from registry.errors import SchemaMismatch
+from registry.db.engine import make_engine, parse_url, redact_url
+from registry.db.migrate import upgrade
+from registry.errors import DatabaseNotFound
 from registry.settings import DbTarget, RegistrySettings, load_registry_settings, resolve_db
 from registry.store import Registry
 
@@ -17,8 +15,9 @@ __all__ = ["open_configured_registry", "registry_target", "sqlite_path"]
 
 
 def sqlite_path(url: str) -> Path | None:
-    """The file of a SQLite URL (``None`` for other engines or in-memory)."""
-    parsed = make_url(url)
+    """The file of a SQLite URL (``None`` for other engines or in-memory); a malformed URL is
+    :class:`~registry.errors.InvalidInput` naming the forms expected."""
+    parsed = parse_url(url)
     if parsed.get_backend_name() != "sqlite" or not parsed.database:
         return None
     return None if parsed.database == ":memory:" else Path(parsed.database)
@@ -37,15 +36,20 @@ def open_configured_registry(
 ) -> Registry:
     """A :class:`Registry` on the configured database, schema checked (close it when done).
 
-    A SQLite file that does not exist is refused (never created as a side effect of a read or a
-    typo), except the embedded default with ``create_default`` and
+    A SQLite file that does not exist is refused with :class:`DatabaseNotFound` (never created
+    as a side effect of a read or a typo), except the embedded default with ``create_default`` and
     ``[registry] auto_migrate_default``: then it is created and migrated.
     """
     target, settings = registry_target(db_url, config_path)
     path = sqlite_path(target.url)
     if path is not None and not path.exists():
         if not (create_default and target.embedded_default and settings.auto_migrate_default):
-            raise SchemaMismatch(target.url, None, head_revision(), known=False)
+            raise DatabaseNotFound(
+                redact_url(target.url),
+                str(path),
+                str(path.parent),
+                folder_missing=not path.parent.is_dir(),
+            )
         engine = make_engine(target.url, create_dirs=True)
         try:
             upgrade(engine)

@@ -19,7 +19,8 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── InvalidArtefact                      payload/residuals/lineage that do not fit the kind
     │   │   ├── MissingResiduals                 an artefact without the residuals of its kind
     │   │   └── HandEyeFrameMismatch             transform frames that do not fit the setup
-    │   └── InvalidArtefactFile                  malformed/truncated YAML/JSON (names file+problem)
+    │   ├── InvalidArtefactFile                  malformed/truncated YAML/JSON (names file+problem)
+    │   └── OutputRefused                        an output path that cannot be written (why)
     ├── ArtefactNotFound (LookupError)           nothing stored under that name
     │   ├── StreamNotFound                       no stream (kind, camera, lens, part, gripper)
     │   └── VersionNotFound                      no such version in an existing stream
@@ -30,6 +31,8 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── AlreadyActive                        activating the version that is already active
     │   └── AcceptanceGateFailed                 residuals over a gate; carries the gate(s)
     ├── SchemaMismatch (RuntimeError)            DB unmigrated or newer than the code
+    ├── CorruptVersion (RuntimeError)            stored body != its content hash or its stream
+    ├── DatabaseNotFound (LookupError)           SQLite registry file (or its folder) missing
     ├── DatabaseUnavailable (ConnectionError)    cannot connect / the database refused (locked)
     ├── CalibrationError (RuntimeError)          a solve that cannot give a trustworthy answer
     │   ├── CalibrationRefused                   error diagnostics: nothing registered w/o --force
@@ -53,6 +56,8 @@ __all__ = [
     "CalibrationError",
     "CalibrationRefused",
     "CalwatchError",
+    "CorruptVersion",
+    "DatabaseNotFound",
     "DatabaseUnavailable",
     "FrameMismatch",
     "HandEyeFrameMismatch",
@@ -64,6 +69,7 @@ __all__ = [
     "InvalidTransform",
     "MissingResiduals",
     "NothingToRollBack",
+    "OutputRefused",
     "RegistryRefused",
     "SchemaMismatch",
     "StreamNotFound",
@@ -165,6 +171,16 @@ class InvalidArtefactFile(InvalidInput):
         super().__init__(f"cannot read {path}: {problem}")
 
 
+class OutputRefused(InvalidInput):
+    """An output file that cannot be written (empty path, missing folder, a device in the way,
+    no permission, disk full); nothing was written."""
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"cannot write {path}: {problem}; nothing was written")
+
+
 class ArtefactNotFound(CalwatchError, LookupError):
     """Nothing stored under the name asked for."""
 
@@ -249,3 +265,37 @@ class DatabaseUnavailable(CalwatchError, ConnectionError):
         self.url = url
         self.problem = problem
         super().__init__(f"cannot use database {url}: {problem}")
+
+
+class CorruptVersion(CalwatchError, RuntimeError):
+    """A stored version whose body does not match its content hash, or belongs to another
+    stream: the row was changed outside calwatch (or damaged). It is never served."""
+
+    def __init__(self, stream: str, version: int, problem: str) -> None:
+        self.stream = stream
+        self.version = version
+        self.problem = problem
+        super().__init__(
+            f"{stream} version {version} fails its integrity check: {problem}; it is not "
+            "served (the registry was changed outside calwatch: restore it from a backup)"
+        )
+
+
+class DatabaseNotFound(CalwatchError, LookupError):
+    """A SQLite registry file that does not exist (``folder_missing``: nor its folder)."""
+
+    def __init__(self, url: str, path: str, folder: str, *, folder_missing: bool) -> None:
+        self.url = url
+        self.path = path
+        self.folder = folder
+        self.folder_missing = folder_missing
+        create = f"`calwatch --db {url} db upgrade` creates a new registry there"
+        if folder_missing:
+            problem = f"the folder {folder} does not exist (nor the file {path})"
+            create = f"`mkdir -p {folder}`, then {create}"
+        else:
+            problem = f"the file {path} does not exist"
+        super().__init__(
+            f"no registry database at {url}: {problem}; check --db (or [registry] db_url), "
+            f"or to start a new registry: {create}"
+        )

@@ -263,12 +263,20 @@ class Registry:
             rows = conn.execute(
                 select(versions).where(versions.c.stream_id == sid).order_by(versions.c.version)
             ).all()
-            return [q.version_from_row(r, active) for r in rows]
+            return [q.version_from_row(r, active, key) for r in rows]
 
     def history(self, key: StreamKey) -> list[Event]:
-        """Every event of the stream, oldest first."""
+        """Every event of the stream, oldest first (after checking every version's content
+        hash: a history whose versions were changed is not shown as if intact)."""
         with self._read() as conn:
-            return q.event_rows(conn, q.stream_id(conn, key), key)
+            sid = q.stream_id(conn, key)
+            for row in conn.execute(
+                select(versions.c.version, versions.c.content_hash, versions.c.body).where(
+                    versions.c.stream_id == sid
+                )
+            ):
+                q.check_hash(key, row.version, row.content_hash, row.body)
+            return q.event_rows(conn, sid, key)
 
     def active(self, key: StreamKey) -> ArtefactVersion | None:
         return self.active_at(key, None)
@@ -280,7 +288,7 @@ class Registry:
             if row is None:
                 q.stream_id(conn, key)  # StreamNotFound, or nothing was active then
                 return None
-            return q.version_from_row(row, row.active_now)
+            return q.version_from_row(row, row.active_now, key)
 
     def active_set_at(self, camera: str, t_ns: int | None = None) -> list[ArtefactVersion]:
         """Every stream of ``camera`` with the version active at ``t_ns`` (streams without one
@@ -388,7 +396,7 @@ class Registry:
     def _version(
         self, conn: Connection, sid: int, key: StreamKey, number: int, active: int | None
     ) -> ArtefactVersion:
-        return q.version_from_row(q.version_row(conn, sid, key, number), active)
+        return q.version_from_row(q.version_row(conn, sid, key, number), active, key)
 
     def _append_event(
         self,

@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from registry.core.frames import T_from_R_t, check_T
+from registry.core.plausible import translation_problem
 from registry.core.rotations import (
     R_from_euler,
     R_from_q_wxyz,
@@ -167,7 +168,8 @@ def T_from_pose(
     """4x4 ``T_base_flange`` (metres) from one pose row written in ``fmt`` with ``units``.
 
     Raises :class:`InvalidPoseFormat` when the row has the wrong number of values, non-finite
-    values, or a rotation that is not one (non-unit quaternion, non-orthonormal matrix).
+    values, a rotation that is not one (non-unit quaternion, non-orthonormal matrix) or a
+    translation longer than a cell (:data:`~registry.core.plausible.MAX_TRANSLATION_M`).
     """
     scale = fmt.units_or(units).to_metres
     try:
@@ -187,6 +189,9 @@ def T_from_pose(
     except InvalidInput as exc:
         raise InvalidPoseFormat(f"pose row in format {fmt.name!r}: {exc}") from exc
     T[:3, 3] *= scale
+    implausible = translation_problem(T[:3, 3], fmt.units_or(units).value)
+    if implausible is not None:
+        raise InvalidPoseFormat(f"pose row in format {fmt.name!r}: {implausible}")
     return T
 
 

@@ -10,6 +10,7 @@ writing at once instead of failing one with "database is locked" on lock upgrade
 from __future__ import annotations
 
 import logging
+import re
 import sqlite3
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -17,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from sqlalchemy import Engine, create_engine, event
-from sqlalchemy.engine import Connection, make_url
+from sqlalchemy.engine import URL, Connection, make_url
 from sqlalchemy.exc import ArgumentError, InterfaceError, OperationalError
 
 from registry.errors import DatabaseUnavailable, InvalidInput
@@ -27,6 +28,7 @@ __all__ = [
     "WRITE_OPTION",
     "is_sqlite",
     "make_engine",
+    "parse_url",
     "redact_url",
     "unavailable",
 ]
@@ -44,12 +46,34 @@ def is_sqlite(engine: Engine) -> bool:
     return engine.dialect.name == "sqlite"
 
 
+URL_FORMS = (
+    "sqlite:///PATH (e.g. sqlite:////var/lib/calwatch/calwatch.db, four slashes for an "
+    "absolute path) or postgresql+psycopg://USER[:PASSWORD]@HOST[:PORT]/DB"
+)
+"""The database URL forms calwatch takes, for messages."""
+
+# user:password@ in a URL that does not parse: hide the password all the same.
+_CREDENTIALS = re.compile(r"(?P<head>://[^/?#@]*?:)[^/?#@]*@")
+
+
 def redact_url(url: str) -> str:
-    """The URL with any password hidden, for messages."""
+    """The URL with any password hidden, for messages (also when the URL is malformed)."""
     try:
         return make_url(url).render_as_string(hide_password=True)
-    except ArgumentError:
-        return url
+    except (ArgumentError, ValueError):
+        return _CREDENTIALS.sub(r"\g<head>***@", url)
+
+
+def parse_url(url: str) -> URL:
+    """``url`` parsed; raise :class:`InvalidInput` naming it (redacted) and the forms expected."""
+    try:
+        return make_url(url)
+    except (ArgumentError, ValueError) as exc:
+        # ValueError: a port that is not a number (int() of it fails inside make_url).
+        raise InvalidInput(
+            f"malformed database URL {redact_url(url)!r} (--db, CALWATCH_DB or [registry] "
+            f"db_url): expected {URL_FORMS}"
+        ) from exc
 
 
 @contextmanager
@@ -68,13 +92,7 @@ def make_engine(url: str, *, create_dirs: bool = False) -> Engine:
 
     ``create_dirs`` creates the parent folder of a SQLite file (only for the embedded default).
     """
-    try:
-        parsed = make_url(url)
-    except ArgumentError as exc:
-        raise InvalidInput(
-            f"invalid database URL {url!r}: expected sqlite:///PATH or "
-            "postgresql+psycopg://USER@HOST:PORT/DB"
-        ) from exc
+    parsed = parse_url(url)
     backend = parsed.get_backend_name()
     if backend == "sqlite":
         return _sqlite_engine(url, parsed.database, create_dirs=create_dirs)
@@ -83,7 +101,7 @@ def make_engine(url: str, *, create_dirs: bool = False) -> Engine:
             parsed = parsed.set(drivername="postgresql+psycopg")
         return create_engine(parsed, pool_pre_ping=True)
     raise InvalidInput(
-        f"unsupported database {backend!r} in {redact_url(url)}: use sqlite or postgresql"
+        f"unsupported database {backend!r} in {redact_url(url)}: expected {URL_FORMS}"
     )
 
 
@@ -93,7 +111,10 @@ def _sqlite_engine(url: str, database: str | None, *, create_dirs: bool) -> Engi
         if create_dirs:
             path.parent.mkdir(parents=True, exist_ok=True)
         elif not path.parent.is_dir():
-            raise InvalidInput(f"SQLite database folder {path.parent} does not exist")
+            raise InvalidInput(
+                f"SQLite database folder {path.parent} does not exist: create it first "
+                f"(mkdir -p {path.parent})"
+            )
     engine = create_engine(url, connect_args={"timeout": BUSY_TIMEOUT_S})
 
     @event.listens_for(engine, "connect")

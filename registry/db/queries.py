@@ -3,11 +3,12 @@ that was most of an ``active_at`` lookup's time), and row -> model conversion.""
 
 from __future__ import annotations
 
+import hashlib
 from typing import Any
 
+from pydantic import ValidationError
 from sqlalchemy import Row, bindparam, func, select
 from sqlalchemy.dialects.postgresql import insert as pg_insert
-from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.engine import Connection
 
 from registry.artefacts import (
@@ -18,13 +19,15 @@ from registry.artefacts import (
     Status,
     StreamKey,
 )
+from registry.artefacts import describe_validation_error as describe
 from registry.db.tables import events, streams, versions
-from registry.errors import StreamNotFound, VersionNotFound
+from registry.errors import CorruptVersion, StreamNotFound, VersionNotFound
 from registry.history import Action, Event
 
 __all__ = [
     "active_row",
     "active_version",
+    "check_hash",
     "ensure_stream",
     "event_rows",
     "find_stream_id",
@@ -127,9 +130,18 @@ def stream_id(conn: Connection, key: StreamKey, *, lock: bool = False) -> int:
 
 
 def ensure_stream(conn: Connection, key: StreamKey, now_ns: int) -> int:
-    """Create the stream if absent (race-free on both engines) and lock it."""
-    ins = pg_insert if conn.dialect.name == "postgresql" else sqlite_insert
-    conn.execute(ins(streams).values(**key_values(key), created_ns=now_ns).on_conflict_do_nothing())
+    """Create the stream if absent (race-free on both engines) and lock it.
+
+    SQLite refuses any insert of an existing key (the no-REPLACE trigger of revision 0005), so
+    the stream is looked up first; the write transaction (``BEGIN IMMEDIATE``) keeps another
+    writer out between the lookup and the insert. PostgreSQL has no such trigger and two writers
+    may race: ``ON CONFLICT DO NOTHING`` settles it.
+    """
+    if conn.dialect.name == "postgresql":
+        ins = pg_insert(streams).values(**key_values(key), created_ns=now_ns)
+        conn.execute(ins.on_conflict_do_nothing())
+    elif find_stream_id(conn, key) is None:
+        conn.execute(streams.insert().values(**key_values(key), created_ns=now_ns))
     return stream_id(conn, key, lock=True)
 
 
@@ -166,21 +178,48 @@ def last_event_ns(conn: Connection, sid: int) -> int | None:
 
 
 def version_row(conn: Connection, sid: int, key: StreamKey, number: int) -> Row[Any]:
+    """The stored row of version ``number``, its content hash verified (:func:`check_hash`)."""
     row = conn.execute(_VERSION, {"sid": sid, "n": number}).one_or_none()
     if row is None:
         raise VersionNotFound(str(key), number, latest_version(conn, sid))
+    check_hash(key, row.version, row.content_hash, row.body)
     return row
 
 
-def version_from_row(row: Row[Any], active: int | None) -> ArtefactVersion:
-    """The stored version, with its status given the stream's ``active`` version now."""
+def check_hash(key: StreamKey, version: int, content_hash: str, body: str) -> None:
+    """Raise :class:`CorruptVersion` unless ``body`` of stream ``key``'s ``version`` hashes to
+    its stored ``content_hash``.
+
+    The hash covers the stored text itself (``body`` is the canonical JSON the hash was taken
+    of at registration), so any change to it is caught, and a model that gained a field since
+    does not make an old, intact row look corrupt."""
+    digest = "sha256:" + hashlib.sha256(body.encode("utf-8")).hexdigest()
+    if digest != content_hash:
+        raise CorruptVersion(
+            str(key), version, f"its content hashes to {digest}, not its {content_hash}"
+        )
+
+
+def version_from_row(row: Row[Any], active: int | None, key: StreamKey) -> ArtefactVersion:
+    """The stored version of stream ``key``, with its status given the stream's ``active``
+    version now. Verified: the body matches its content hash and belongs to ``key``
+    (:class:`CorruptVersion` otherwise), so a row changed outside calwatch is never served."""
+    check_hash(key, row.version, row.content_hash, row.body)
+    try:
+        artefact = Artefact.model_validate_json(row.body)
+    except ValidationError as exc:
+        raise CorruptVersion(
+            str(key), row.version, f"its body is not a valid artefact ({describe(exc)})"
+        ) from exc
+    if artefact.key != key:
+        raise CorruptVersion(str(key), row.version, f"its content is of another {artefact.key}")
     failures = tuple(row.gate_failures.split("; ")) if row.gate_failures else ()
     if row.version == active:
         status = Status.ACTIVE
     else:
         status = Status.REJECTED if failures else Status.INACTIVE
     return ArtefactVersion(
-        artefact=Artefact.model_validate_json(row.body),
+        artefact=artefact,
         version=row.version,
         content_hash=row.content_hash,
         provenance=Provenance(

@@ -13,6 +13,7 @@ from registry.core.camera import CameraModel, DistortionFamily
 from registry.errors import InvalidArtefactFile, InvalidInput
 from registry.io.calwatch_json import load_calwatch_json
 from registry.io.camera_info import read_camera_info
+from registry.io.files import INTRINSICS_FILE_LIMIT, read_text_bounded
 from registry.io.opencv_storage import read_opencv_storage
 
 __all__ = ["camera_model_from_payload", "load_intrinsics_file"]
@@ -34,10 +35,7 @@ def camera_model_from_payload(payload: IntrinsicsPayload) -> CameraModel:
 def load_intrinsics_file(path: Path) -> CameraModel:
     """Intrinsics from a calwatch JSON, a ROS camera_info YAML, an OpenCV FileStorage YAML/XML/
     JSON, or a small JSON ``{"K": [[...]], "dist": [...], "image_size": [w, h], "model": ...}``."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InvalidInput(f"cannot read intrinsics file {path}: {exc.strerror}") from exc
+    text = read_text_bounded(path, INTRINSICS_FILE_LIMIT, "intrinsics file")
     payload: Any
     if path.suffix.lower() == ".json":
         try:

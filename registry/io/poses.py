@@ -35,6 +35,8 @@ from registry.core.poses import (
     pose_from_T,
 )
 from registry.errors import InvalidPoseFormat
+from registry.io.files import FORMAT_LIMITS, POSE_FILE_LIMIT, read_text_bounded
+from registry.io.formats import FileFormat
 from registry.io.images import natural_key
 
 __all__ = [
@@ -162,10 +164,7 @@ def read_pose_file(
 ) -> list[NDArray[np.float64]]:
     """Read a pose file (see the module docstring)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise InvalidPoseFormat(f"{p}: not a text file ({exc.reason})") from exc
+    text = read_text_bounded(p, POSE_FILE_LIMIT, "robot pose file")
     return parse_pose_text(text, fmt, units, source=str(p))
 
 
@@ -207,10 +206,7 @@ def read_pose_dir(
     stated = fmt.units_or(units)
     poses, rows = [], []
     for f in files:
-        try:
-            text = f.read_text(encoding="utf-8")
-        except UnicodeDecodeError as exc:
-            raise InvalidPoseFormat(f"{f}: not a text file ({exc.reason})") from exc
+        text = read_text_bounded(f, FORMAT_LIMITS[FileFormat.POSE], "robot pose file")
         row = _one_pose_row(text, fmt, stated, str(f))
         try:
             poses.append(T_from_pose(row, fmt, stated))

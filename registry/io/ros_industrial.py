@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from registry.core.frames import FramedTransform
 from registry.core.poses import PoseFormat, T_from_pose
 from registry.errors import InvalidInput
+from registry.io.files import DATASET_YAML_LIMIT, read_text_bounded
 
 __all__ = ["RosIndustrialDataset", "read_ros_industrial_dataset"]
 
@@ -42,10 +43,11 @@ class RosIndustrialDataset:
 
 
 def _load_yaml(path: Path) -> Any:
+    if not path.exists():
+        raise InvalidInput(f"{path}: file not found")
+    text = read_text_bounded(path, DATASET_YAML_LIMIT, "ROS-Industrial dataset YAML file")
     try:
-        return yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise InvalidInput(f"{path}: file not found") from exc
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise InvalidInput(f"{path}: malformed YAML ({exc})") from exc
 

@@ -440,7 +440,7 @@ def test_unmigrated_and_newer_databases_are_refused(db_url: str, tmp_path: Path)
 def test_embedded_default_is_created_by_register_only(tmp_path: Path) -> None:
     env = {"CALWATCH_DATA_DIR": str(tmp_path / "data"), "CALWATCH_DB": None}
     r = calwatch("status", env=env)
-    assert r.code == 1 and "not migrated" in r.err
+    assert r.code == 1 and "does not exist" in r.err and "db upgrade` creates" in r.err, r.err
     assert not (tmp_path / "data").exists()  # a read never creates a file
     src = tmp_path / "i.json"
     src.write_text(dump_artefact(f.intrinsics()))

@@ -37,7 +37,7 @@ def test_intrinsics_validation() -> None:
         good.model_copy(update={}).model_validate(
             {**good.model_dump(), "distortion_model": "fisheye"}
         )
-    with pytest.raises(ValidationError, match="NaN"):
+    with pytest.raises(ValidationError, match=r"K\.0\.0\n.*finite number"):
         IntrinsicsPayload.model_validate(
             {**good.model_dump(), "K": [[float("nan"), 0, 1], [0, 1, 1], [0, 0, 1]]}
         )

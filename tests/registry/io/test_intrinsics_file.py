@@ -45,5 +45,7 @@ def test_bad_files_are_named(tmp_path: Path) -> None:
     bad.write_text("{not json")
     with pytest.raises(InvalidInput, match=r"x.json.*malformed JSON"):
         load_intrinsics_file(bad)
-    with pytest.raises(InvalidInput, match="cannot read intrinsics file"):
+    with pytest.raises(
+        InvalidInput, match=r"missing.yml: cannot open the intrinsics file: No such file"
+    ):
         load_intrinsics_file(tmp_path / "missing.yml")
