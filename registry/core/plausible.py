@@ -24,7 +24,11 @@ def translation_problem(t_m: ArrayLike, units: str = "m") -> str | None:
     value as the user wrote it, and in metres.
     """
     t = np.asarray(t_m, dtype=np.float64).reshape(-1)
-    norm_m = float(np.linalg.norm(t)) if np.all(np.isfinite(t)) else float("inf")
+    if not np.all(np.isfinite(t)):
+        return "translation is not finite (NaN or infinity)"
+    # |t| scaled by its largest component: the plain norm of (-1e308, ...) overflows.
+    biggest = float(np.max(np.abs(t))) if t.size else 0.0
+    norm_m = biggest * float(np.linalg.norm(t / biggest)) if biggest > 0.0 else 0.0
     if norm_m <= MAX_TRANSLATION_M:
         return None
     written = f"{norm_m * 1000.0:.6g} mm = {norm_m:.6g} m" if units == "mm" else f"{norm_m:.6g} m"
