@@ -289,7 +289,10 @@ class DatabaseNotFound(CalwatchError, LookupError):
         self.path = path
         self.folder = folder
         self.folder_missing = folder_missing
-        create = f"`calwatch --db {url} db upgrade` creates a new registry there"
+        create = (
+            "run `calwatch db upgrade` with the same --db/--config "
+            f"(`calwatch --db {url} db upgrade` creates a new registry there)"
+        )
         if folder_missing:
             problem = f"the folder {folder} does not exist (nor the file {path})"
             create = f"`mkdir -p {folder}`, then {create}"

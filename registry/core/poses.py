@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from registry.core.frames import T_from_R_t, check_T
-from registry.core.plausible import translation_problem
+from registry.core.plausible import MAX_ROBOT_POSE_M, translation_problem
 from registry.core.rotations import (
     R_from_euler,
     R_from_q_wxyz,
@@ -169,7 +169,7 @@ def T_from_pose(
 
     Raises :class:`InvalidPoseFormat` when the row has the wrong number of values, non-finite
     values, a rotation that is not one (non-unit quaternion, non-orthonormal matrix) or a
-    translation longer than a cell (:data:`~registry.core.plausible.MAX_TRANSLATION_M`).
+    translation longer than any robot (:data:`~registry.core.plausible.MAX_ROBOT_POSE_M`).
     """
     scale = fmt.units_or(units).to_metres
     try:
@@ -189,7 +189,7 @@ def T_from_pose(
     except InvalidInput as exc:
         raise InvalidPoseFormat(f"pose row in format {fmt.name!r}: {exc}") from exc
     T[:3, 3] *= scale
-    implausible = translation_problem(T[:3, 3], fmt.units_or(units).value)
+    implausible = translation_problem(T[:3, 3], fmt.units_or(units).value, MAX_ROBOT_POSE_M)
     if implausible is not None:
         raise InvalidPoseFormat(f"pose row in format {fmt.name!r}: {implausible}")
     return T

@@ -33,6 +33,7 @@ from registry.artefacts import (
 )
 from registry.core.frames import FramedTransform
 from registry.core.mount import Setup
+from registry.core.plausible import translation_problem
 from registry.core.poses import PoseFormat
 from registry.errors import (
     InvalidArtefact,
@@ -152,14 +153,17 @@ def _pose_transform(text: str, source: str, key: StreamKey, opts: ImportOptions)
     """The one pose row of ``text`` as the stream's transform (frames from kind and setup)."""
     if not opts.pose_format:
         raise InvalidInput("--format pose needs --pose-format (e.g. xyz-quat-wxyz, ur, kuka)")
+    fmt = PoseFormat.from_name(opts.pose_format)
     try:
-        rows = parse_pose_text(
-            text, PoseFormat.from_name(opts.pose_format), opts.units, source=source
-        )
+        rows = parse_pose_text(text, fmt, opts.units, source=source)
     except InvalidPoseFormat as exc:
         raise InvalidArtefactFile(source, str(exc)) from exc
     if len(rows) != 1:
         raise InvalidArtefactFile(source, f"expected one pose row, found {len(rows)}")
+    # A registered pose is a stored transform: bounded by a cell, said in the units written.
+    implausible = translation_problem(rows[0][:3, 3], fmt.units_or(opts.units).value)
+    if implausible is not None:
+        raise InvalidArtefactFile(source, implausible)
     if key.kind is ArtefactKind.GRASP:
         parent, child = "obj", "grasp"
     elif opts.setup is None:

@@ -54,8 +54,25 @@ def test_a_pose_row_of_minus_1e308_mm_is_refused_naming_value_and_units(
     args = ["register", "hand-eye", *KEYF, "--format", "pose", "--pose-format", "kuka"]
     r = calwatch("--db", migrated_url, *args, *HE, *HE_RESIDUALS, str(row))
     assert r.code == 1, (r.out, r.err)
-    assert "translation length 1.73205e+308 mm = 1.73205e+305 m is over the 100 m" in r.err
+    assert "translation length 1.73205e+308 mm = 1.73205e+305 m is over the" in r.err
     assert str(row) in r.err
+    assert snapshot(migrated_url) == before
+
+
+def test_a_registered_pose_row_longer_than_a_cell_is_refused(
+    migrated_url: str, tmp_path: Path
+) -> None:
+    """Fault: ``register hand-eye --format pose`` of a KUKA row 500 m from the flange (a
+    plausible robot-pose magnitude typed in the wrong unit, finite). Must hold: exit 1 naming
+    the length in the row's units (mm) and in metres, and the 100 m bound; nothing registered."""
+    _with_intrinsics(migrated_url)
+    row = tmp_path / "x.csv"
+    row.write_text("500000 0 0 10 20 30\n")
+    before = snapshot(migrated_url)
+    args = ["register", "hand-eye", *KEYF, "--format", "pose", "--pose-format", "kuka"]
+    r = calwatch("--db", migrated_url, *args, *HE, *HE_RESIDUALS, str(row))
+    assert r.code == 1, (r.out, r.err)
+    assert "translation length 500000 mm = 500 m is over the 100 m allowed" in r.err, r.err
     assert snapshot(migrated_url) == before
 
 
@@ -77,13 +94,17 @@ def test_a_hand_edited_json_with_a_kilometre_long_x_is_refused(
     assert snapshot(migrated_url) == before
 
 
-def test_a_robot_pose_file_row_a_kilometre_away_names_its_line(tmp_path: Path) -> None:
-    """Fault: a robot pose file (hand-eye input) whose third row was typed in mm but read as
-    metres (500 m). Must hold: the reader refuses it naming the file, line and the length."""
+def test_a_robot_pose_row_beyond_any_robot_names_its_line(tmp_path: Path) -> None:
+    """Fault: a robot pose file (hand-eye input) whose third row is ``-1e308 mm`` (finite; the
+    solver's arithmetic overflows on it). Must hold: the reader refuses it naming the file, the
+    line and the length in mm and m. (A whole file in mm declared as m, a few km, still reaches
+    the solver, whose units diagnostic names the factor 1000.)"""
     poses = tmp_path / "poses.csv"
-    poses.write_text("0.5 0.1 0.8 0 0 0\n0.5 0.1 0.8 0 0 0.1\n500 100 800 0 0 0.2\n")
-    with pytest.raises(InvalidPoseFormat, match=r"poses.csv:3: .*length 948.683 m is over"):
-        read_pose_file(poses, PoseFormat.from_name("ur"))
+    poses.write_text("500 100 800 0 0 0\n500 100 800 0 0 10\n-1e308 -1e308 -1e308 0 0 20\n")
+    with pytest.raises(InvalidPoseFormat, match=r"poses.csv:3: .*1.73205e\+308 mm = .* is over"):
+        read_pose_file(poses, PoseFormat.from_name("kuka"))
+    poses.write_text("500 100 800 0 0 0\n")  # mm declared as m: 948 m, left to the solver
+    assert len(read_pose_file(poses, PoseFormat.from_name("kuka"), "m")) == 1
 
 
 def test_one_non_finite_row_does_not_take_a_json_listing_down(

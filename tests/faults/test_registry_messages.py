@@ -55,7 +55,8 @@ def test_a_missing_folder_is_named_as_the_folder(tmp_path: Path) -> None:
     r = calwatch("--db", url, "list")
     assert r.code == 1
     assert f"the folder {folder} does not exist" in r.err, r.err
-    assert f"`mkdir -p {folder}`, then `calwatch --db {url} db upgrade`" in r.err
+    assert f"`mkdir -p {folder}`, then run `calwatch db upgrade`" in r.err
+    assert f"`calwatch --db {url} db upgrade` creates a new registry" in r.err
     r = calwatch("--db", url, "db", "upgrade")
     assert r.code == 1 and f"folder {folder} does not exist: create it first" in r.err, r.err
     assert not folder.exists()
