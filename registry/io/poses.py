@@ -34,6 +34,8 @@ from registry.core.poses import (
     pose_from_T,
 )
 from registry.errors import InvalidPoseFormat
+from registry.io.files import FORMAT_LIMITS, POSE_FILE_LIMIT, read_text_bounded
+from registry.io.formats import FileFormat
 from registry.io.images import natural_key
 from registry.io.pose_table import KeyKind, PoseRow, PoseTable, check_header, parse_pose_table
 
@@ -152,10 +154,7 @@ def read_pose_file(
 ) -> list[NDArray[np.float64]]:
     """Read a pose file (see the module docstring)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise InvalidPoseFormat(f"{p}: not a text file ({exc.reason})") from exc
+    text = read_text_bounded(p, POSE_FILE_LIMIT, "robot pose file")
     return parse_pose_text(text, fmt, units, source=str(p))
 
 
@@ -197,10 +196,7 @@ def read_pose_dir(
     stated = fmt.units_or(units)
     poses, rows = [], []
     for f in files:
-        try:
-            text = f.read_text(encoding="utf-8")
-        except UnicodeDecodeError as exc:
-            raise InvalidPoseFormat(f"{f}: not a text file ({exc.reason})") from exc
+        text = read_text_bounded(f, FORMAT_LIMITS[FileFormat.POSE], "robot pose file")
         row = _one_pose_row(text, fmt, stated, str(f))
         try:
             poses.append(T_from_pose(row, fmt, stated))
