@@ -26,6 +26,7 @@ COMMANDS: list[str] = [
     "cli.sim_cmd:sim",
     "cli.db_cmd:db",
     "cli.register_cmd:register",
+    "cli.import_cmd:import_cmd",
     "cli.registry_cmds:list_cmd",
     "cli.registry_cmds:show",
     "cli.registry_cmds:history",

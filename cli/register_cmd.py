@@ -18,7 +18,7 @@ from cli.render import emit, json_option, short_hash
 from registry.artefacts import ArtefactKind, Lineage, StreamKey
 from registry.core.mount import Setup
 from registry.errors import AcceptanceGateFailed, InvalidArtefactFile, InvalidInput
-from registry.io.formats import FileFormat
+from registry.io.formats import IMPORT_ONLY, FileFormat
 from registry.io.importer import ImportOptions, import_artefact, residual_fields
 from registry.store import Registry
 
@@ -101,7 +101,9 @@ def _read(path: Path) -> str:
 @click.option(
     "--format",
     "fmt",
-    type=click.Choice([f.value for f in FileFormat if f is not FileFormat.OPENCV_JSON]),
+    type=click.Choice(
+        [f.value for f in FileFormat if f is not FileFormat.OPENCV_JSON and f not in IMPORT_ONLY]
+    ),
     default=FileFormat.CALWATCH_JSON.value,
     show_default=True,
     help="File format (opencv reads FileStorage YAML and JSON).",

@@ -9,22 +9,18 @@ from pathlib import Path
 import click
 
 from cli.context import CliContext
-from cli.registry_opts import key_options, make_key, open_registry, parse_kind
+from cli.registry_opts import db_target, key_options, make_key, open_registry, parse_kind
 from cli.render import emit, format_ns, json_option, parse_iso_ns, short_hash, table
 from registry.artefacts import (
     ArtefactVersion,
-    GraspPayload,
     HandEyePayload,
     IntrinsicsPayload,
-    IntrinsicsResiduals,
 )
 from registry.diff import WORKING_DISTANCE_M, IntrinsicsDiff, TransformDiff, diff_versions
 from registry.errors import InvalidInput
 from registry.history import Event
-from registry.io.calwatch_json import dump_artefact_version
-from registry.io.camera_info import write_camera_info
+from registry.io.exporter import ExportOptions, export_text
 from registry.io.formats import FileFormat
-from registry.io.opencv_storage import write_opencv_storage
 from registry.io.tf import format_static_transform
 
 __all__ = [
@@ -117,7 +113,10 @@ def _describe(v: ArtefactVersion, stale: str | None) -> str:
         )
         if isinstance(p, HandEyePayload):
             lines.append(f"  setup     {p.setup.value}, robot {p.robot}, cell {p.cell}")
-    if v.artefact.residuals is not None:
+    unmeasured = v.artefact.unmeasured
+    if unmeasured is not None:
+        lines.append(f"  residuals UNMEASURED: {unmeasured.describe()}")
+    elif v.artefact.residuals is not None:
         res = v.artefact.residuals.model_dump(exclude={"kind"})
         lines.append("  residuals " + ", ".join(f"{k}={val}" for k, val in res.items()))
     return "\n".join(lines)
@@ -296,37 +295,6 @@ def diff(
     emit(d, as_json, lambda: _diff_text(d))
 
 
-def _export_text(v: ArtefactVersion, fmt: FileFormat) -> str:
-    p = v.artefact.payload
-    if fmt is FileFormat.CALWATCH_JSON:
-        return dump_artefact_version(v)
-    if fmt is FileFormat.TF:
-        if not isinstance(p, (HandEyePayload, GraspPayload)):
-            raise InvalidInput(f"--format tf exports hand-eye and grasp, not {v.key.kind}")
-        return format_static_transform(p.transform)
-    if not isinstance(p, IntrinsicsPayload):
-        raise InvalidInput(f"--format {fmt} exports intrinsics, not {v.key.kind}")
-    if fmt is FileFormat.CAMERA_INFO:
-        return write_camera_info(p, v.key.camera)
-    res = v.artefact.residuals
-    rms = res.rms_px if isinstance(res, IntrinsicsResiduals) else None
-    per_view = res.per_view_px if isinstance(res, IntrinsicsResiduals) else ()
-    used = res.views_used if isinstance(res, IntrinsicsResiduals) else None
-    return write_opencv_storage(
-        p,
-        rms_px=rms,
-        per_view_px=per_view,
-        views_used=used,
-        json=fmt is FileFormat.OPENCV_JSON,
-        comment={
-            "calwatch_camera": v.key.camera,
-            "calwatch_lens": v.key.lens,
-            "calwatch_version": str(v.version),
-            "calwatch_content_hash": v.content_hash,
-        },
-    )
-
-
 def _write_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` via a temporary file and rename: never half a file."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -350,9 +318,25 @@ def _write_atomic(path: Path, text: str) -> None:
     required=True,
     type=click.Choice([f.value for f in FileFormat]),
     help="calwatch-json (any kind), camera-info / opencv / opencv-json (intrinsics), "
-    "tf (hand-eye, grasp).",
+    "tf / pose / ros2-launch (hand-eye, grasp), easy-handeye / moveit (hand-eye).",
 )
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None)
+@click.option(
+    "--parent-frame",
+    default=None,
+    help="ROS-facing formats: TF name of the transform's parent (default [registry] tf_*_frame).",
+)
+@click.option(
+    "--child-frame",
+    default=None,
+    help="ROS-facing formats: TF name of the transform's child (default [registry] tf_*_frame).",
+)
+@click.option(
+    "--pose-format",
+    default=None,
+    help="--format pose: the row's format (xyz-quat-wxyz, xyz-quat-xyzw, ur, kuka, abb, ...).",
+)
+@click.option("--units", type=click.Choice(["m", "mm"]), default=None, help="--format pose units.")
 @click.pass_obj
 def export(
     obj: CliContext,
@@ -364,12 +348,27 @@ def export(
     number: int | None,
     fmt: str,
     output: Path | None,
+    parent_frame: str | None,
+    child_frame: str | None,
+    pose_format: str | None,
+    units: str | None,
 ) -> None:
     """Export a version as a file (stdout without -o)."""
     key = make_key(kind, camera, lens, part, gripper)
+    file_format = FileFormat(fmt)
+    if file_format is not FileFormat.POSE and (pose_format or units):
+        raise InvalidInput("--pose-format and --units belong to --format pose")
+    _, settings = db_target(obj)
+    opts = ExportOptions(
+        names=settings.tf_names(),
+        parent_frame=parent_frame,
+        child_frame=child_frame,
+        pose_format=pose_format,
+        units=units,
+    )
     with open_registry(obj) as reg:
         v = reg.get(key, number)
-    text = _export_text(v, FileFormat(fmt))
+    text = export_text(v, file_format, opts)
     if output is None:
         click.echo(text, nl=False)
     else:
@@ -431,7 +430,15 @@ def status(obj: CliContext, as_json: bool) -> None:
             s.active,
             s.latest,
             ",".join(map(str, s.rejected)) or None,
-            s.stale and f"STALE: {s.stale}",
+            "; ".join(
+                flag
+                for flag in (
+                    s.stale and f"STALE: {s.stale}",
+                    s.unmeasured and f"UNMEASURED: {s.unmeasured}",
+                )
+                if flag
+            )
+            or None,
         ]
         for s in found
     ]

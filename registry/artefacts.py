@@ -28,8 +28,10 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
     PlainSerializer,
+    Tag,
     ValidationError,
     field_validator,
     model_validator,
@@ -61,6 +63,7 @@ __all__ = [
     "Residuals",
     "Status",
     "StreamKey",
+    "Unmeasured",
     "canonical_json",
     "describe_validation_error",
 ]
@@ -321,6 +324,74 @@ Residuals = Annotated[
     Field(discriminator="kind"),
 ]
 
+_RESIDUAL_MODELS: dict[ArtefactKind, type[BaseModel]] = {
+    ArtefactKind.INTRINSICS: IntrinsicsResiduals,
+    ArtefactKind.HAND_EYE: HandEyeResiduals,
+    ArtefactKind.GRASP: GraspResiduals,
+    ArtefactKind.FIDUCIAL_REFERENCE: FiducialReferenceResiduals,
+}
+
+
+class Unmeasured(BaseModel):
+    """The residuals of an *imported* artefact: unknown, recorded as such, never invented.
+
+    The one exception to "no residuals, no registration" (DESIGN §3): a calibration made by
+    another tool (easy_handeye2, MoveIt Calibration, a bare camera_info) enters the registry
+    graded ``imported-unmeasured`` and stays flagged in ``status`` and the pick log until it is
+    measured here. ``unknown`` names every residual field of the kind; ``origin`` the tool;
+    ``source`` the file; ``frames`` maps calwatch's frame names onto the file's (``base`` ->
+    ``base_link``), so the translation of names is on record.
+    """
+
+    model_config = _FROZEN
+    kind: ArtefactKind
+    unmeasured: Literal[True] = True
+    origin: str = Field(pattern=_TOKEN, description="the tool that made it, e.g. easy_handeye2")
+    source: str = Field(min_length=1, description="the file it was imported from")
+    frames: tuple[tuple[str, str], ...] = Field(
+        (), description="(calwatch frame, source frame) pairs, e.g. (base, base_link)"
+    )
+    unknown: tuple[str, ...] = Field(description="the residual fields nobody measured")
+
+    @model_validator(mode="after")
+    def _names_every_field(self) -> Unmeasured:
+        fields = tuple(n for n in _RESIDUAL_MODELS[self.kind].model_fields if n != "kind")
+        if tuple(sorted(self.unknown)) != tuple(sorted(fields)):
+            raise ValueError(f"unmeasured {self.kind} must list its residual fields {fields}")
+        return self
+
+    @classmethod
+    def of(
+        cls,
+        kind: ArtefactKind,
+        origin: str,
+        source: str,
+        frames: tuple[tuple[str, str], ...] = (),
+    ) -> Unmeasured:
+        """Every residual field of ``kind`` unknown."""
+        fields = tuple(n for n in _RESIDUAL_MODELS[kind].model_fields if n != "kind")
+        return cls(kind=kind, origin=origin, source=source, frames=frames, unknown=fields)
+
+    def describe(self) -> str:
+        """One line for status, show and the pick log."""
+        mapped = ", ".join(f"{ours}={theirs}" for ours, theirs in self.frames)
+        return f"imported from {self.origin} ({self.source}), unmeasured" + (
+            f"; frames {mapped}" if mapped else ""
+        )
+
+
+def _residuals_tag(value: Any) -> str:
+    if isinstance(value, Unmeasured) or (isinstance(value, dict) and value.get("unmeasured")):
+        return "unmeasured"
+    return "measured"
+
+
+AnyResiduals = Annotated[
+    Annotated[Residuals, Tag("measured")] | Annotated[Unmeasured, Tag("unmeasured")],
+    Discriminator(_residuals_tag),
+]
+"""Measured residuals of the artefact's kind, or :class:`Unmeasured` (imported)."""
+
 # ---------------------------------------------------------------- artefact
 
 
@@ -336,13 +407,14 @@ class Artefact(BaseModel):
     """The content of one version: key, payload, residuals, lineage (what the hash covers).
 
     ``residuals`` may be ``None`` only so that a file without them can be read and then refused
-    by name (:class:`~registry.errors.MissingResiduals`) at registration.
+    by name (:class:`~registry.errors.MissingResiduals`) at registration; an imported artefact
+    says :class:`Unmeasured` instead (see :attr:`unmeasured`).
     """
 
     model_config = _FROZEN
     key: StreamKey
     payload: Payload
-    residuals: Residuals | None
+    residuals: AnyResiduals | None
     lineage: Lineage = Lineage()
 
     @model_validator(mode="after")
@@ -370,6 +442,17 @@ class Artefact(BaseModel):
         ):
             raise ValueError("a fiducial reference's lineage is its intrinsics + hand-eye versions")
         return self
+
+    @property
+    def unmeasured(self) -> Unmeasured | None:
+        """The import record when nobody measured this artefact's residuals, else ``None``."""
+        return self.residuals if isinstance(self.residuals, Unmeasured) else None
+
+    @property
+    def measured(self) -> Residuals | None:
+        """The measured residuals, or ``None`` (missing or unmeasured)."""
+        res = self.residuals
+        return None if res is None or isinstance(res, Unmeasured) else res
 
     def content_hash(self) -> str:
         """``sha256:<hex>`` of :func:`canonical_json` of this artefact."""

@@ -4,6 +4,11 @@ Defaults are the field's rules of thumb (DESIGN §3): reprojection RMS < 0.3 px 
 acceptable; hand-eye fixed-target consistency (mean) < 1 mm good, 1–3 mm usable, > 3 mm suspect
 (rejected); rotation consistency > 1.5° rejected (ROS-Industrial's hand-eye acceptance uses
 1.5°). Grasp and fiducial-reference artefacts have no gate unless one is configured.
+
+An imported artefact whose residuals nobody measured (:class:`~registry.artefacts.Unmeasured`)
+has its own outcome, ``imported-unmeasured``: it passes (it is usable and activates) but it is
+never graded good or acceptable, and ``status``, ``show`` and the pick log flag it until a
+measured version replaces it or a fiducial commissioning measures through it.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from registry.artefacts import (
     GraspResiduals,
     HandEyeResiduals,
     IntrinsicsResiduals,
+    Unmeasured,
 )
 from registry.errors import MissingResiduals
 
@@ -27,6 +33,8 @@ __all__ = ["GateReport", "GateThresholds", "Grade", "evaluate_gates"]
 class Grade(StrEnum):
     GOOD = "good"
     ACCEPTABLE = "acceptable"
+    IMPORTED_UNMEASURED = "imported-unmeasured"
+    """Usable but unmeasured: imported from another tool without residuals."""
     REJECTED = "rejected"
 
 
@@ -64,6 +72,8 @@ def evaluate_gates(artefact: Artefact, limits: GateThresholds) -> GateReport:
     res = artefact.residuals
     if res is None:
         raise MissingResiduals(artefact.key.kind.value, ["residuals"])
+    if isinstance(res, Unmeasured):
+        return GateReport(grade=Grade.IMPORTED_UNMEASURED)
     fails: list[str] = []
     good = True
     if isinstance(res, IntrinsicsResiduals):

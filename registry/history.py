@@ -56,6 +56,8 @@ class StreamStatus(BaseModel):
     active: int | None
     rejected: list[int]
     stale: str | None
+    unmeasured: str | None = None
+    """Why the active version is flagged unmeasured (imported, nothing measured through it)."""
 
 
 def active_stack(past: Sequence[Event]) -> list[int]:

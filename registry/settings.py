@@ -26,6 +26,7 @@ from pydantic_settings import (
 from registry.artefacts import describe_validation_error
 from registry.errors import InvalidInput
 from registry.gates import GateThresholds
+from registry.io.ros_frames import TfNames
 
 __all__ = [
     "ConfigSection",
@@ -86,6 +87,10 @@ def load_section(cls: type[S], config_path: str | Path | None) -> S:
         ) from exc
 
 
+_TF_NAME = r"^[A-Za-z_][A-Za-z0-9_/]{0,127}$"
+"""A ROS TF frame id: letters, digits, underscores, slashes (``base_link``, ``camera/optical``)."""
+
+
 class RegistrySettings(ConfigSection):
     """``[registry]`` keys. Gate thresholds are documented in :mod:`registry.gates`."""
 
@@ -104,6 +109,19 @@ class RegistrySettings(ConfigSection):
     hand_eye_consistency_max_deg: float = 1.5
     grasp_error_max_mm: float | None = None
     fiducial_noise_max_mm: float | None = None
+    tf_base_frame: str | None = Field(
+        None, pattern=_TF_NAME, description="the cell's TF name of calwatch's base frame"
+    )
+    tf_flange_frame: str | None = Field(
+        None, pattern=_TF_NAME, description="the cell's TF name of calwatch's flange frame"
+    )
+    tf_cam_frame: str | None = Field(
+        None, pattern=_TF_NAME, description="the cell's TF name of calwatch's cam frame"
+    )
+
+    def tf_names(self) -> TfNames:
+        """calwatch frame -> the cell's TF name, for every ROS-facing output."""
+        return TfNames(base=self.tf_base_frame, flange=self.tf_flange_frame, cam=self.tf_cam_frame)
 
     def gates(self) -> GateThresholds:
         return GateThresholds(**{k: getattr(self, k) for k in GateThresholds.model_fields})

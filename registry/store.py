@@ -325,6 +325,28 @@ class Registry:
                 reasons.append(f"solved with {kind} v{wanted}, active is {_v(now)}")
         return "; ".join(reasons) or None
 
+    def unmeasured_reason(self, version: ArtefactVersion) -> str | None:
+        """Why ``version`` is flagged unmeasured: imported without residuals and no fiducial
+        reference commissioned through it since (``None`` when measured)."""
+        record = version.artefact.unmeasured
+        if record is None:
+            return None
+        key = version.key
+        ref = StreamKey(kind=ArtefactKind.FIDUCIAL_REFERENCE, camera=key.camera, lens=key.lens)
+        if key.kind in (ArtefactKind.INTRINSICS, ArtefactKind.HAND_EYE) and ref in self.streams(
+            camera=key.camera, kind=ArtefactKind.FIDUCIAL_REFERENCE
+        ):
+            for r in self.versions(ref):
+                lin = r.artefact.lineage
+                used = (
+                    lin.hand_eye_version
+                    if key.kind is ArtefactKind.HAND_EYE
+                    else lin.intrinsics_version
+                )
+                if used == version.version:
+                    return None
+        return record.describe()
+
     def stale(self, t_ns: int | None = None) -> list[tuple[ArtefactVersion, str]]:
         """Every active hand-eye / fiducial reference that is stale, with the reason."""
         out = []
@@ -355,6 +377,7 @@ class Registry:
                     active=number,
                     rejected=[v for v in rejected if v != number],
                     stale=None if active is None else self.stale_reason(active),
+                    unmeasured=None if active is None else self.unmeasured_reason(active),
                 )
             )
         return out

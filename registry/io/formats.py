@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-__all__ = ["FileFormat", "float_text"]
+__all__ = ["IMPORT_ONLY", "FileFormat", "float_text"]
 
 
 class FileFormat(StrEnum):
@@ -15,6 +15,19 @@ class FileFormat(StrEnum):
     TF = "tf"
     POSE = "pose"
     """One robot pose row in a stated pose format (``registry.io.poses``): hand-eye, grasp."""
+    EASY_HANDEYE = "easy-handeye"
+    """easy_handeye2 ``.calib`` YAML (``registry.io.easy_handeye``): hand-eye."""
+    MOVEIT = "moveit"
+    """MoveIt Calibration's launch file (``registry.io.moveit_calibration``): hand-eye."""
+    ROS2_LAUNCH = "ros2-launch"
+    """A ROS 2 XML launch of tf2_ros static_transform_publisher (``registry.io.ros2_static``)."""
+
+
+IMPORT_ONLY: frozenset[FileFormat] = frozenset(
+    {FileFormat.EASY_HANDEYE, FileFormat.MOVEIT, FileFormat.ROS2_LAUNCH}
+)
+"""Formats of other tools, which hold no residuals: read by ``calwatch import`` (unmeasured),
+never by ``register`` (which needs measured residuals)."""
 
 
 def float_text(x: float) -> str:

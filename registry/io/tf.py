@@ -11,15 +11,18 @@ import numpy as np
 from registry.core.frames import FramedTransform
 from registry.core.rotations import R_from_q_xyzw, q_xyzw_from_R
 from registry.errors import InvalidArtefactFile, InvalidInput
+from registry.io.ros_frames import TfNames
 
 __all__ = ["format_static_transform", "parse_static_transform"]
 
 
-def format_static_transform(T: FramedTransform) -> str:
-    """One line, shortest round-trip floats; quaternion with ``w >= 0``."""
+def format_static_transform(T: FramedTransform, names: TfNames | None = None) -> str:
+    """One line, shortest round-trip floats; quaternion with ``w >= 0``; frames named by
+    ``names`` (the cell's TF names; default calwatch's)."""
     q = q_xyzw_from_R(T.R)
     numbers = " ".join(repr(float(v)) for v in (*T.t, *q))
-    return f"{numbers} {T.parent} {T.child}\n"
+    names = names or TfNames()
+    return f"{numbers} {names.of(T.parent)} {names.of(T.child)}\n"
 
 
 def parse_static_transform(text: str, source: str) -> FramedTransform:

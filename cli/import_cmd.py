@@ -1,0 +1,97 @@
+"""``calwatch import KIND --camera S --lens L --format F FILE``: another tool's calibration.
+
+easy_handeye2 / easy_handeye ``.calib``, MoveIt Calibration's launch file and a ROS 2
+static-transform launch give a hand-eye; a bare ROS camera_info gives intrinsics. They hold no
+residuals, so the version is stored *unmeasured* (graded ``imported-unmeasured``: usable and
+activated, flagged in ``status``, ``show`` and the pick log until ``calibrate hand-eye`` or a
+fiducial commissioning measures it). ``register`` stays the strict path: measured residuals only.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from cli.context import CliContext
+from cli.register_cmd import _default_lineage, _read
+from cli.registry_opts import key_options, make_key, open_registry
+from cli.render import emit, json_option, short_hash
+from registry.core.mount import Setup
+from registry.io.foreign import FOREIGN_FORMATS, ForeignOptions, import_foreign
+from registry.io.formats import FileFormat
+
+__all__ = ["import_cmd"]
+
+_FORMATS = sorted({f.value for formats in FOREIGN_FORMATS.values() for f in formats})
+
+
+@click.command("import")
+@key_options
+@click.argument("file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option(
+    "--format",
+    "fmt",
+    required=True,
+    type=click.Choice(_FORMATS),
+    help="easy-handeye / moveit / ros2-launch (hand-eye), camera-info (intrinsics).",
+)
+@click.option(
+    "--setup",
+    type=click.Choice([s.value for s in Setup]),
+    default=None,
+    help="How the camera is mounted (moveit, ros2-launch: the file does not say).",
+)
+@click.option("--robot", default=None, help="Robot name (hand-eye).")
+@click.option("--cell", default=None, help="Cell name (hand-eye).")
+@click.option("--intrinsics-version", type=int, default=None, help="Lineage; default: active.")
+@click.option("--reason", default=None, help="Why this version.")
+@click.option("--no-activate", is_flag=True, help="Store without activating.")
+@json_option
+@click.pass_obj
+def import_cmd(
+    obj: CliContext,
+    /,
+    kind: str,
+    camera: str,
+    lens: str,
+    part: str | None,
+    gripper: str | None,
+    file: Path,
+    fmt: str,
+    setup: str | None,
+    robot: str | None,
+    cell: str | None,
+    intrinsics_version: int | None,
+    reason: str | None,
+    no_activate: bool,
+    as_json: bool,
+) -> None:
+    """Import FILE made by another tool as the next version, unmeasured."""
+    key = make_key(kind, camera, lens, part, gripper)
+    text = _read(file)
+    with open_registry(obj, create_default=True) as reg:
+        opts = ForeignOptions(
+            robot=robot,
+            cell=cell,
+            setup=Setup(setup) if setup else None,
+            lineage=_default_lineage(reg, key, intrinsics_version, None),
+        )
+        artefact = import_foreign(text, str(file), FileFormat(fmt), key, opts)
+        result = reg.register(
+            artefact,
+            reason=reason or f"imported from {file.name} ({fmt})",
+            activate=not no_activate,
+        )
+    v = result.version
+    record = v.artefact.unmeasured
+
+    def human() -> str:
+        state = "active" if result.activated else "not activated"
+        note = record.describe() if record else ""
+        return (
+            f"imported {key} version {v.version} {short_hash(v.content_hash)}: "
+            f"gates {result.report.grade.value}; {state}\n  {note}"
+        )
+
+    emit(result, as_json, human)
