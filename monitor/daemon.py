@@ -209,6 +209,7 @@ def run_daemon(
                 registry,
                 metrics_registry,
                 index_sink=index,
+                tf_frames=reg_settings.tf_names().robot_frames(),
             )
             stack.callback(pick_log.close)  # after the scheduler stopped (LIFO), before cameras
             state.pick_log = pick_log

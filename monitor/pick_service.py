@@ -88,10 +88,14 @@ def _model(m: DistortionModel) -> RosDistortionModel:
     return RosDistortionModel.RATIONAL_POLYNOMIAL
 
 
-def calibration_set(registry: Registry, serial: str, lens: str) -> CalibrationSet | None:
+def calibration_set(
+    registry: Registry, serial: str, lens: str, tf_frames: Mapping[str, str] | None = None
+) -> CalibrationSet | None:
     """The active intrinsics and hand-eye of ``serial`` + ``lens`` as the pick log's set, with
     the active grasp offset of every part (and gripper) registered for them, or ``None`` when
-    intrinsics or hand-eye has no active version (raises on database errors)."""
+    intrinsics or hand-eye has no active version (raises on database errors). An active version
+    imported unmeasured is flagged in ``extra`` (``unmeasured.<kind>``: the import record), which
+    every pick file records with the set."""
     found = {}
     for kind in (ArtefactKind.INTRINSICS, ArtefactKind.HAND_EYE):
         try:
@@ -117,6 +121,12 @@ def calibration_set(registry: Registry, serial: str, lens: str) -> CalibrationSe
         model=_model(pi.distortion_model),
         lens=lens,
         grasps=_grasps(registry, serial, lens),
+        extra={
+            f"unmeasured.{kind.value}": reason
+            for kind, v in found.items()
+            if (reason := registry.unmeasured_reason(v))
+        },
+        tf_frames=dict(tf_frames or {}),
     )
 
 
@@ -156,8 +166,10 @@ class PickLogService:
         *,
         clock: Callable[[], int] = time.time_ns,
         index_sink: Callable[[PickIndexEntry], None] | None = None,
+        tf_frames: Mapping[str, str] | None = None,
     ) -> None:
         self.settings = settings
+        self.tf_frames = dict(tf_frames or {})
         self.directory = directory
         self.cameras = tuple(cameras)
         self.registry = registry
@@ -224,7 +236,7 @@ class PickLogService:
         database errors (callers keep the sets they had)."""
         sets = []
         for c in self.cameras:
-            cal = calibration_set(self.registry, c.serial, c.lens)
+            cal = calibration_set(self.registry, c.serial, c.lens, self.tf_frames)
             if cal is None:
                 log.debug("pick log: camera %s has no active intrinsics + hand-eye", c.serial)
             else:

@@ -91,6 +91,9 @@ class CalibrationSet:
       name no part, or ``None``.
     - ``grasps``: the registered grasp offsets by part (and gripper), see :meth:`grasp_for`.
     - ``versions``: artefact kind -> version, e.g. ``{"intrinsics": 3, "hand-eye": 2}``.
+    - ``tf_frames``: calwatch frame -> the cell's TF name (``{"base": "base_link"}``) for the
+      frame ids of the pose and ``/tf`` messages (``[registry] tf_base_frame``, ...); the camera
+      keeps its per-camera id ``cam-<serial>``, unique in a multi-camera file.
     """
 
     camera_serial: str
@@ -104,6 +107,7 @@ class CalibrationSet:
     lens: str = ""
     extra: dict[str, str] = field(default_factory=dict)
     grasps: tuple[GraspOffset, ...] = ()
+    tf_frames: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         K = np.array(self.K, dtype=np.float64)
@@ -190,4 +194,5 @@ class CalibrationSet:
             "grasps": [g.to_dict() for g in self.grasps],
             "versions": dict(self.versions),
             "extra": dict(self.extra),
+            "tf_frames": dict(self.tf_frames),
         }

@@ -129,11 +129,16 @@ def pick_messages(
     msgs: list[tuple[str, bytes]] = [
         (Topics.RECORD, record.model_dump_json().encode()),
         (Topics.T_CAM_OBJ, pose_in_frame_message(pick.T_cam_obj, t, serial)),
-        (Topics.T_BASE_OBJ, pose_in_frame_message(item.T_base_obj, t, serial)),
+        (Topics.T_BASE_OBJ, pose_in_frame_message(item.T_base_obj, t, serial, cal.tf_frames)),
     ]
     if item.T_base_grasp is not None:
-        msgs.append((Topics.T_BASE_GRASP, pose_in_frame_message(item.T_base_grasp, t, serial)))
-    msgs += [(Topics.TF, frame_transform_message(T, t, serial)) for T in tfs]
+        msgs.append(
+            (
+                Topics.T_BASE_GRASP,
+                pose_in_frame_message(item.T_base_grasp, t, serial, cal.tf_frames),
+            )
+        )
+    msgs += [(Topics.TF, frame_transform_message(T, t, serial, cal.tf_frames)) for T in tfs]
     msgs.append(
         (Topics.annotations(serial), image_annotations_message(record, _reproject(pick, cal)))
     )

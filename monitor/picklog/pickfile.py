@@ -132,7 +132,8 @@ class PickFile:
                 f"calibration/{serial}",
                 {"setup": cal.setup.value, "lens": cal.lens}
                 | {f"{kind}.version": str(v) for kind, v in sorted(cal.versions.items())}
-                | {f"grasp.{g.label}.version": str(g.version) for g in cal.grasps},
+                | {f"grasp.{g.label}.version": str(g.version) for g in cal.grasps}
+                | dict(cal.extra),
             )
             self._writer.add_attachment(
                 create_time=now_ns,

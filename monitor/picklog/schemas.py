@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -171,25 +171,35 @@ def _pose(T: FramedTransform) -> Pose:
     )
 
 
-def _foxglove_frame(frame: str, serial: str) -> str:
-    return camera_frame_id(serial) if frame == "cam" else frame
+def _foxglove_frame(frame: str, serial: str, names: Mapping[str, str] | None = None) -> str:
+    if frame == "cam":
+        return camera_frame_id(serial)
+    return (names or {}).get(frame, frame)
 
 
-def pose_in_frame_message(T: FramedTransform, time_ns: int, serial: str) -> bytes:
-    """``T_parent_child`` as a ``foxglove.PoseInFrame`` in the parent's Foxglove frame."""
+def pose_in_frame_message(
+    T: FramedTransform, time_ns: int, serial: str, names: Mapping[str, str] | None = None
+) -> bytes:
+    """``T_parent_child`` as a ``foxglove.PoseInFrame`` in the parent's Foxglove frame
+    (``names``: calwatch frame -> the cell's TF name, ``CalibrationSet.tf_frames``)."""
     msg = PoseInFrame(
-        timestamp=_stamp(time_ns), frame_id=_foxglove_frame(T.parent, serial), pose=_pose(T)
+        timestamp=_stamp(time_ns),
+        frame_id=_foxglove_frame(T.parent, serial, names),
+        pose=_pose(T),
     )
     return bytes(msg.SerializeToString())
 
 
-def frame_transform_message(T: FramedTransform, time_ns: int, serial: str) -> bytes:
-    """``T_parent_child`` as a ``foxglove.FrameTransform`` (parent -> child)."""
+def frame_transform_message(
+    T: FramedTransform, time_ns: int, serial: str, names: Mapping[str, str] | None = None
+) -> bytes:
+    """``T_parent_child`` as a ``foxglove.FrameTransform`` (parent -> child), frames renamed
+    by ``names`` as in :func:`pose_in_frame_message`."""
     pose = _pose(T)
     msg = FrameTransform(
         timestamp=_stamp(time_ns),
-        parent_frame_id=_foxglove_frame(T.parent, serial),
-        child_frame_id=_foxglove_frame(T.child, serial),
+        parent_frame_id=_foxglove_frame(T.parent, serial, names),
+        child_frame_id=_foxglove_frame(T.child, serial, names),
         translation=pose.position,
         rotation=pose.orientation,
     )

@@ -39,6 +39,10 @@ class TfNames:
         mapped = {"base": self.base, "flange": self.flange, "cam": self.cam}.get(frame)
         return mapped or frame
 
+    def robot_frames(self) -> dict[str, str]:
+        """The mapped robot frames (``base``, ``flange``), for the pick log's frame ids."""
+        return {k: v for k, v in (("base", self.base), ("flange", self.flange)) if v}
+
 
 @dataclass(frozen=True)
 class RosHandEye:
