@@ -57,6 +57,12 @@ def budget(
     if intr is None or he is None:
         missing = "intrinsics" if intr is None else "hand-eye"
         raise InvalidInput(f"no active {missing} for camera {camera} lens {lens}")
+    for v in (intr, he):
+        if v.artefact.unmeasured is not None:
+            raise InvalidInput(
+                f"{v.key} version {v.version} is {v.artefact.unmeasured.describe()}: it has no "
+                "residuals to budget; measure it (calibrate) first"
+            )
     ip, ir, hr = intr.artefact.payload, intr.artefact.residuals, he.artefact.residuals
     assert isinstance(ip, IntrinsicsPayload) and isinstance(ir, IntrinsicsResiduals)
     assert isinstance(hr, HandEyeResiduals)

@@ -142,7 +142,12 @@ def show(
     with open_registry(obj) as reg:
         v = reg.get(key, number)
         stale = reg.stale_reason(v) if v.status.value == "active" else None
-    emit({"version": v, "stale": stale}, as_json, lambda: _describe(v, stale))
+        unmeasured = reg.unmeasured_reason(v)
+    emit(
+        {"version": v, "stale": stale, "unmeasured": unmeasured},
+        as_json,
+        lambda: _describe(v, stale),
+    )
 
 
 def _event_row(e: Event) -> list[object]:

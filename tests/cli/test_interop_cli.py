@@ -230,3 +230,22 @@ HE_RESIDUALS = [
 def _same_X(a: Artefact, b: Artefact) -> None:
     assert isinstance(a.payload, HandEyePayload) and isinstance(b.payload, HandEyePayload)
     np.testing.assert_allclose(b.payload.transform.matrix, a.payload.transform.matrix, atol=1e-12)
+
+
+def test_a_measured_version_clears_the_flag_and_budget_refuses_unmeasured(
+    migrated_url: str, tmp_path: Path
+) -> None:
+    db = ["--db", migrated_url]
+    with Registry.open(migrated_url) as reg:
+        reg.register(f.intrinsics())
+    (tmp_path / "x.calib").write_text(EASY_HANDEYE2_EIH)
+    ok(*db, "import", "hand-eye", *KEY, *HE, "--format", "easy-handeye", str(tmp_path / "x.calib"))
+    shown = json.loads(ok(*db, "show", "hand-eye", *KEY, "--json"))
+    assert "easy_handeye2" in shown["unmeasured"]
+    r = calwatch(*db, "budget", *KEY, "--distance-m", "0.5")
+    assert r.code == 1 and "imported from easy_handeye2" in r.err and "measure it" in r.err
+    with Registry.open(migrated_url) as reg:
+        reg.register(f.hand_eye(), reason="calibrate hand-eye")
+    shown = json.loads(ok(*db, "show", "hand-eye", *KEY, "--json"))
+    assert shown["unmeasured"] is None and shown["version"]["version"] == 2
+    assert "UNMEASURED" not in ok(*db, "status")
