@@ -381,6 +381,12 @@ def export(
         click.echo(f"wrote {key} version {v.version} as {fmt} to {output}", err=True)
 
 
+def _flags(stale: str | None, unmeasured: str | None) -> str | None:
+    """The flags column: STALE and UNMEASURED with their reasons."""
+    flags = [f"STALE: {stale}" if stale else "", f"UNMEASURED: {unmeasured}" if unmeasured else ""]
+    return "; ".join(f for f in flags if f) or None
+
+
 @click.command()
 @click.option("--camera", required=True, help="Camera serial.")
 @click.option("--at", "at", default=None, help="ISO 8601 time with offset (default: now).")
@@ -392,6 +398,7 @@ def active(obj: CliContext, camera: str, at: str | None, as_json: bool) -> None:
     with open_registry(obj) as reg:
         found = reg.active_set_at(camera, t_ns)
         stale = {v.key: reg.stale_reason(v, t_ns) for v in found}
+        unmeasured = {v.key: reg.unmeasured_reason(v) for v in found}
     rows = [
         [
             v.key.kind.value,
@@ -399,7 +406,7 @@ def active(obj: CliContext, camera: str, at: str | None, as_json: bool) -> None:
             v.key.part,
             v.version,
             short_hash(v.content_hash),
-            stale[v.key] and f"STALE: {stale[v.key]}",
+            _flags(stale[v.key], unmeasured[v.key]),
         ]
         for v in found
     ]
@@ -407,7 +414,9 @@ def active(obj: CliContext, camera: str, at: str | None, as_json: bool) -> None:
     data = {
         "camera": camera,
         "at_ns": t_ns,
-        "active": [{"version": v, "stale": stale[v.key]} for v in found],
+        "active": [
+            {"version": v, "stale": stale[v.key], "unmeasured": unmeasured[v.key]} for v in found
+        ],
     }
 
     def human() -> str:
@@ -435,15 +444,7 @@ def status(obj: CliContext, as_json: bool) -> None:
             s.active,
             s.latest,
             ",".join(map(str, s.rejected)) or None,
-            "; ".join(
-                flag
-                for flag in (
-                    s.stale and f"STALE: {s.stale}",
-                    s.unmeasured and f"UNMEASURED: {s.unmeasured}",
-                )
-                if flag
-            )
-            or None,
+            _flags(s.stale, s.unmeasured),
         ]
         for s in found
     ]

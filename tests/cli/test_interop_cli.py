@@ -78,6 +78,7 @@ def test_imported_versions_are_unmeasured_until_commissioned(
     assert "imported from camera_info" in flags["intrinsics"]
     assert "imported from easy_handeye2" in flags["hand-eye"]
     assert "UNMEASURED: imported from easy_handeye2" in ok(*db, "status")
+    assert "UNMEASURED: imported from camera_info" in ok(*db, "active", "--camera", f.CAMERA)
     shown = json.loads(ok(*db, "show", "hand-eye", *KEY, "--json"))
     res = shown["version"]["artefact"]["residuals"]
     assert res["unmeasured"] is True and "consistency_mean_mm" in res["unknown"]
