@@ -18,7 +18,12 @@ from cli.register_cmd import _default_lineage, _read
 from cli.registry_opts import key_options, make_key, open_registry
 from cli.render import emit, json_option, short_hash
 from registry.core.mount import Setup
-from registry.io.foreign import FOREIGN_FORMATS, ForeignOptions, import_foreign
+from registry.io.foreign import (
+    FOREIGN_FORMATS,
+    ForeignOptions,
+    check_foreign_format,
+    import_foreign,
+)
 from registry.io.formats import FileFormat
 
 __all__ = ["import_cmd"]
@@ -69,6 +74,7 @@ def import_cmd(
 ) -> None:
     """Import FILE made by another tool as the next version, unmeasured."""
     key = make_key(kind, camera, lens, part, gripper)
+    check_foreign_format(key.kind, FileFormat(fmt))
     text = _read(file)
     with open_registry(obj, create_default=True) as reg:
         opts = ForeignOptions(

@@ -31,7 +31,7 @@ from registry.io.moveit_calibration import read_moveit_launch
 from registry.io.ros2_static import read_ros2_launch
 from registry.io.ros_frames import RosHandEye
 
-__all__ = ["FOREIGN_FORMATS", "ForeignOptions", "import_foreign"]
+__all__ = ["FOREIGN_FORMATS", "ForeignOptions", "check_foreign_format", "import_foreign"]
 
 FOREIGN_FORMATS: dict[ArtefactKind, tuple[FileFormat, ...]] = {
     ArtefactKind.HAND_EYE: (FileFormat.EASY_HANDEYE, FileFormat.MOVEIT, FileFormat.ROS2_LAUNCH),
@@ -73,14 +73,21 @@ def _hand_eye(text: str, source: str, fmt: FileFormat, opts: ForeignOptions) -> 
     return read_ros2_launch(text, source, opts.setup)
 
 
+def check_foreign_format(kind: ArtefactKind, fmt: FileFormat) -> None:
+    """Raise :class:`InvalidInput` unless ``calwatch import`` reads ``kind`` from ``fmt``."""
+    if fmt not in FOREIGN_FORMATS.get(kind, ()):
+        readable = "; ".join(
+            f"{k} from {', '.join(f.value for f in formats)}"
+            for k, formats in FOREIGN_FORMATS.items()
+        )
+        raise InvalidInput(f"calwatch import reads {readable}: not {kind} from {fmt}")
+
+
 def import_foreign(
     text: str, source: str, fmt: FileFormat, key: StreamKey, opts: ForeignOptions
 ) -> Artefact:
     """``text`` (file ``source``, another tool's ``fmt``) as an unmeasured artefact of ``key``."""
-    allowed = FOREIGN_FORMATS.get(key.kind, ())
-    if fmt not in allowed:
-        names = ", ".join(f.value for f in allowed) or "nothing"
-        raise InvalidInput(f"calwatch import reads {key.kind} from {names}, not {fmt}")
+    check_foreign_format(key.kind, fmt)
     try:
         if key.kind is ArtefactKind.INTRINSICS:
             info = read_camera_info(text, source)

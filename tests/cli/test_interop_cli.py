@@ -117,6 +117,10 @@ def test_register_still_refuses_a_camera_info_without_residuals(
     r = calwatch("--db", migrated_url, "register", "hand-eye", *KEY, "--format", "easy-handeye",
                  str(tmp_path / "c.yaml"))  # fmt: skip
     assert r.code == 2 and "easy-handeye" in r.err
+    r = calwatch("--db", migrated_url, "import", "hand-eye", *KEY, "--format", "camera-info",
+                 str(tmp_path / "c.yaml"))  # fmt: skip
+    assert r.code == 1 and "import reads hand-eye from easy-handeye, moveit" in r.err
+    assert "not hand-eye from camera-info" in r.err
     assert snapshot(migrated_url) == (0, 0, 0)
 
 
