@@ -39,7 +39,7 @@ _FORMATS = sorted({f.value for formats in FOREIGN_FORMATS.values() for f in form
     "fmt",
     required=True,
     type=click.Choice(_FORMATS),
-    help="easy-handeye / moveit / ros2-launch (hand-eye), camera-info (intrinsics).",
+    help="easy-handeye / moveit / ros2-launch / tf (hand-eye), camera-info (intrinsics).",
 )
 @click.option(
     "--setup",

@@ -28,13 +28,18 @@ from registry.io.camera_info import read_camera_info
 from registry.io.easy_handeye import read_easy_handeye
 from registry.io.formats import FileFormat
 from registry.io.moveit_calibration import read_moveit_launch
-from registry.io.ros2_static import read_ros2_launch
+from registry.io.ros2_static import read_ros2_launch, read_tf_line
 from registry.io.ros_frames import RosHandEye
 
 __all__ = ["FOREIGN_FORMATS", "ForeignOptions", "check_foreign_format", "import_foreign"]
 
 FOREIGN_FORMATS: dict[ArtefactKind, tuple[FileFormat, ...]] = {
-    ArtefactKind.HAND_EYE: (FileFormat.EASY_HANDEYE, FileFormat.MOVEIT, FileFormat.ROS2_LAUNCH),
+    ArtefactKind.HAND_EYE: (
+        FileFormat.EASY_HANDEYE,
+        FileFormat.MOVEIT,
+        FileFormat.ROS2_LAUNCH,
+        FileFormat.TF,
+    ),
     ArtefactKind.INTRINSICS: (FileFormat.CAMERA_INFO,),
 }
 
@@ -43,6 +48,7 @@ _ORIGIN = {
     FileFormat.MOVEIT: "moveit_calibration",
     FileFormat.ROS2_LAUNCH: "ros2-static-transform",
     FileFormat.CAMERA_INFO: "camera_info",
+    FileFormat.TF: "static-transform-line",
 }
 
 
@@ -70,6 +76,8 @@ def _hand_eye(text: str, source: str, fmt: FileFormat, opts: ForeignOptions) -> 
         )
     if fmt is FileFormat.MOVEIT:
         return read_moveit_launch(text, source, opts.setup)
+    if fmt is FileFormat.TF:
+        return read_tf_line(text, source, opts.setup)
     return read_ros2_launch(text, source, opts.setup)
 
 

@@ -9,7 +9,8 @@ ROS 2's ``static_transform_publisher`` (tf2_ros, Humble and later) takes named a
     </launch>
 
 the transform being ``T_parent_child`` (metres, q_xyzw). The reader also takes the older
-positional form ``x y z qx qy qz qw parent child``.
+positional form ``x y z qx qy qz qw parent child``, which is also what a bare tf line holds
+(:func:`read_tf_line`: ``calwatch export --format tf`` with the cell's frame names).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from registry.core.rotations import R_from_q_xyzw, q_xyzw_from_R
 from registry.errors import InvalidArtefactFile, InvalidInput
 from registry.io.ros_frames import RosHandEye, TfNames, parent_frame
 
-__all__ = ["read_ros2_launch", "write_ros2_launch"]
+__all__ = ["read_ros2_launch", "read_tf_line", "write_ros2_launch"]
 
 _NUMBERS = ("--x", "--y", "--z", "--qx", "--qy", "--qz", "--qw")
 _FRAMES = ("--frame-id", "--child-frame-id")
@@ -64,9 +65,22 @@ def read_ros2_launch(text: str, source: str, setup: Setup) -> RosHandEye:
     """X from a ROS 2 static-transform launch ``text``; ``setup`` names the parent frame."""
     args = _args(text, source)
     if len(args) == 9 and not args[0].startswith("--"):
-        numbers, parent, child = args[:7], args[7], args[8]
-    else:
-        numbers, parent, child = _named(args, source)
+        return _hand_eye(args[:7], args[7], args[8], source, setup)
+    return _hand_eye(*_named(args, source), source, setup)
+
+
+def read_tf_line(text: str, source: str, setup: Setup) -> RosHandEye:
+    """X from one ``x y z qx qy qz qw parent child`` line with the cell's frame names."""
+    lines = [ln.split() for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
+    if len(lines) != 1 or len(lines[0]) != 9:
+        raise InvalidArtefactFile(
+            source, "expected one line 'x y z qx qy qz qw parent child' (9 fields)"
+        )
+    args = lines[0]
+    return _hand_eye(args[:7], args[7], args[8], source, setup)
+
+
+def _hand_eye(numbers: list[str], parent: str, child: str, source: str, setup: Setup) -> RosHandEye:
     try:
         values = [float(v) for v in numbers]
     except ValueError as exc:

@@ -161,6 +161,12 @@ def test_every_ros_format_round_trips_through_the_cli(migrated_url: str, tmp_pat
     _round_trip(db, tmp_path, "easy-handeye")
     _round_trip(db, tmp_path, "moveit", "--setup", "eye-in-hand")
     _round_trip(db, tmp_path, "ros2-launch", "--setup", "eye-in-hand")
+    config = tmp_path / "names.toml"
+    config.write_text('[registry]\ntf_flange_frame = "tool0"\ntf_cam_frame = "cam_optical"\n')
+    _round_trip([*db, "--config", str(config)], tmp_path, "tf", "--setup", "eye-in-hand")
+    shown = json.loads(ok(*db, "show", "hand-eye", *KEY, "--json"))["version"]
+    frames = shown["artefact"]["residuals"]["frames"]
+    assert frames == [["flange", "tool0"], ["cam", "cam_optical"]]
 
 
 def test_exports_name_frames_by_config_and_options(migrated_url: str, tmp_path: Path) -> None:
