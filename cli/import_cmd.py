@@ -101,3 +101,11 @@ def import_cmd(
         )
 
     emit(result, as_json, human)
+    cam = dict(record.frames).get("cam") if record else None
+    if cam is not None and "optical" not in cam:
+        click.echo(
+            f"calwatch: warning: the camera frame {cam!r} is not named *optical*: calwatch's cam "
+            f"is the optical frame (OpenCV axes, +z out of the lens); if {cam!r} is a ROS body "
+            "frame (+x forward), this X is off by that rotation",
+            err=True,
+        )

@@ -140,6 +140,12 @@ def test_moveit_import_needs_the_setup_and_writes_nothing_without_it(
     out = ok(*db, "import", "hand-eye", *KEY, *HE, "--format", "moveit", "--setup", "eye-to-hand",
              str(tmp_path / "camera.launch"))  # fmt: skip
     assert "base=base_link" in out
+    (tmp_path / "body.launch").write_text(
+        MOVEIT_LAUNCH.replace("camera_color_optical_frame", "camera_link")
+    )
+    r = calwatch(*db, "import", "hand-eye", *KEY, *HE, "--format", "moveit", "--setup",
+                 "eye-to-hand", str(tmp_path / "body.launch"))  # fmt: skip
+    assert r.code == 0 and "camera frame 'camera_link' is not named *optical*" in r.err
 
 
 def _round_trip(db: list[str], tmp_path: Path, fmt: str, *extra: str) -> None:
