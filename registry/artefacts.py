@@ -355,9 +355,16 @@ class Unmeasured(BaseModel):
 
     @model_validator(mode="after")
     def _names_every_field(self) -> Unmeasured:
-        fields = tuple(n for n in _RESIDUAL_MODELS[self.kind].model_fields if n != "kind")
-        if tuple(sorted(self.unknown)) != tuple(sorted(fields)):
-            raise ValueError(f"unmeasured {self.kind} must list its residual fields {fields}")
+        # Every required field, and only residual fields: a record stored before an optional
+        # field was added still reads.
+        model = _RESIDUAL_MODELS[self.kind].model_fields
+        required = {n for n, f in model.items() if n != "kind" and f.is_required()}
+        strangers = set(self.unknown) - (set(model) - {"kind"})
+        if strangers or not required <= set(self.unknown):
+            raise ValueError(
+                f"unmeasured {self.kind} must list its residual fields {sorted(required)}"
+                + (f", not {sorted(strangers)}" if strangers else "")
+            )
         return self
 
     @classmethod

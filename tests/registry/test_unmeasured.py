@@ -26,6 +26,12 @@ def test_unmeasured_must_name_every_residual_field() -> None:
     with pytest.raises(ValidationError, match="must list its residual fields"):
         Unmeasured(kind=ArtefactKind.INTRINSICS, origin="camera_info", source="c.yaml",
                    unknown=("rms_px",))  # fmt: skip
+    with pytest.raises(ValidationError, match=r"not \['focal_px'\]"):
+        Unmeasured(kind=ArtefactKind.INTRINSICS, origin="camera_info", source="c.yaml",
+                   unknown=("rms_px", "views_used", "coverage", "focal_px"))  # fmt: skip
+    # Optional fields may be absent (a record stored before they were added still reads).
+    Unmeasured(kind=ArtefactKind.INTRINSICS, origin="camera_info", source="c.yaml",
+               unknown=("rms_px", "views_used", "coverage"))  # fmt: skip
     with pytest.raises(ValidationError, match="residuals are intrinsics but the key is hand-eye"):
         Artefact.model_validate(
             {
