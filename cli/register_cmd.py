@@ -20,7 +20,7 @@ from registry.artefacts import ArtefactKind, Lineage, StreamKey
 from registry.core.mount import Setup
 from registry.errors import AcceptanceGateFailed, InvalidInput
 from registry.io.files import FORMAT_LIMITS, read_text_bounded
-from registry.io.formats import FileFormat
+from registry.io.formats import IMPORT_ONLY, FileFormat
 from registry.io.importer import ImportOptions, import_artefact, residual_fields
 from registry.store import Registry
 
@@ -96,7 +96,9 @@ def _default_lineage(
 @click.option(
     "--format",
     "fmt",
-    type=click.Choice([f.value for f in FileFormat if f is not FileFormat.OPENCV_JSON]),
+    type=click.Choice(
+        [f.value for f in FileFormat if f is not FileFormat.OPENCV_JSON and f not in IMPORT_ONLY]
+    ),
     default=FileFormat.CALWATCH_JSON.value,
     show_default=True,
     help="File format (opencv reads FileStorage YAML and JSON).",

@@ -36,6 +36,9 @@ FORMAT_LIMITS: dict[FileFormat, int] = {
     FileFormat.OPENCV_JSON: 4 * MiB,
     FileFormat.TF: 64 * 1024,
     FileFormat.POSE: 1 * MiB,
+    FileFormat.EASY_HANDEYE: 1 * MiB,
+    FileFormat.MOVEIT: 1 * MiB,
+    FileFormat.ROS2_LAUNCH: 1 * MiB,
 }
 """Largest file, bytes, read for each interchange format."""
 
