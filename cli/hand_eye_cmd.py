@@ -12,7 +12,14 @@ from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP
 from cli.registry_opts import db_target, open_registry, sqlite_path
 from cli.render import json_option, table
-from cli.solved import cache_report, detection_cache, finish, register_solved, solve_options
+from cli.solved import (
+    cache_report,
+    corner_space_option,
+    detection_cache,
+    finish,
+    register_solved,
+    solve_options,
+)
 from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
 from registry.calibrate.hand_eye import (
     HandEyeInputs,
@@ -23,6 +30,7 @@ from registry.calibrate.hand_eye import (
     run_hand_eye,
 )
 from registry.core.camera import CameraModel
+from registry.core.corner_space import CornerSpace
 from registry.core.detect import CornerRefinement
 from registry.core.handeye import RobotNoise, Setup
 from registry.core.poses import PoseFormat
@@ -162,6 +170,7 @@ def _text(run: HandEyeRun) -> str:
 @click.option("--robot-noise-deg", type=float, default=0.02, show_default=True)
 @click.option("--robot", default="robot", show_default=True, help="Robot name (artefact).")
 @click.option("--cell", default="cell", show_default=True, help="Cell name (artefact).")
+@corner_space_option
 @solve_options
 @json_option
 @click.pass_obj
@@ -182,6 +191,7 @@ def hand_eye(
     robot_noise_deg: float,
     robot: str,
     cell: str,
+    corner_space: str,
     corner_refinement: str,
     workers: int | None,
     no_detection_cache: bool,
@@ -245,6 +255,7 @@ def hand_eye(
             refinement=CornerRefinement(corner_refinement),
             on_progress=bar.update,
             cache=cache,
+            corner_space=CornerSpace(corner_space),
         )
     r = run.result
     out: dict[str, Any] = {

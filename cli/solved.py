@@ -12,12 +12,21 @@ from cli.context import CliContext
 from cli.registry_opts import open_registry
 from cli.render import emit, short_hash
 from registry.artefacts import Artefact
+from registry.core.corner_space import CornerSpace
 from registry.core.detect import CornerRefinement
 from registry.detection_cache import DetectionCache
 from registry.errors import AcceptanceGateFailed, CalibrationRefused
 from registry.settings import load_registry_settings, resolve_data_dir
 
-__all__ = ["cache_report", "detection_cache", "finish", "register_solved", "solve_options"]
+__all__ = [
+    "DEFAULT_CORNER_SPACE",
+    "cache_report",
+    "corner_space_option",
+    "detection_cache",
+    "finish",
+    "register_solved",
+    "solve_options",
+]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -71,6 +80,24 @@ def solve_options(fn: F) -> F:
     ):
         fn = opt(fn)
     return fn
+
+
+DEFAULT_CORNER_SPACE = CornerSpace.IMAGE
+"""The hand-eye default, chosen by ``tests/benchmarks/bench_corner_space`` (see README)."""
+
+
+def corner_space_option(fn: F) -> F:
+    """``--corner-space image|undistorted`` (commands that know the intrinsics before detecting)."""
+    return click.option(
+        "--corner-space",
+        type=click.Choice([s.value for s in CornerSpace]),
+        default=DEFAULT_CORNER_SPACE.value,
+        show_default=True,
+        help="Where corners are refined. image: in the distorted image, where lens distortion "
+        "bends the board's edges and both refinements push corners outward (barrel: the board's "
+        "image grows ~0.5e-4 at k1 = -0.35). undistorted: in small patches resampled into "
+        "undistorted coordinates with the intrinsics, which removes that bias (see README).",
+    )(fn)
 
 
 def detection_cache(obj: CliContext, disabled: bool) -> DetectionCache | None:

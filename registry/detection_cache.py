@@ -3,9 +3,11 @@
 ``calibrate hand-eye`` after ``calibrate intrinsics`` on the same images would otherwise detect
 every image again (the bulk of both commands' time). An entry is keyed by the SHA-256 of the
 image file's bytes, the target spec (canonical string), the corner refinement, the weak-view
-threshold and the **detector version**: OpenCV's version and a hash of the source of the modules
-that decide the corners (``registry.core.detect``, ``subpix``, ``targets``, ``registry.io.images``),
-so any change to the detector misses every old entry.
+threshold, the corner space (``image``, or ``undistorted`` with a digest of the intrinsics the
+patches were undistorted with: another K or distortion misses) and the **detector version**:
+OpenCV's version and a hash of the source of the modules that decide the corners
+(``registry.core.detect``, ``subpix``, ``undistorted_refine``, ``targets``,
+``registry.io.images``), so any change to the detector misses every old entry.
 
 Entries live under ``<data_dir>/detections/`` (one JSON file each, sharded by the key's first two
 hex digits). They are written atomically (a temporary file in the same folder, fsync, rename),
@@ -31,6 +33,8 @@ from typing import Any
 import cv2
 import numpy as np
 
+from registry.core.camera import CameraModel
+from registry.core.corner_space import CornerSpace, intrinsics_digest
 from registry.core.detect import CornerRefinement, Detection
 
 __all__ = ["CachedDetection", "DetectionCache", "detector_version", "file_sha256"]
@@ -41,6 +45,7 @@ FORMAT = "calwatch-detection/1"
 _DETECTOR_MODULES = (
     "registry.core.detect",
     "registry.core.subpix",
+    "registry.core.undistorted_refine",
     "registry.core.targets",
     "registry.io.images",
 )
@@ -91,7 +96,12 @@ class DetectionCache:
         self._write_failed = False
 
     def _fields(
-        self, image_sha: str, spec: str, refinement: CornerRefinement, min_corners: int
+        self,
+        image_sha: str,
+        spec: str,
+        refinement: CornerRefinement,
+        min_corners: int,
+        camera: CameraModel | None,
     ) -> dict[str, Any]:
         return {
             "format": FORMAT,
@@ -100,13 +110,23 @@ class DetectionCache:
             "target": spec,
             "refinement": refinement.value,
             "min_corners": min_corners,
+            "corner_space": (
+                CornerSpace.IMAGE if camera is None else CornerSpace.UNDISTORTED
+            ).value,
+            "intrinsics": None if camera is None else intrinsics_digest(camera),
         }
 
     def path_for(
-        self, image_sha: str, spec: str, refinement: CornerRefinement, min_corners: int
+        self,
+        image_sha: str,
+        spec: str,
+        refinement: CornerRefinement,
+        min_corners: int,
+        camera: CameraModel | None = None,
     ) -> Path:
-        """The entry file for these key fields."""
-        key = _checksum(self._fields(image_sha, spec, refinement, min_corners))
+        """The entry file for these key fields (``camera``: the intrinsics corners were refined
+        with in undistorted patches; ``None``: refined in the image)."""
+        key = _checksum(self._fields(image_sha, spec, refinement, min_corners, camera))
         return self.directory / key[:2] / f"{key}.json"
 
     def _count(self, attr: str) -> None:
@@ -114,10 +134,15 @@ class DetectionCache:
             setattr(self, attr, getattr(self, attr) + 1)
 
     def get(
-        self, image_sha: str, spec: str, refinement: CornerRefinement, min_corners: int
+        self,
+        image_sha: str,
+        spec: str,
+        refinement: CornerRefinement,
+        min_corners: int,
+        camera: CameraModel | None = None,
     ) -> CachedDetection | None:
         """The cached detection, or ``None`` (absent, or not trustworthy: then logged)."""
-        path = self.path_for(image_sha, spec, refinement, min_corners)
+        path = self.path_for(image_sha, spec, refinement, min_corners, camera)
         try:
             raw = path.read_bytes()
         except (FileNotFoundError, NotADirectoryError):
@@ -128,7 +153,7 @@ class DetectionCache:
             self._count("rejected")
             return None
         try:
-            found = _decode(raw, self._fields(image_sha, spec, refinement, min_corners))
+            found = _decode(raw, self._fields(image_sha, spec, refinement, min_corners, camera))
         except (ValueError, KeyError, TypeError) as exc:
             log.warning("detection cache entry %s not trusted (%s): detecting again", path, exc)
             self._count("rejected")
@@ -143,12 +168,13 @@ class DetectionCache:
         refinement: CornerRefinement,
         min_corners: int,
         found: CachedDetection,
+        camera: CameraModel | None = None,
     ) -> None:
         """Store ``found`` atomically; a failure to write is logged, never raised."""
-        path = self.path_for(image_sha, spec, refinement, min_corners)
+        path = self.path_for(image_sha, spec, refinement, min_corners, camera)
         det = found.detection
         body = {
-            **self._fields(image_sha, spec, refinement, min_corners),
+            **self._fields(image_sha, spec, refinement, min_corners, camera),
             "image_size": list(found.image_size),
             "detection_target": det.target,
             "ids": [int(i) for i in det.ids],

@@ -21,6 +21,7 @@ from registry.batch_detect import ImageDetection, detect_images
 from registry.calibrate.dataset import dataset_hash
 from registry.calibrate.target_search import check_target_found
 from registry.core.camera import CameraModel
+from registry.core.corner_space import CornerSpace
 from registry.core.detect import CornerRefinement
 from registry.core.frames import FramedTransform
 from registry.core.handeye import (
@@ -162,8 +163,13 @@ def run_hand_eye(
     refinement: CornerRefinement = CornerRefinement.OPENCV,
     on_progress: Callable[[int], None] | None = None,
     cache: DetectionCache | None = None,
+    corner_space: CornerSpace = CornerSpace.IMAGE,
 ) -> HandEyeRun:
-    """Detect the target in every image, estimate each view's pose, and solve X."""
+    """Detect the target in every image, estimate each view's pose, and solve X.
+
+    ``corner_space``: refine corners in the distorted image, or in patches undistorted with
+    ``inputs.camera`` (removes the board-scale bias of distortion; see
+    :mod:`registry.core.corner_space`)."""
     found = detect_images(
         inputs.images,
         inputs.spec,
@@ -171,16 +177,18 @@ def run_hand_eye(
         refinement=refinement,
         on_progress=on_progress,
         cache=cache,
+        camera=inputs.camera if corner_space is CornerSpace.UNDISTORTED else None,
     )
-    check_target_found(found, inputs.spec)
     size = inputs.camera.image_size
-    observations: list[ViewObservation | None] = []
     for d in found:
         if d.image_size is not None and d.image_size != size:
             raise InvalidInput(
                 f"{d.path.name} is {d.image_size[0]}x{d.image_size[1]} px but the intrinsics are "
                 f"for {size[0]}x{size[1]} px"
             )
+    check_target_found(found, inputs.spec)
+    observations: list[ViewObservation | None] = []
+    for d in found:
         det = d.detection
         observations.append(
             None
@@ -204,6 +212,7 @@ def run_hand_eye(
         f"{inputs.units.value}|noise={noise.sigma_mm}mm,{noise.sigma_deg}deg|"
         f"K={inputs.camera.K.tolist()}|dist={inputs.camera.dist.tolist()}|"
         f"refinement={refinement.value}"
+        + ("" if corner_space is CornerSpace.IMAGE else f"|corners={corner_space.value}")
     )
     return HandEyeRun(
         inputs,

@@ -234,7 +234,7 @@ def test_register_without_registered_intrinsics_writes_nothing(
     assert snapshot(migrated_url) == before
 
 
-def _solve_cli(he: Path, poses: Path, fmt: str, units: str) -> Any:
+def _solve_cli(he: Path, poses: Path, fmt: str, units: str, *extra: str) -> Any:
     """calibrate hand-eye on the generated set ``he`` with its true intrinsics.json."""
     return calwatch(
         "calibrate",
@@ -260,11 +260,12 @@ def _solve_cli(he: Path, poses: Path, fmt: str, units: str) -> Any:
         "--json",
         "--workers",
         "2",
+        *extra,
     )
 
 
-def _solve(he: Path, poses: Path, fmt: str, units: str) -> dict[str, Any]:
-    r = _solve_cli(he, poses, fmt, units)
+def _solve(he: Path, poses: Path, fmt: str, units: str, *extra: str) -> dict[str, Any]:
+    r = _solve_cli(he, poses, fmt, units, *extra)
     assert r.code == 0, r.err
     out: dict[str, Any] = json.loads(r.out)
     return out
@@ -296,3 +297,29 @@ def test_a_directory_of_one_pose_per_file_solves_like_the_pose_file(
     (matrices / "pose_11.txt").unlink()
     r = _solve_cli(he, matrices, "matrix", "m")
     assert r.code != 0 and "12 images but 11 pose files in" in r.err, r.err
+
+
+def test_corner_space_undistorted_solves_and_has_its_own_cached_detections(
+    sim_sets: Path,
+) -> None:
+    """``--corner-space undistorted`` refines the corners in patches undistorted with the
+    intrinsics: another X (near the truth), another dataset hash, and detections cached apart
+    from the image-space ones (a rerun reuses its own, never the other space's)."""
+    he = sim_sets / "he"
+    truth = FramedTransform.from_dict(json.loads((he / "ground_truth.json").read_text())["X"])
+    image = _solve(he, he / "poses.csv", "kuka", "mm", "--corner-space", "image")
+    undist = _solve(he, he / "poses.csv", "kuka", "mm", "--corner-space", "undistorted")
+    assert undist["detection_cache"]["reused"] == 0  # image-space entries are not reused
+    again = _solve(he, he / "poses.csv", "kuka", "mm", "--corner-space", "undistorted")
+    assert again["detection_cache"]["reused"] == 12
+    assert again["transform"] == undist["transform"]
+    assert undist["dataset_hash"] != image["dataset_hash"]
+    X_img = FramedTransform.from_dict(image["transform"])
+    X_und = FramedTransform.from_dict(undist["transform"])
+    dt, _ = X_und.distance_to(X_img)
+    assert dt > 1e-7  # the corners, hence X, changed
+    for X in (X_img, X_und):
+        dt, dr = X.distance_to(truth)
+        assert dt < 2e-3 and np.degrees(dr) < 0.1, (dt, np.degrees(dr))
+    r = _solve_cli(he, he / "poses.csv", "kuka", "mm", "--corner-space", "rectified")
+    assert r.code == 2 and "'rectified' is not one of 'image', 'undistorted'" in r.err, r.err

@@ -7,12 +7,14 @@ import json
 import shutil
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
 from registry import detection_cache as dc
 from registry.batch_detect import ImageDetection, detect_images
-from registry.core.detect import CornerRefinement
+from registry.core.camera import CameraModel
+from registry.core.detect import CornerRefinement, detect_target
 from registry.core.targets import parse_target_spec
 from registry.detection_cache import DetectionCache
 
@@ -136,3 +138,44 @@ def test_unreadable_images_are_reported_and_not_cached(tmp_path: Path) -> None:
     (out,) = detect_images([bad, tmp_path / "missing.png"], SPEC, workers=1, cache=cache)[:1]
     assert out.detection is None and "not a readable image" in (out.error or "")
     assert _entries(cache) == []
+
+
+def _camera(fx: float = 530.0, k1: float = -0.25) -> CameraModel:
+    K = np.array([[fx, 0.0, 320.0], [0.0, fx, 240.0], [0.0, 0.0, 1.0]])
+    return CameraModel(K, np.array([k1, 0.1, 0.0, 0.0, 0.0]), (640, 480))
+
+
+def test_the_corner_space_and_the_intrinsics_are_part_of_the_key(
+    images: list[Path], tmp_path: Path
+) -> None:
+    root = tmp_path / "cache"
+    cam = _camera()
+    undist = detect_images(images, SPEC, workers=1, cache=DetectionCache(root), camera=cam)
+    img = cv2.imread(str(images[0]), cv2.IMREAD_GRAYSCALE)
+    direct = detect_target(img, SPEC, camera=cam)
+    assert undist[0].detection is not None
+    np.testing.assert_array_equal(undist[0].detection.image_points, direct.image_points)
+
+    def misses(camera: CameraModel | None) -> int:
+        c = DetectionCache(root)
+        got = detect_images(images[:1], SPEC, workers=1, cache=c, camera=camera)
+        if camera is not None and c.hits:
+            assert got[0].detection is not None
+            np.testing.assert_array_equal(got[0].detection.image_points, direct.image_points)
+        return c.misses
+
+    assert misses(cam) == 0
+    assert misses(_camera()) == 0  # equal intrinsics, another object: a hit
+    assert misses(None) == 1  # refined in the image: other corners
+    assert misses(_camera(fx=531.0)) == 1  # another K
+    assert misses(_camera(k1=-0.26)) == 1  # other distortion
+    plain = detect_images(images[:1], SPEC, workers=1)[0].detection
+    assert plain is not None and not np.array_equal(plain.image_points, direct.image_points)
+
+
+def test_an_image_of_another_size_than_the_camera_is_returned_undetected(
+    images: list[Path],
+) -> None:
+    cam = CameraModel(_camera().K, _camera().dist, (800, 600))
+    got = detect_images(images[:1], SPEC, workers=1, camera=cam)
+    assert got[0].detection is None and got[0].image_size == (640, 480)

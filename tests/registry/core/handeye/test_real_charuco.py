@@ -14,7 +14,9 @@ import cv2
 import numpy as np
 import pytest
 
+from registry.calibrate.hand_eye import inputs_from_ros_industrial, run_hand_eye
 from registry.core.camera import CameraModel
+from registry.core.corner_space import CornerSpace
 from registry.core.detect import detect_target
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.handeye import Code, HandEyeResult, Setup, solve_hand_eye
@@ -100,6 +102,22 @@ def test_end_to_end_with_the_project_reader_and_detector(shared_data: Path) -> N
     assert ds.eye_to_hand
     res = solve_hand_eye(Setup.EYE_TO_HAND, list(ds.poses), observations, camera=camera)
     assert res.ok and [r.index for r in res.rejected_samples] == [2, 15]
+    assert res.residuals.reprojection_rms_px is not None
+    assert res.residuals.reprojection_rms_px / 2.0 < 1.5
+    assert res.residuals.cam_target_vs_pnp_mean_mm < 6.0
+    assert res.residuals.cam_target_vs_pnp_mean_deg < 1.5
+
+
+@pytest.mark.parametrize("space", list(CornerSpace))
+def test_calibrate_path_passes_the_acceptance_in_each_corner_space(
+    shared_data: Path, space: CornerSpace
+) -> None:
+    # `calibrate hand-eye --dataset` end to end (reader, batch detection, solve) with corners
+    # refined in the image and in patches undistorted with the dataset's intrinsics.
+    run = run_hand_eye(inputs_from_ros_industrial(shared_data / DATASET), corner_space=space)
+    res = run.result
+    assert res.ok and [r.index for r in res.rejected_samples] == [2, 15]
+    assert res.selected.method == "refined"
     assert res.residuals.reprojection_rms_px is not None
     assert res.residuals.reprojection_rms_px / 2.0 < 1.5
     assert res.residuals.cam_target_vs_pnp_mean_mm < 6.0
