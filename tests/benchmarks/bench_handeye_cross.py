@@ -13,8 +13,9 @@ hindsight), the bound (the median error the refinement's covariance predicts; se
 the truth: median(|error| / sqrt(trace of the predicted covariance)) per rotation and
 translation (an honest 3-D sigma gives ~0.89), median(error) / median(predicted), and the
 fraction of seeds whose error lies inside the 95 % ellipsoid (6-dof chi-square 12.59).
-Corners are refined in locally undistorted patches (``detect_target(..., camera=...)``);
-``--refine-in-image`` refines them in the distorted image instead, as calwatch did before.
+Corners are refined in the image, as ``calibrate hand-eye`` does by default; ``--corner-space
+undistorted`` refines them in locally undistorted patches (``detect_target(..., camera=...)``,
+the CLI's ``--corner-space undistorted``).
 Rendered images are cached on disk (``$CALWATCH_BENCH_CACHE``, default
 ~/.cache/calwatch-bench): a rerun only detects and solves.
 """
@@ -84,7 +85,7 @@ class Honesty:
         )
 
 
-def run(renderer: str, seeds: int, undistorted: bool = True) -> None:
+def run(renderer: str, seeds: int, undistorted: bool = False) -> None:
     errs: dict[tuple[float, float], dict[str, list[tuple[float, float]]]] = {n: {} for n in NOISES}
     honesty = {n: Honesty() for n in NOISES}
     selected: dict[tuple[float, float], dict[str, int]] = {n: {} for n in NOISES}
@@ -121,13 +122,14 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--renderers", default=",".join(RENDERERS))
     parser.add_argument(
-        "--refine-in-image",
-        action="store_true",
-        help="refine corners in the distorted image (as before the distortion-bias fix)",
+        "--corner-space",
+        choices=["image", "undistorted"],
+        default="image",
+        help="where corners are refined (the CLI's --corner-space; default image, as the CLI)",
     )
     args = parser.parse_args()
     for renderer in args.renderers.split(","):
-        run(renderer, args.seeds, not args.refine_in_image)
+        run(renderer, args.seeds, args.corner_space == "undistorted")
 
 
 if __name__ == "__main__":
