@@ -28,7 +28,16 @@ from registry.core.poses import PoseFormat
 from registry.core.targets import parse_target_spec
 from registry.errors import InvalidInput
 from registry.io.intrinsics_file import camera_model_from_payload, load_intrinsics_file
-from registry.report.hand_eye import METHOD_HEADER, add_hand_eye_section, method_rows
+from registry.report.hand_eye import (
+    HOLDOUT_HEADER,
+    METHOD_HEADER,
+    NOISE_HEADER,
+    add_hand_eye_section,
+    holdout_rows,
+    method_rows,
+    noise_rows,
+    sigma_split,
+)
 from registry.report.html import HtmlReport
 from registry.store import Registry
 
@@ -69,6 +78,12 @@ def _text(run: HandEyeRun) -> str:
     ]
     if (uncertainty := r.x_uncertainty()) is not None:
         lines.append(f"  predicted 1-sigma of X along the camera axes x, y, z: {uncertainty}")
+    if (split := sigma_split(run)) is not None:
+        lines.append(f"  largest-axis 1-sigma {split}")
+    if rows := noise_rows(run):
+        lines.append(table(NOISE_HEADER, rows))
+    if rows := holdout_rows(run):
+        lines.append(table(HOLDOUT_HEADER, rows))
     lines.append(table(METHOD_HEADER, method_rows(run)))
     if r.diagnostics:
         lines.append(
@@ -118,8 +133,26 @@ def _text(run: HandEyeRun) -> str:
     default=None,
     help="active | VERSION (registered) | FILE. Default: active, or the dataset's.",
 )
-@click.option("--robot-noise-mm", type=float, default=0.1, show_default=True)
-@click.option("--robot-noise-deg", type=float, default=0.02, show_default=True)
+@click.option(
+    "--robot-noise-mm",
+    type=float,
+    default=0.1,
+    show_default=True,
+    help="Stated robot translation noise (1-sigma per axis): a weak prior of the noise "
+    "estimated from the data, unless --pin-robot-noise.",
+)
+@click.option(
+    "--robot-noise-deg",
+    type=float,
+    default=0.02,
+    show_default=True,
+    help="Stated robot rotation noise (1-sigma per axis), as --robot-noise-mm.",
+)
+@click.option(
+    "--pin-robot-noise",
+    is_flag=True,
+    help="Use the stated robot noise as is instead of estimating it from the data.",
+)
 @click.option("--robot", default="robot", show_default=True, help="Robot name (artefact).")
 @click.option("--cell", default="cell", show_default=True, help="Cell name (artefact).")
 @solve_options
@@ -140,6 +173,7 @@ def hand_eye(
     intrinsics_src: str | None,
     robot_noise_mm: float,
     robot_noise_deg: float,
+    pin_robot_noise: bool,
     robot: str,
     cell: str,
     corner_refinement: str,
@@ -208,6 +242,7 @@ def hand_eye(
         run = run_hand_eye(
             inputs,
             robot_noise=noise,
+            pin_robot_noise=pin_robot_noise,
             workers=workers,
             refinement=CornerRefinement(corner_refinement),
             on_progress=bar.update,

@@ -151,11 +151,16 @@ def run_hand_eye(
     inputs: HandEyeInputs,
     *,
     robot_noise: RobotNoise | None = None,
+    pin_robot_noise: bool = False,
     workers: int | None = None,
     refinement: CornerRefinement = CornerRefinement.OPENCV,
     on_progress: Callable[[int], None] | None = None,
 ) -> HandEyeRun:
-    """Detect the target in every image, estimate each view's pose, and solve X."""
+    """Detect the target in every image, estimate each view's pose, and solve X.
+
+    ``robot_noise``: the stated robot noise, a prior of the noise estimated from the data (used
+    as is with ``pin_robot_noise``). The camera model carries no covariance, so the intrinsics'
+    share of X's sigma is estimated from the views (said in a diagnostic)."""
     found = detect_images(
         inputs.images, inputs.spec, workers=workers, refinement=refinement, on_progress=on_progress
     )
@@ -183,11 +188,13 @@ def run_hand_eye(
         camera=inputs.camera,
         robot_noise=robot_noise,
         alternatives=alternatives,
+        pin_robot_noise=pin_robot_noise,
     )
     noise = robot_noise or RobotNoise()
     settings = (
         f"hand-eye|{inputs.setup.value}|{inputs.spec.to_string()}|{inputs.fmt.name}|"
-        f"{inputs.units.value}|noise={noise.sigma_mm}mm,{noise.sigma_deg}deg|"
+        f"{inputs.units.value}|noise={noise.sigma_mm}mm,{noise.sigma_deg}deg"
+        f"{',pinned' if pin_robot_noise else ''}|"
         f"K={inputs.camera.K.tolist()}|dist={inputs.camera.dist.tolist()}|"
         f"refinement={refinement.value}"
     )

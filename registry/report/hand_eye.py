@@ -10,9 +10,69 @@ from registry.calibrate.hand_eye import HandEyeRun
 from registry.core.handeye import Setup
 from registry.report.html import HtmlReport
 
-__all__ = ["METHOD_HEADER", "add_hand_eye_section", "method_rows"]
+__all__ = [
+    "HOLDOUT_HEADER",
+    "METHOD_HEADER",
+    "NOISE_HEADER",
+    "add_hand_eye_section",
+    "holdout_rows",
+    "method_rows",
+    "noise_rows",
+    "sigma_split",
+]
 
 METHOD_HEADER = ["method", "mean mm", "mean deg", "RMS px", "failure"]
+NOISE_HEADER = ["noise", "stated", "estimated", "used", "redundancy / rows", "note"]
+HOLDOUT_HEADER = ["candidate", "held-out RMS px", "consistency mm", "consistency deg", "note"]
+
+
+def noise_rows(run: HandEyeRun) -> list[list[str]]:
+    """Corner and robot noise: stated (the prior), estimated from the data, used by X's sigma."""
+    ref = run.result.refinement
+    if ref is None:
+        return []
+    rows = []
+    for c in ref.noise:
+        note = "pinned" if c.pinned else "" if c.separable else "not separable: widened"
+        rows.append(
+            [
+                f"{c.name.replace('_', ' ')} [{c.unit}]",
+                f"{c.stated:.4g}",
+                f"{c.estimated:.4g}",
+                f"{c.used:.4g}",
+                f"{c.redundancy:.1f} / {c.rows}",
+                note,
+            ]
+        )
+    return rows
+
+
+def holdout_rows(run: HandEyeRun) -> list[list[str]]:
+    """Leave-one-view-out figures of every candidate X, the selected one marked."""
+    r = run.result
+    best = r.best_method_holdout
+    rows = []
+    for h in r.holdout:
+        note = "selected" if h.name == r.selected.method else ""
+        if best is not None and h.name == best.name:
+            note = ", ".join(n for n in (note, "best method") if n)
+        rows.append(
+            [h.name, f"{h.rms_px:.3f}", f"{h.consistency_mm:.3f}", f"{h.consistency_deg:.4f}", note]
+        )
+    return rows
+
+
+def sigma_split(run: HandEyeRun) -> str | None:
+    """X's 1-sigma split: from robot and corner noise vs from the intrinsics (largest axis)."""
+    ref = run.result.refinement
+    if ref is None or run.result.selected.method != "refined":
+        return None
+    return (
+        f"from robot + corner noise {max(ref.x_sigma_data_mm):.3f} mm / "
+        f"{max(ref.x_sigma_data_deg):.4f} deg; from the intrinsics "
+        f"{max(ref.x_sigma_intrinsics_mm):.3f} mm / {max(ref.x_sigma_intrinsics_deg):.4f} deg "
+        f"(intrinsics covariance {ref.intrinsics_covariance})"
+    )
 
 
 def method_rows(run: HandEyeRun) -> list[list[str]]:
@@ -125,9 +185,15 @@ def add_hand_eye_section(report: HtmlReport, run: HandEyeRun) -> None:
     report.paragraph(f"Selected: {r.selected.method} — {r.selected.reason}")
     if (uncertainty := r.x_uncertainty()) is not None:
         report.paragraph(
-            "Predicted 1σ of X along the camera's x, y, z axes (bundle adjustment covariance): "
-            + uncertainty
+            "Predicted 1σ of X along the camera's x, y, z axes (bundle adjustment covariance "
+            "with the noise estimated from the data, plus the intrinsics' share): " + uncertainty
         )
+    if (split := sigma_split(run)) is not None:
+        report.paragraph("Largest-axis 1σ of X " + split)
+    if noise_rows(run):
+        report.table(NOISE_HEADER, noise_rows(run))
+    if r.holdout:
+        report.table(HOLDOUT_HEADER, holdout_rows(run))
     rpx = "-" if res.reprojection_rms_px is None else f"{res.reprojection_rms_px:.3f}"
     report.table(
         ["residual", "value"],

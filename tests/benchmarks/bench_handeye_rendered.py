@@ -7,9 +7,10 @@ Per seed: the sim's rig (random known X), 20 robot poses that see the ChArUco bo
 views (blur, read and shot noise, vignetting) of the webcam-640 preset, corners detected by
 registry.core.detect, PnP by observation_from_corners. The same images serve both robot noise
 levels (robot noise does not change the images). Pixel noise is whatever the renderer and the
-detector produce (``--corner-refinement``, default the library's). Prints the median error of
-every OpenCV method, the best of them, calwatch's selected X and the bound predicted by the
-refinement's covariance (see bench_handeye), as ratios.
+detector produce (``--corner-refinement``, default the library's). Robot noise is estimated
+from the data by default (``--noise stated|pinned``: the truth as prior / pinned). Prints the
+median error of every OpenCV method, the best of them, calwatch's selected X and the bound
+predicted by the refinement's covariance, as ratios, and the sigma honesty (see bench_handeye).
 """
 
 from __future__ import annotations
@@ -25,14 +26,14 @@ from monitor.sim.render import Placement, RayMap, make_background, render_scene
 from monitor.sim.robot import add_pose_noise, make_rig, sample_poses
 from monitor.sim.textures import make_texture
 from registry.core.detect import CornerRefinement, detect_target
-from registry.core.handeye import RobotNoise, Setup, observation_from_corners, solve_hand_eye
+from registry.core.handeye import Setup, observation_from_corners, solve_hand_eye
 from registry.core.targets import parse_target_spec
-from tests.benchmarks.bench_handeye import NOISES, collect, print_table
+from tests.benchmarks.bench_handeye import NOISES, collect, noise_kwargs, print_table
 
 TARGET = "charuco:7x5:0.03:0.022:DICT_5X5_100"
 
 
-def run(setup: Setup, seeds: int, n_views: int, refinement: CornerRefinement) -> None:
+def run(setup: Setup, seeds: int, n_views: int, refinement: CornerRefinement, mode: str) -> None:
     sim_setup = setup
     spec = parse_target_spec(TARGET)
     errs: dict[tuple[float, float], dict[str, list[tuple[float, float]]]] = {n: {} for n in NOISES}
@@ -69,7 +70,7 @@ def run(setup: Setup, seeds: int, n_views: int, refinement: CornerRefinement) ->
                 [s.reported for s in samples],
                 observations,
                 camera=cam,
-                robot_noise=RobotNoise(sigma_mm, sigma_deg),
+                **noise_kwargs(mode, sigma_mm, sigma_deg),  # type: ignore[arg-type]
             )
             if res.refinement is not None:
                 sigmas.append(res.refinement.pixel_sigma_px)
@@ -81,7 +82,9 @@ def run(setup: Setup, seeds: int, n_views: int, refinement: CornerRefinement) ->
         f"{np.median(sigmas):.3f} px"
     )
     for (sigma_mm, sigma_deg), e in errs.items():
-        print_table(f"{setup.value} rendered, robot noise {sigma_mm} mm / {sigma_deg} deg", e)
+        print_table(
+            f"{setup.value} rendered, robot noise {sigma_mm} mm / {sigma_deg} deg, {mode} noise", e
+        )
 
 
 def main() -> None:
@@ -93,9 +96,10 @@ def main() -> None:
         choices=[r.value for r in CornerRefinement],
         default=CornerRefinement.OPENCV.value,
     )
+    parser.add_argument("--noise", choices=["default", "stated", "pinned"], default="default")
     args = parser.parse_args()
     for setup in Setup:
-        run(setup, args.seeds, args.views, CornerRefinement(args.corner_refinement))
+        run(setup, args.seeds, args.views, CornerRefinement(args.corner_refinement), args.noise)
 
 
 if __name__ == "__main__":

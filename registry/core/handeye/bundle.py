@@ -22,7 +22,7 @@ from registry.core.handeye.model import Camera, RobotNoise, Setup
 from registry.core.handeye.projection import Corners, project, transform_points
 from registry.core.handeye.residuals import batch_inv
 
-__all__ = ["Bundle", "make_bundle"]
+__all__ = ["Bundle", "make_bundle", "pose_jacobian"]
 
 Array = NDArray[np.float64]
 
@@ -100,6 +100,13 @@ def _projection_jacobian(camera: Camera, P_cam: Array) -> Array:
     return J
 
 
+def pose_jacobian(camera: Camera, P_cam: Array) -> Array:
+    """(M, 2, 6) d(uv)/d(eta) for a left twist eta = (w, v) of ``T_cam_target`` applied to the
+    points ``P_cam`` (M, 3) m (``P' = P + w x P + v``)."""
+    dP = np.concatenate([-_skew(P_cam), np.broadcast_to(np.eye(3), (len(P_cam), 3, 3))], 2)
+    return np.asarray(_projection_jacobian(camera, P_cam) @ dP)
+
+
 @dataclass(frozen=True, eq=False)
 class Bundle:
     """One bundle-adjustment problem (see the module docstring for ``p``).
@@ -170,8 +177,7 @@ class Bundle:
         X_inv, Tbf_c, B_pred, P_cam, xi = self.predict(p)
         vl = self.view_local
         D = _param_to_twist(xi) * self.scale.reshape(-1, 1, 6)
-        dP = np.concatenate([-_skew(P_cam), np.broadcast_to(np.eye(3), (len(P_cam), 3, 3))], 2)
-        Jp = (_projection_jacobian(self.camera, P_cam) @ dP) / self.sig[:, None, None]
+        Jp = pose_jacobian(self.camera, P_cam) / self.sig[:, None, None]
         JX = -Jp @ D[0]
         JY = Jp @ (_adjoint(B_pred) @ D[1])[vl]
         if self.setup is Setup.EYE_IN_HAND:

@@ -55,6 +55,9 @@ class Code(enum.Enum):
     METHODS_DISAGREE = "methods-disagree"
     REFINEMENT_FAILED = "refinement-failed"
     ROBOT_NOISE_UNDERSTATED = "robot-noise-understated"
+    NOISE_NOT_SEPARABLE = "noise-not-separable"
+    HOLDOUT_WORSE = "holdout-worse"
+    INTRINSICS_COVARIANCE_MISSING = "intrinsics-covariance-missing"
 
 
 @dataclass(frozen=True)

@@ -60,6 +60,18 @@ class Loss(enum.Enum):
     HUBER = "huber"
     CAUCHY = "cauchy"
 
+    def weights(self, r: Array, f_scale: float) -> Array:
+        """IRLS weights ``rho'(z)``, ``z = (r / f_scale)^2``, of residuals ``r`` at a solution:
+        there ``J^T W r = 0`` and ``J^T W J`` is the Gauss-Newton Hessian."""
+        z = (r / f_scale) ** 2
+        if self is Loss.SOFT_L1:
+            return np.asarray(1.0 / np.sqrt(1.0 + z))
+        if self is Loss.HUBER:
+            return np.asarray(np.where(z <= 1.0, 1.0, 1.0 / np.sqrt(np.maximum(z, 1.0))))
+        if self is Loss.CAUCHY:
+            return np.asarray(1.0 / (1.0 + z))
+        return np.ones_like(r)
+
 
 @dataclass(frozen=True, eq=False)
 class Refinement:
@@ -75,7 +87,7 @@ class Refinement:
     ``bundle``, ``p``: the problem and its solution (for re-use at the solution);
     ``residuals`` (2 M + 6 V,) normalised; ``info_inv`` (12 + 6 V, 12 + 6 V) the inverse
     information matrix in ``p`` units (unscaled by the chi-square); ``noise`` the robot noise
-    the prior used.
+    the prior used; ``loss``, ``f_scale`` the loss minimised.
     """
 
     X: Array
@@ -95,6 +107,8 @@ class Refinement:
     residuals: Array
     info_inv: Array
     noise: RobotNoise
+    loss: Loss
+    f_scale: float
 
     @property
     def x_sigma_deg(self) -> Array:
@@ -216,6 +230,8 @@ def refine(
         residuals=r,
         info_inv=info_inv,
         noise=robot_noise,
+        loss=loss,
+        f_scale=f_scale,
     )
 
 
@@ -225,7 +241,8 @@ def _info_inv(J: csr_matrix) -> Array:
 
     The information matrix is small (12 + 6 V square): dense.
     """
-    info = (J.T @ J).toarray()
+    Jd = J.toarray()
+    info = Jd.T @ Jd
     try:
         return np.asarray(np.linalg.inv(info))
     except np.linalg.LinAlgError:

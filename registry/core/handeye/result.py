@@ -7,8 +7,10 @@ from typing import Any
 
 from registry.core.frames import FramedTransform
 from registry.core.handeye.diagnostics import Code, Diagnostic, RotationDiversity, Severity
+from registry.core.handeye.holdout import Holdout
 from registry.core.handeye.model import Setup
 from registry.core.handeye.residuals import MethodSpread, Residuals
+from registry.core.handeye.variance import NoiseComponent
 from registry.errors import CalibrationError
 
 __all__ = [
@@ -56,17 +58,20 @@ class RejectedSample:
 
 @dataclass(frozen=True)
 class RefinementSummary:
-    """How the bundle adjustment went: start method, convergence, robot corrections.
+    """How the bundle adjustment went: start method, convergence, robot corrections, noise.
 
     ``rms_px``: reprojection RMS with the corrected robot poses; ``prior_rms``: corrections in
-    units of the stated noise (about 1 when the stated noise is right); ``max_correction_mm`` /
+    units of the robot noise used (about 1 when it is right); ``max_correction_mm`` /
     ``_deg``: the largest robot pose correction. ``pixel_sigma_px``: the corner noise the
-    pixels were weighted with (RMS over corners of the per-view values). ``x_sigma_mm`` /
+    pixels were weighted with (RMS over corners of the per-view values, estimated scale).
+    ``noise``: the corner, robot rotation and robot translation noise, stated vs estimated from
+    the data vs used (:mod:`.variance`), after ``noise_iterations``. ``x_sigma_mm`` /
     ``x_sigma_deg``: X's predicted 1-sigma translation and rotation along / about the axes of
-    X's child frame (the camera frame eye-in-hand and eye-to-hand alike), from the
-    Gauss-Newton covariance of the bundle adjustment with the stated robot noise and the pixel
-    sigmas; ``x_covariance`` the whole (6, 6) covariance of X's right perturbation
-    ``X @ exp(rotvec, t)`` (rad, m).
+    X's child frame (the camera frame eye-in-hand and eye-to-hand alike): the Gauss-Newton
+    covariance of the bundle adjustment with the noise used (``x_sigma_data_*``) plus the
+    intrinsics' share (``x_sigma_intrinsics_*``; ``intrinsics_covariance`` says where their
+    covariance came from); ``x_covariance`` the whole (6, 6) covariance of X's right
+    perturbation ``X @ exp(rotvec, t)`` (rad, m), both parts.
     """
 
     start: str
@@ -80,6 +85,32 @@ class RefinementSummary:
     x_sigma_mm: tuple[float, float, float]
     x_sigma_deg: tuple[float, float, float]
     x_covariance: tuple[tuple[float, ...], ...]
+    noise: tuple[NoiseComponent, ...]
+    noise_iterations: int
+    noise_converged: bool
+    x_sigma_data_mm: tuple[float, float, float]
+    x_sigma_data_deg: tuple[float, float, float]
+    x_sigma_intrinsics_mm: tuple[float, float, float]
+    x_sigma_intrinsics_deg: tuple[float, float, float]
+    intrinsics_covariance: str
+
+    def noise_component(self, name: str) -> NoiseComponent:
+        """``corners``, ``robot_rotation`` or ``robot_translation``."""
+        return next(c for c in self.noise if c.name == name)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            k: (list(v) if isinstance(v, tuple) else v)
+            for k, v in self.__dict__.items()
+            if k not in ("noise", "x_covariance")
+        }
+        out["x_covariance"] = [list(row) for row in self.x_covariance]
+        names = {"robot_translation": "robot_noise_mm", "robot_rotation": "robot_noise_deg"}
+        for c in self.noise:
+            out[names.get(c.name, "corner_noise_px")] = {
+                k: v for k, v in c.to_dict().items() if k not in ("name", "unit")
+            }
+        return out
 
 
 @dataclass(frozen=True)
@@ -92,6 +123,8 @@ class HandEyeResult:
     LI, which are known to be 3-15x worse in translation). ``diversity``: rotation diversity of
     the views used (before outlier rejection). Error-level diagnostics mean
     the result must not be registered: check :attr:`ok` or call :meth:`raise_on_errors`.
+    ``holdout``: leave-one-view-out figures of every candidate X (the refined one first, when
+    there is one; empty without corner pixels).
     """
 
     setup: Setup
@@ -106,6 +139,17 @@ class HandEyeResult:
     method_spread: MethodSpread
     diversity: RotationDiversity
     views_used: tuple[int, ...]
+    holdout: tuple[Holdout, ...] = ()
+
+    def holdout_of(self, name: str) -> Holdout | None:
+        """Held-out figures of candidate ``name`` (a method or ``refined``)."""
+        return next((h for h in self.holdout if h.name == name), None)
+
+    @property
+    def best_method_holdout(self) -> Holdout | None:
+        """The closed-form method that predicts held-out views best."""
+        methods = [h for h in self.holdout if h.name != "refined"]
+        return min(methods, key=lambda h: h.rms_px) if methods else None
 
     @property
     def errors(self) -> tuple[Diagnostic, ...]:
@@ -125,6 +169,16 @@ class HandEyeResult:
         mm = ", ".join(f"{v:.3f}" for v in ref.x_sigma_mm)
         deg = ", ".join(f"{v:.4f}" for v in ref.x_sigma_deg)
         return f"{mm} mm; {deg} deg"
+
+    def _holdout_dict(self) -> dict[str, Any] | None:
+        if not self.holdout:
+            return None
+        sel, best = self.holdout_of(self.selected.method), self.best_method_holdout
+        return {
+            "selected": None if sel is None else {"name": sel.name, **sel.to_dict()},
+            "best_method": None if best is None else {"name": best.name, **best.to_dict()},
+            "candidates": [{"name": h.name, **h.to_dict()} for h in self.holdout],
+        }
 
     def codes(self) -> set[Code]:
         return {d.code for d in self.diagnostics}
@@ -159,14 +213,8 @@ class HandEyeResult:
                 {"index": r.index, "reason": r.reason} for r in self.rejected_samples
             ],
             "diagnostics": [d.to_dict() for d in self.diagnostics],
-            "refinement": None
-            if ref is None
-            else {
-                **ref.__dict__,
-                "x_sigma_mm": list(ref.x_sigma_mm),
-                "x_sigma_deg": list(ref.x_sigma_deg),
-                "x_covariance": [list(row) for row in ref.x_covariance],
-            },
+            "refinement": None if ref is None else ref.to_dict(),
+            "holdout": self._holdout_dict(),
             "rotation_diversity": {
                 "eigenvalues": list(self.diversity.eigenvalues),
                 "ratio": self.diversity.ratio,

@@ -2,8 +2,9 @@
 
 Order of work: validate, drop weak views, judge the data (rotation diversity, inverted poses,
 rotation convention, units), find and exclude outlying samples, run the seven OpenCV methods,
-refine the best of them by bundle adjustment with a robot-pose prior, select by observable
-evidence (never ground truth), and measure the spread between methods.
+refine the best of them by bundle adjustment with the noise levels estimated from the data,
+select by held-out prediction (never ground truth), and measure the spread between methods
+(:mod:`.refinement_stage`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from registry.core.handeye.diagnostics import (
     core_method_spread,
     rotation_diversity,
 )
+from registry.core.handeye.holdout import Holdout
 from registry.core.handeye.methods import MethodSolution, run_methods
 from registry.core.handeye.model import (
     Camera,
@@ -35,15 +37,9 @@ from registry.core.handeye.model import (
 )
 from registry.core.handeye.outliers import find_outliers
 from registry.core.handeye.projection import pack_corners
-from registry.core.handeye.refine import Loss, estimate_view_sigmas, refine
-from registry.core.handeye.residuals import compute_residuals
-from registry.core.handeye.result import (
-    HandEyeResult,
-    MethodResult,
-    RefinementSummary,
-    RejectedSample,
-    Selection,
-)
+from registry.core.handeye.refine import Loss, estimate_view_sigmas
+from registry.core.handeye.refinement_stage import refine_and_choose
+from registry.core.handeye.result import HandEyeResult, MethodResult, RejectedSample, Selection
 from registry.core.handeye.screen import screen_data, target_inverted_by_pixels, weak_views
 from registry.errors import CalibrationError, InvalidInput
 
@@ -54,11 +50,6 @@ log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 
 MIN_VIEWS = 3
-PRIOR_RMS_LIMIT = 3.0
-"""Robot corrections larger than this many stated sigmas (RMS) mean the stated noise is too low."""
-REFINED_RMS_GUARD = 1.5
-"""The refined X is rejected if, with the robot poses as measured, it reprojects worse than this
-factor times the best method (the refinement went astray)."""
 
 
 def _robot_arrays(robot_poses: Sequence[FramedTransform | ArrayLike]) -> tuple[Array, str]:
@@ -76,10 +67,6 @@ def _robot_arrays(robot_poses: Sequence[FramedTransform | ArrayLike]) -> tuple[A
     if len(hands) > 1:
         raise InvalidInput(f"robot poses mix child frames {sorted(hands)}: expected one")
     return np.array(mats).reshape(-1, 4, 4), hands.pop() if hands else "flange"
-
-
-def _triple(v: Array) -> tuple[float, float, float]:
-    return (float(v[0]), float(v[1]), float(v[2]))
 
 
 def _rank_key(s: MethodSolution) -> float:
@@ -101,6 +88,8 @@ def solve_hand_eye(
     max_outliers: int | None = None,
     loss: Loss = Loss.SOFT_L1,
     do_refine: bool = True,
+    pin_robot_noise: bool = False,
+    intrinsics_std: Sequence[float] | None = None,
 ) -> HandEyeResult:
     """Solve X for ``setup`` from robot poses and per-view target observations.
 
@@ -108,8 +97,14 @@ def solve_hand_eye(
     arrays, metres). ``observations``: one per robot pose, ``None`` where the target was not
     found; corners (``uv``, ``P_target``) need ``camera`` (a :class:`Camera` or a
     :class:`~registry.core.camera.CameraModel` of any distortion model). ``robot_noise``: the
-    stated per-axis noise of the robot poses (default 0.1 mm / 0.02 deg). ``pixel_sigma_px``:
-    corner noise for every view; when None each view's is estimated from its own PnP residuals.
+    stated per-axis noise of the robot poses (default 0.1 mm / 0.02 deg): a weak prior of the
+    noise estimated from the data (:mod:`.variance`), or, with ``pin_robot_noise``, the value
+    used. ``pixel_sigma_px``: corner noise for every view; when None each view's is estimated
+    from its own PnP residuals (either way its common scale is estimated). ``intrinsics_std``:
+    standard deviations of the camera's (fx, fy, cx, cy, distortion...), propagated into X's
+    covariance; None when unknown (then estimated as if K came from these views, with a
+    diagnostic), zeros for an exactly known camera. X is chosen among the refinement and the
+    methods by leave-one-view-out prediction (:mod:`.select`).
     ``alternatives``: other readings of the same raw robot poses (name -> list of T_base_flange,
     e.g. from :func:`~registry.core.handeye.readings.alternative_readings`), used to name a
     rotation-convention mismatch. Views with fewer than ``min_corners`` corners (or than the
@@ -194,6 +189,7 @@ def solve_hand_eye(
         f"lowest {metric} of {len(valid)} valid methods: {_rank_key(best):.3f} {unit}",
     )
     summary = None
+    holdout: tuple[Holdout, ...] = ()
     data_errors = any(d.severity is Severity.ERROR for d in diags)
     if data_errors:
         selection = Selection(
@@ -201,55 +197,29 @@ def solve_hand_eye(
             selection.reason + "; not refined: the data has error-level diagnostics",
         )
     if do_refine and use_pixels and cam is not None and not data_errors:
-        sigma: float | Array = pixel_sigma_px or estimate_view_sigmas(cam, B, corners)
-        Tbf_in = Tbf[inliers]
-        ref = refine(setup, Tbf_in, X, Y, cam, corners, noise, sigma, loss)
-        _, ref_res = compute_residuals(A, B, ref.X, ref.Y, cam, corners)
-        corr_mm = 1000.0 * np.linalg.norm(ref.corrections[:, 3:], axis=1)
-        corr_deg = np.degrees(np.linalg.norm(ref.corrections[:, :3], axis=1))
-        summary = RefinementSummary(
-            start=best.method.value,
-            success=ref.success,
-            message=ref.message,
-            rms_px=ref.rms_px,
-            prior_rms=ref.prior_rms,
-            max_correction_mm=float(corr_mm.max()),
-            max_correction_deg=float(corr_deg.max()),
-            pixel_sigma_px=float(np.sqrt(np.mean(np.square(sigma)))),
-            x_sigma_mm=_triple(ref.x_sigma_mm),
-            x_sigma_deg=_triple(ref.x_sigma_deg),
-            x_covariance=tuple(tuple(float(v) for v in row) for row in ref.x_covariance),
+        sigma = (
+            np.full(len(corners.uv), pixel_sigma_px)
+            if pixel_sigma_px
+            else estimate_view_sigmas(cam, B, corners)
         )
-        measured = ref_res.reprojection_rms_px or np.inf
-        assert res.reprojection_rms_px is not None
-        if ref.success and measured <= REFINED_RMS_GUARD * res.reprojection_rms_px:
-            X, Y, res = ref.X, ref.Y, ref_res
-            selection = Selection(
-                "refined",
-                f"bundle adjustment from {best.method.value} converged: reprojection RMS "
-                f"{ref.rms_px:.3f} px with robot poses corrected within their stated noise "
-                f"({ref.prior_rms:.2f} sigma RMS), {measured:.3f} px as measured; best method "
-                f"{best.method.value}: {_rank_key(best):.3f} px",
-            )
-        else:
-            diags.append(
-                Diagnostic(
-                    Code.REFINEMENT_FAILED,
-                    Severity.WARNING,
-                    f"refinement not used ({ref.message}; reprojection {measured:.3f} px vs "
-                    f"{res.reprojection_rms_px:.3f} px for {best.method.value})",
-                )
-            )
-        if ref.prior_rms > PRIOR_RMS_LIMIT:
-            diags.append(
-                Diagnostic(
-                    Code.ROBOT_NOISE_UNDERSTATED,
-                    Severity.WARNING,
-                    f"robot poses had to move {ref.prior_rms:.1f} sigma RMS (stated noise "
-                    f"{noise.sigma_mm} mm / {noise.sigma_deg} deg is too small, or the poses are "
-                    "not synchronised with the images)",
-                )
-            )
+        stage = refine_and_choose(
+            setup,
+            Tbf[inliers],
+            A,
+            B,
+            best,
+            valid,
+            cam,
+            corners,
+            noise,
+            sigma,
+            loss,
+            pin_robot_noise,
+            intrinsics_std,
+        )
+        X, Y, res, selection = stage.X, stage.Y, stage.residuals, stage.selection
+        summary, holdout = stage.summary, stage.holdout
+        diags += stage.diagnostics
     spread = core_method_spread(solutions, X)
     diags += check_methods_agree(solutions, X, res.consistency_mean_mm, res.consistency_mean_deg)
     (xp, xc), (yp, yc) = setup.frames(hand)
@@ -293,4 +263,5 @@ def solve_hand_eye(
         method_spread=spread,
         diversity=diversity,
         views_used=tuple(inliers),
+        holdout=holdout,
     )
