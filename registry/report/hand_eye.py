@@ -71,7 +71,7 @@ def sigma_split(run: HandEyeRun) -> str | None:
         f"from robot + corner noise {max(ref.x_sigma_data_mm):.3f} mm / "
         f"{max(ref.x_sigma_data_deg):.4f} deg; from the intrinsics "
         f"{max(ref.x_sigma_intrinsics_mm):.3f} mm / {max(ref.x_sigma_intrinsics_deg):.4f} deg "
-        f"(intrinsics covariance {ref.intrinsics_covariance})"
+        f"(intrinsics covariance: {ref.intrinsics_covariance})"
     )
 
 

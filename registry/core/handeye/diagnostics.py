@@ -57,7 +57,6 @@ class Code(enum.Enum):
     ROBOT_NOISE_UNDERSTATED = "robot-noise-understated"
     NOISE_NOT_SEPARABLE = "noise-not-separable"
     HOLDOUT_WORSE = "holdout-worse"
-    INTRINSICS_COVARIANCE_MISSING = "intrinsics-covariance-missing"
 
 
 @dataclass(frozen=True)

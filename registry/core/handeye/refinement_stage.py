@@ -183,14 +183,11 @@ def refine_and_choose(
     n_k = intrinsics_parameters(camera)
     if intrinsics_std is None:
         sigma_k = views_intrinsics_covariance(ref.bundle, B[corners.views])
-        k_source = f"derived from the {len(corners.views)} hand-eye views"
-        diags.append(
-            Diagnostic(
-                Code.INTRINSICS_COVARIANCE_MISSING,
-                Severity.INFO,
-                "the intrinsics carry no covariance: their share of X's sigma is estimated as if "
-                f"K were calibrated from these {len(corners.views)} views",
-            )
+        # Said in the summary (and the CLI, JSON and report), not as a diagnostic: it is the
+        # usual case, and clean data stays quiet.
+        k_source = (
+            f"none given: derived from the {len(corners.views)} hand-eye views as if K were "
+            "calibrated from them"
         )
     else:
         sigma_k = sigma_from_std(intrinsics_std, n_k)

@@ -7,13 +7,15 @@ noise, and an uncertainty computed from a wrong guess is a lie, so each level is
 component estimated from the residuals (Förstner / Helmert): after a solve with the current
 levels,
 
-    sigma_k^2 <- (sum_k e^2 + nu0 * sigma0_k^2) / (redundancy_k + nu0)
+    s_k^2 = sum_k e^2 / redundancy_k,
+    log sigma_k^2 <- (redundancy_k log s_k^2 + nu0 log sigma0_k^2) / (redundancy_k + nu0)
 
 where ``e`` are group k's residuals in physical units, ``redundancy_k = n_k - tr(H_kk)`` (``H``
 the hat matrix of the normalised problem: for a prior row the leverage is its diagonal entry of
-``(J^T J)^-1``) and ``sigma0_k`` the stated value, a weak prior of ``nu0`` degrees of freedom
-(the conjugate inverse-gamma prior, i.e. the maximum a posteriori variance). The solve is
-repeated, warm-started, until the levels settle.
+``(J^T J)^-1``) and ``sigma0_k`` the stated value, a weak prior of ``nu0`` degrees of freedom,
+geometric so that a stated value 20x off pulls the estimate by a few per cent only (an
+arithmetic, inverse-gamma prior of the same weight pulls it by 2-4x). The solve is repeated,
+warm-started, until the levels settle.
 
 Where the data cannot separate a component from the others (too little redundancy: few poses,
 or corner noise so large that it explains the robot's), the estimate is not trusted: the level
@@ -36,11 +38,14 @@ __all__ = ["NoiseComponent", "NoiseEstimate", "estimate_noise", "group_fit"]
 
 Array = NDArray[np.float64]
 
-PRIOR_DOF = 2.0
-"""Weight of the stated value, in degrees of freedom (weak: 20 poses give 60 rows a component)."""
+PRIOR_DOF = 0.5
+"""Weight of the stated value, in degrees of freedom (weak: 20 poses give a robot component 60
+rows and a redundancy of 20-50)."""
 MIN_REDUNDANCY = 8.0
 """A component with less redundancy is not separable: its sigma estimate would scatter by more
 than ~25 % (1 / sqrt(2 r))."""
+START_FACTOR = 10.0
+"""The robot levels start at this multiple of the stated ones."""
 MAX_ITERATIONS = 12
 TOLERANCE = 0.01
 """Stop when no level changes by more than this fraction."""
@@ -120,8 +125,10 @@ def group_fit(ref: Refinement) -> dict[str, GroupFit]:
 
 def _update(sigma: float, stated: float, fit: GroupFit) -> float:
     """The new level from the residuals at ``sigma`` and the prior ``stated``."""
-    raw = fit.sum_sq * sigma**2
-    return float(np.sqrt((raw + PRIOR_DOF * stated**2) / (max(fit.redundancy, 0.0) + PRIOR_DOF)))
+    red = max(fit.redundancy, 0.0)
+    s2 = max(fit.sum_sq * sigma**2 / max(red, 1e-12), 1e-30)
+    log_v = (red * np.log(s2) + PRIOR_DOF * np.log(stated**2)) / (red + PRIOR_DOF)
+    return float(np.sqrt(np.exp(log_v)))
 
 
 def estimate_noise(
@@ -148,7 +155,13 @@ def estimate_noise(
         "robot_rotation": stated.sigma_deg,
         "robot_translation": stated.sigma_mm,
     }
-    level = dict(stated_v)
+    # Start the robot levels well above the stated ones: from above, the corrections are set by
+    # the pixels and the first estimate is already close; from below they are held by the
+    # prior (redundancy near 0) and the iteration crawls.
+    level = {
+        k: v * (1.0 if k == "corners" or pin_robot_noise else START_FACTOR)
+        for k, v in stated_v.items()
+    }
 
     def solve(lv: dict[str, float], start: Refinement | None) -> Refinement:
         noise = RobotNoise(lv["robot_translation"], lv["robot_rotation"])
