@@ -204,7 +204,49 @@ def test_ros_industrial_dataset_meets_the_published_acceptance(
     assert res["cam_target_vs_pnp_mean_deg"] < 1.5
     assert {s["index"] for s in out["rejected_samples"]} == {2, 15}
     assert out["transform"]["parent"] == "base" and out["transform"]["child"] == "cam"
-    assert report.read_text().count("data:image/png;base64,") == 4
+    html = report.read_text()
+    assert html.count("data:image/png;base64,") == 4
+    # What the noise estimate found, stated vs estimated vs used, and the held-out figures of
+    # the selected X beside the best method's: in the JSON and the report.
+    ref = out["refinement"]
+    for key, stated in (("robot_noise_mm", 0.1), ("robot_noise_deg", 0.02)):
+        assert ref[key]["stated"] == stated and ref[key]["estimated"] > 0, ref[key]
+        assert not ref[key]["pinned"]
+    assert ref["corner_noise_px"]["used"] > 0
+    assert "derived from the 14 hand-eye views" in ref["intrinsics_covariance"]
+    assert max(ref["x_sigma_mm"]) >= max(ref["x_sigma_data_mm"])
+    hold = out["holdout"]
+    assert hold["selected"]["name"] == out["selected"]["method"]
+    assert hold["selected"]["rms_px"] <= hold["best_method"]["rms_px"] or (
+        "within the noise" in out["selected"]["reason"]
+    )
+    assert "held-out RMS px" in html and "estimated" in html
+
+
+def test_pinned_robot_noise_is_used_as_stated_and_shown(shared_data: Path) -> None:
+    r = calwatch(
+        "calibrate",
+        "hand-eye",
+        "--dataset",
+        str(shared_data / "industrial_calibration_test_set_charuco"),
+        "--robot-noise-mm",
+        "0.2",
+        "--robot-noise-deg",
+        "0.05",
+        "--pin-robot-noise",
+        "--workers",
+        "2",
+    )
+    assert r.code == 0, r.err
+    rows = {
+        name: next(line.split() for line in r.out.splitlines() if line.startswith(name))
+        for name in ("robot translation [mm]", "robot rotation [deg]")
+    }
+    # columns: name (3 words), stated, estimated, used, redundancy / rows (3), note
+    assert rows["robot translation [mm]"][3:6] == ["0.2", "0.2", "0.2"]
+    assert rows["robot rotation [deg]"][3:6] == ["0.05", "0.05", "0.05"]
+    assert all(row[-1] == "pinned" for row in rows.values())
+    assert "held-out RMS px" in r.out and "from the intrinsics" in r.out
 
 
 def test_register_without_registered_intrinsics_writes_nothing(

@@ -37,6 +37,10 @@ Array = NDArray[np.float64]
 
 PRIOR_RMS_LIMIT = 3.0
 """Pinned robot noise: corrections larger than this many stated sigmas (RMS) mean it is too low."""
+NOISE_MODEL_MATERIAL = 0.2
+"""The stated robot noise replaces the estimate only when its refinement predicts held-out views
+at least this much better (ROS-I ABB set: 55 %); on data whose robot noise is what was estimated
+the two differ by a few per cent, and the one fitted closer to the measured poses wins that."""
 UNDERSTATED_FACTOR = 2.0
 """An estimated robot noise this many times the stated one is worth a note."""
 
@@ -151,7 +155,7 @@ def refine_and_choose(
         # predicts worse: the stated noise is the alternative, and held-out views decide.
         alt, alt_est = run(True)
         alt_h = holdout_refined(alt, A, B, corners) if alt.success else None
-        if alt_h is not None and significantly_better(alt_h, refined):
+        if alt_h is not None and significantly_better(alt_h, refined, NOISE_MODEL_MATERIAL):
             diags.append(
                 Diagnostic(
                     Code.ROBOT_NOISE_UNDERSTATED,

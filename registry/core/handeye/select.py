@@ -3,9 +3,9 @@
 The candidates are the refined X and every valid closed-form method. Each is scored by its
 held-out reprojection RMS (:mod:`.holdout`); the lowest wins, except that the refined X is kept
 when the best method's advantage is within the noise of the comparison (a paired t statistic
-over the views below :data:`SIGNIFICANT_T`): the refinement models the robot's noise, the
-closed forms do not, and a difference the held-out views cannot resolve is no evidence against
-it. The reason says which, with the numbers.
+over the views below :data:`SIGNIFICANT_T`, or less than :data:`MATERIAL`): the refinement
+models the robot's noise, the closed forms do not, and a difference the held-out views cannot
+resolve is no evidence against it. The reason says which, with the numbers.
 """
 
 from __future__ import annotations
@@ -17,11 +17,15 @@ import numpy as np
 
 from registry.core.handeye.holdout import Holdout
 
-__all__ = ["SIGNIFICANT_T", "Choice", "choose", "significantly_better"]
+__all__ = ["MATERIAL", "SIGNIFICANT_T", "Choice", "choose", "significantly_better"]
 
 SIGNIFICANT_T = 2.0
 """Paired t statistic (per-view mean squared held-out error) above which a method's better
 prediction counts as evidence against the refined X."""
+MATERIAL = 0.05
+"""...and it must be better by at least this fraction of the held-out RMS: the held-out error is
+mostly the held-out view's own robot and corner noise, and an X fitted to the measured poses
+(as the closed forms are) wins by a few per cent on it without being closer to the truth."""
 
 
 @dataclass(frozen=True)
@@ -47,10 +51,11 @@ def paired_t(a: Holdout, b: Holdout) -> float:
     return float(np.mean(d) / (sd / np.sqrt(len(d))))
 
 
-def significantly_better(a: Holdout, b: Holdout) -> bool:
-    """True when ``a`` predicts held-out views better than ``b`` beyond the noise of the
-    comparison (paired t over the views above :data:`SIGNIFICANT_T`)."""
-    return a.rms_px < b.rms_px and paired_t(b, a) >= SIGNIFICANT_T
+def significantly_better(a: Holdout, b: Holdout, material: float = MATERIAL) -> bool:
+    """True when ``a`` predicts held-out views better than ``b`` by at least ``material`` (a
+    fraction of the RMS) and beyond the noise of the comparison (paired t over the views at
+    least :data:`SIGNIFICANT_T`)."""
+    return a.rms_px < (1.0 - material) * b.rms_px and paired_t(b, a) >= SIGNIFICANT_T
 
 
 def _fmt(h: Holdout) -> str:
@@ -76,13 +81,14 @@ def choose(refined: Holdout | None, methods: Sequence[Holdout]) -> Choice:
         )
     t = paired_t(refined, best)
     worse = 100.0 * (refined.rms_px / best.rms_px - 1.0)
-    if t < SIGNIFICANT_T:
+    if not significantly_better(best, refined):
         return Choice(
             "refined",
             best.name,
             f"{head}: refined ({_fmt(refined)}) predicts {worse:.1f} % worse than {best.name} "
-            f"({_fmt(best)}), within the noise of the comparison (paired t = {t:.1f} < "
-            f"{SIGNIFICANT_T:g}); kept because it models the robot's noise",
+            f"({_fmt(best)}), within the noise of the comparison (paired t = {t:.1f}; a method "
+            f"replaces it at t >= {SIGNIFICANT_T:g} and >= {100 * MATERIAL:.0f} % better); kept "
+            "because it models the robot's noise",
             True,
         )
     return Choice(

@@ -3,7 +3,10 @@
 With the noise model right, the squared Mahalanobis distance of the true X from the estimate
 under the predicted covariance is chi-square with 6 degrees of freedom: mean 6. Over 12 seeds
 the mean has a standard deviation of 1, so a covariance off by a factor of 1.5 in sigma (mean
-2.7 or 13.5) fails.
+2.7 or 13.5) fails. The noise is estimated from the data, so the covariance must be right with
+the default options (which state 0.1 mm / 0.02 deg whatever the robot) and with a stated noise
+that is wrong either way; before the estimate, the default options on a 0.5 mm / 0.1 deg robot
+gave a sigma 4-5x too small (mean Mahalanobis^2 ~ 100).
 """
 
 from __future__ import annotations
@@ -30,12 +33,18 @@ def _mahalanobis2(X_est: Array, X_true: Array, cov: Array) -> float:
     return float(z @ np.linalg.solve(cov, z))
 
 
+EXACT_K = [0.0] * 9
+"""The synthetic camera is known exactly: no intrinsics share."""
+
+
 @pytest.mark.parametrize("setup", list(Setup))
 @pytest.mark.parametrize(("sigma_mm", "sigma_deg"), [(0.05, 0.01), (0.5, 0.1)])
+@pytest.mark.parametrize("stated", [True, False], ids=["stated", "default"])
 def test_predicted_covariance_matches_the_error(
-    setup: Setup, sigma_mm: float, sigma_deg: float
+    setup: Setup, sigma_mm: float, sigma_deg: float, stated: bool
 ) -> None:
     d2, sig_mm = [], []
+    noise = RobotNoise(sigma_mm, sigma_deg) if stated else None
     for seed in range(SEEDS):
         sc = make_scene(
             np.random.default_rng(300 + seed),
@@ -49,7 +58,8 @@ def test_predicted_covariance_matches_the_error(
             sc.T_base_flange,
             sc.observations,
             camera=sc.camera,
-            robot_noise=RobotNoise(sigma_mm, sigma_deg),
+            robot_noise=noise,
+            intrinsics_std=EXACT_K,
         )
         assert res.refinement is not None and res.selected.method == "refined"
         cov = np.array(res.refinement.x_covariance)
@@ -59,6 +69,33 @@ def test_predicted_covariance_matches_the_error(
     assert 3.5 < np.mean(d2) < 9.0, f"mean squared Mahalanobis distance {np.mean(d2):.2f}"
     # The sigmas are the scale of the errors: sub-millimetre here, growing with robot noise.
     assert 0.005 < np.median(sig_mm) < 1.0
+
+
+@pytest.mark.parametrize("factor", [0.1, 5.0])
+def test_wrongly_stated_robot_noise_still_gives_an_honest_covariance(factor: float) -> None:
+    # Data with 0.5 mm / 0.1 deg, stated 10x too low or 5x too high.
+    d2 = []
+    for seed in range(SEEDS):
+        sc = make_scene(
+            np.random.default_rng(400 + seed),
+            Setup.EYE_TO_HAND,
+            20,
+            robot_sigma_mm=0.5,
+            robot_sigma_deg=0.1,
+            rows=6,
+            cols=5,
+        )
+        res = solve_hand_eye(
+            Setup.EYE_TO_HAND,
+            sc.T_base_flange,
+            sc.observations,
+            camera=sc.camera,
+            robot_noise=RobotNoise(0.5 * factor, 0.1 * factor),
+            intrinsics_std=EXACT_K,
+        )
+        assert res.refinement is not None and res.selected.method == "refined"
+        d2.append(_mahalanobis2(res.transform.matrix, sc.X, np.array(res.refinement.x_covariance)))
+    assert 3.5 < np.mean(d2) < 9.0, f"mean squared Mahalanobis distance {np.mean(d2):.2f}"
 
 
 def test_understated_pixel_noise_inflates_the_covariance() -> None:
@@ -71,12 +108,16 @@ def test_understated_pixel_noise_inflates_the_covariance() -> None:
             sc.observations,
             camera=sc.camera,
             robot_noise=RobotNoise(0.05, 0.01),
+            pin_robot_noise=True,
             pixel_sigma_px=pixel_sigma,
+            intrinsics_std=EXACT_K,
         )
         assert res.refinement is not None
         sig.append(max(res.refinement.x_sigma_mm))
-    # Stating a tenth of the true corner noise leaves residuals the noise model cannot explain
-    # (reduced chi-square ~100); the covariance is scaled up by it instead of claiming X is
-    # known better than it is (unscaled: 0.42x the honest sigma; scaled: 4x, conservative,
-    # since the mis-weighted fit moves the robot poses too).
-    assert sig[0] <= sig[1] < 10.0 * sig[0], sig
+        corner = res.refinement.noise_component("corners")
+        assert corner.stated == pytest.approx(pixel_sigma)
+        assert corner.used == pytest.approx(0.15, rel=0.1)
+    # Stating a tenth of the true corner noise: its scale is a variance component estimated
+    # from the residuals (as the robot's), so X's sigma is the honest one either way (before,
+    # the reduced chi-square scaled it up to 4x, conservative but not honest).
+    assert sig[1] == pytest.approx(sig[0], rel=0.1), sig
