@@ -126,7 +126,7 @@ def refine_and_choose(
 
     ``T_base_flange`` (N, 4, 4) measured poses and ``A``, ``B`` (N, 4, 4) of the inlying views,
     indexed like ``corners.view``. ``intrinsics_std``: standard deviations of (fx, fy, cx, cy,
-    distortion...) px, or None when unknown (then derived from these views, with a diagnostic).
+    distortion...), or None when unknown (then derived from these views, as the summary says).
     """
     assert start.X is not None and start.Y is not None
     diags: list[Diagnostic] = []

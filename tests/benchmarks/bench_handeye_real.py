@@ -1,0 +1,97 @@
+"""Hand-eye on a real set: leave-one-view-out prediction of every candidate X.
+
+    python -m tests.benchmarks.bench_handeye_real
+
+ROS-Industrial's eye-to-hand ChArUco set (ABB arm, 16 views, 14 usable;
+../shared/data/industrial_calibration_test_set_charuco): with the default options (robot noise
+estimated from the data) and with the default noise pinned (the solver before the estimate),
+the held-out reprojection RMS (px) and target consistency (mm, deg) of the refined X and every
+OpenCV method, which X is selected and why, the noise found, X's sigma split (robot + corners
+vs intrinsics), the published acceptance figures, and the time of the solve next to a baseline
+measured in the same run (the seven methods alone).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from registry.core.handeye import HandEyeResult, Setup, solve_hand_eye
+from registry.core.handeye.methods import run_methods
+from registry.core.handeye.model import robot_side
+from registry.core.handeye.projection import pack_corners
+from tests.registry.core.handeye.rosi_data import load
+
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+DATASET = "industrial_calibration_test_set_charuco"
+WEAK = (2, 15)
+
+
+def report(label: str, res: HandEyeResult, cpu: float, base: float) -> None:
+    r = res.residuals
+    assert r.reprojection_rms_px is not None
+    print(f"\n{DATASET}, {label}: {len(res.views_used)} views; solve {cpu:.1f} s CPU")
+    print(f"  ({cpu / base:.0f}x the 7 methods with their residuals alone, {base:.2f} s)")
+    print(f"  selected {res.selected.method}: {res.selected.reason}")
+    print(
+        f"  acceptance: reprojection RMS / 2 {r.reprojection_rms_px / 2:.3f} px (< 1.5), "
+        f"camera->target vs PnP {r.cam_target_vs_pnp_mean_mm:.2f} mm (< 6) / "
+        f"{r.cam_target_vs_pnp_mean_deg:.3f} deg (< 1.5)"
+    )
+    print(f"  {'candidate':<12} {'held-out px':>11} {'mm':>8} {'deg':>8}")
+    for h in res.holdout:
+        mark = " <- selected" if h.name == res.selected.method else ""
+        print(
+            f"  {h.name:<12} {h.rms_px:11.3f} {h.consistency_mm:8.3f} "
+            f"{h.consistency_deg:8.4f}{mark}"
+        )
+    best, sel = res.best_method_holdout, res.holdout_of(res.selected.method)
+    if best is not None and sel is not None:
+        ratio = sel.rms_px / best.rms_px
+        print(f"  selected / best method ({best.name}), held-out px: {ratio:.3f}")
+    ref = res.refinement
+    if ref is not None:
+        for n in ref.noise:
+            print(
+                f"  noise {n.name:<18} stated {n.stated:8.4g} estimated {n.estimated:8.4g} "
+                f"used {n.used:8.4g} {n.unit} (redundancy {n.redundancy:.1f} of {n.rows})"
+            )
+        print(
+            f"  1-sigma of X, largest axis: total {max(ref.x_sigma_mm):.3f} mm / "
+            f"{max(ref.x_sigma_deg):.4f} deg; robot + corners {max(ref.x_sigma_data_mm):.3f} "
+            f"mm / {max(ref.x_sigma_data_deg):.4f} deg; intrinsics "
+            f"{max(ref.x_sigma_intrinsics_mm):.3f} mm / {max(ref.x_sigma_intrinsics_deg):.4f} "
+            f"deg ({ref.intrinsics_covariance})"
+        )
+    for d in res.diagnostics:
+        print(f"  [{d.severity.value}] {d.code.value}: {d.message}")
+
+
+def main() -> None:
+    root = DATA / DATASET
+    if not (root / "cal_data.yaml").is_file():
+        raise SystemExit(f"{root} not found")
+    ro = load(root)
+    keep = [i for i, o in enumerate(ro.observations) if o is not None and i not in WEAK]
+    A = robot_side(Setup.EYE_TO_HAND, np.array(ro.T_base_tool0)[keep])
+    used = [o for i, o in enumerate(ro.observations) if i in keep and o is not None]
+    B = np.array([o.T_cam_target for o in used])
+    t0 = time.process_time()
+    run_methods(A, B, ro.camera, pack_corners(used))
+    base = time.process_time() - t0
+    for label, pin in (("default options", False), ("default noise pinned", True)):
+        t0 = time.process_time()
+        res = solve_hand_eye(
+            Setup.EYE_TO_HAND,
+            ro.T_base_tool0,
+            ro.observations,
+            camera=ro.camera,
+            pin_robot_noise=pin,
+        )
+        report(label, res, time.process_time() - t0, base)
+
+
+if __name__ == "__main__":
+    main()
