@@ -68,10 +68,12 @@ def _sigmas(cov: Array) -> tuple[tuple[float, float, float], tuple[float, float,
     return _triple(1000.0 * d[3:]), _triple(np.degrees(d[:3]))
 
 
-def _noise_diagnostics(est: NoiseEstimate, stated: RobotNoise, ref: Refinement) -> list[Diagnostic]:
+def _noise_diagnostics(
+    est: NoiseEstimate, stated: RobotNoise, ref: Refinement, stated_adopted: bool
+) -> list[Diagnostic]:
     out = []
     for c in est.components:
-        if c.name == "corners" or c.pinned or (c.used != c.estimated and c.separable):
+        if c.name == "corners" or c.pinned or (stated_adopted and c.separable):
             continue
         if not c.separable:
             out.append(
@@ -147,6 +149,7 @@ def refine_and_choose(
         )
 
     ref, est = run(pin_robot_noise)
+    stated_adopted = False
     refined = holdout_refined(ref, A, B, corners) if ref.success else None
     robot = [est.component("robot_rotation"), est.component("robot_translation")]
     if refined is not None and any(c.estimated > UNDERSTATED_FACTOR * c.stated for c in robot):
@@ -180,10 +183,10 @@ def refine_and_choose(
                 else c
                 for c in alt_est.components
             )
-            ref, refined = alt, alt_h
+            ref, refined, stated_adopted = alt, alt_h, True
             est = replace(alt_est, components=comps)
     _, ref_res = compute_residuals(A, B, ref.X, ref.Y, camera, corners)
-    diags += _noise_diagnostics(est, stated, ref)
+    diags += _noise_diagnostics(est, stated, ref, stated_adopted)
     n_k = intrinsics_parameters(camera)
     if intrinsics_std is None:
         sigma_k = views_intrinsics_covariance(ref.bundle, B[corners.views])

@@ -54,9 +54,10 @@ TOLERANCE = 0.01
 @dataclass(frozen=True)
 class NoiseComponent:
     """One noise level: ``stated`` (the prior; for corners the PnP residuals' RMS),
-    ``estimated`` from the data, ``used`` by the covariance (``estimated``, or the larger of the
-    two when not ``separable``, or ``stated`` when ``pinned``), in ``unit``; ``redundancy`` of
-    its ``rows`` residuals."""
+    ``estimated`` from the data, ``used`` by the covariance (``estimated`` widened by the
+    Student-t factor ``sqrt(r / (r - 2))`` of its redundancy r, or the larger of that and
+    ``stated`` when not ``separable``, or ``stated`` when ``pinned``), in ``unit``;
+    ``redundancy`` of its ``rows`` residuals."""
 
     name: str
     unit: str
@@ -197,8 +198,15 @@ def estimate_noise(
     used = dict(level)
     separable = {k: fits[k].redundancy >= MIN_REDUNDANCY for k in level}
     for k in ("robot_rotation", "robot_translation"):
-        if not separable[k] and not pin_robot_noise:
-            used[k] = max(level[k], stated_v[k])
+        if pin_robot_noise:
+            continue
+        # A level estimated from r degrees of freedom is itself uncertain; X's error then follows
+        # a Student t, whose variance is r / (r - 2) times the plug-in one: use that (1.08x in
+        # sigma at r = 14, the robot translation's redundancy with 20 poses at low noise).
+        r = fits[k].redundancy
+        used[k] = level[k] * float(np.sqrt(r / (r - 2.0))) if r > 4.0 else level[k]
+        if not separable[k]:
+            used[k] = max(used[k], stated_v[k])
     if used != level:
         ref = solve(used, ref)
     pix_rms = float(np.sqrt(np.mean(sig**2)))

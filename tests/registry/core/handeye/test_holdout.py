@@ -69,7 +69,7 @@ def test_an_insignificant_difference_keeps_the_refined_x_and_says_why() -> None:
     tsai = _h("tsai", [2.3, 2.7, 2.0, 2.5, 2.6, 2.6])
     c = choose(refined, [tsai])
     assert c.name == "refined" and c.kept_worse
-    assert f"< {SIGNIFICANT_T:g}" in c.reason and "worse than tsai" in c.reason
+    assert f"t >= {SIGNIFICANT_T:g}" in c.reason and "worse than tsai" in c.reason
 
 
 def test_refined_predicting_best_is_selected_with_both_figures() -> None:

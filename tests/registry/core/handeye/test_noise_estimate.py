@@ -60,7 +60,8 @@ def test_robot_noise_is_recovered_whatever_was_stated(
     assert 0.6 < rot.estimated / deg < 1.6, rot
     assert 0.6 < trans.estimated / mm < 1.6, trans
     assert 0.8 < corners.estimated / 0.15 < 1.25, corners
-    assert (rot.used, trans.used) == (rot.estimated, trans.estimated)
+    for c in (rot, trans):  # widened by the Student-t factor of its redundancy
+        assert c.used == pytest.approx(c.estimated * np.sqrt(c.redundancy / (c.redundancy - 2)))
 
 
 def test_pinned_noise_is_used_as_stated() -> None:
@@ -125,5 +126,5 @@ def test_default_options_report_what_was_found() -> None:
     assert d["robot_noise_mm"]["stated"] == 0.1 and d["robot_noise_deg"]["stated"] == 0.02
     assert 0.35 < d["robot_noise_mm"]["estimated"] < 0.7
     assert 0.07 < d["robot_noise_deg"]["estimated"] < 0.14
-    assert d["robot_noise_mm"]["used"] == d["robot_noise_mm"]["estimated"]
+    assert 1.0 < d["robot_noise_mm"]["used"] / d["robot_noise_mm"]["estimated"] < 1.1
     assert Code.ROBOT_NOISE_UNDERSTATED in res.codes()
