@@ -7,12 +7,13 @@ second, independent renderer ``tests.render2`` (strong radtan k1 = -0.35, ChArUc
 DICT_4X4_50 legacy, 18 views, poses as KUKA rows in mm/deg); see ``tests/benchmarks/cross_data``.
 Eye-in-hand; per renderer and robot noise level (0.05 mm / 0.01 deg and 0.5 mm / 0.1 deg) the
 median rotation and translation error of calwatch's ``solve_hand_eye`` with *default options*
-(no noise stated), of each OpenCV method, the best single method (lowest median, with
-hindsight), the bound (the median error the refinement's covariance predicts; see
-``bench_handeye``), calwatch/best and calwatch/bound; then whether calwatch's covariance tells
-the truth: median(|error| / sqrt(trace of the predicted covariance)) per rotation and
-translation (an honest 3-D sigma gives ~0.89), median(error) / median(predicted), and the
-fraction of seeds whose error lies inside the 95 % ellipsoid (6-dof chi-square 12.59).
+(no noise stated; the true intrinsics given as exact), of each OpenCV method, the best single
+method (lowest median, with hindsight), the bound (the median error the refinement's
+covariance predicts; see ``bench_handeye``), calwatch/best and calwatch/bound; then whether
+calwatch's covariance tells the truth: median(|error| / sqrt(trace of the predicted
+covariance)) per rotation and translation (an honest 3-D sigma gives ~0.89), median(error) /
+median(predicted), and the fraction of seeds whose error lies inside the 95 % ellipsoid (6-dof
+chi-square 12.59).
 Corners are refined in the image, as ``calibrate hand-eye`` does by default; ``--corner-space
 undistorted`` refines them in locally undistorted patches (``detect_target(..., camera=...)``,
 the CLI's ``--corner-space undistorted``).
@@ -98,7 +99,12 @@ def run(renderer: str, seeds: int, undistorted: bool = False) -> None:
         for level, (sigma_mm, sigma_deg) in enumerate(NOISES):
             rng = np.random.default_rng(9000 + 10 * seed + level)
             poses = data.report(rng, sigma_mm, sigma_deg)
-            res = solve_hand_eye(Setup.EYE_IN_HAND, list(poses), obs, camera=data.camera)
+            # The renderers' intrinsics are the truth: an exact K has no share in X's sigma
+            # (otherwise the solver derives one from the views, as on a real cell).
+            exact_k = [0.0] * (4 + data.camera.dist.size)
+            res = solve_hand_eye(
+                Setup.EYE_IN_HAND, list(poses), obs, camera=data.camera, intrinsics_std=exact_k
+            )
             noise = (sigma_mm, sigma_deg)
             collect(errs[noise], res, data.X, np.random.default_rng(seed))
             honesty[noise].add(res, data.X)

@@ -101,7 +101,11 @@ def test_unmeasured_flag_stays_after_a_commissioning_through_another_version(
         reg.register(f.fiducial_reference(1, 1))
     (tmp_path / "x.calib").write_text(EASY_HANDEYE2_EIH)
     ok(*db, "import", "hand-eye", *KEY, *HE, "--format", "easy-handeye", str(tmp_path / "x.calib"))
-    status = {s["key"]["kind"]: s for s in json.loads(ok(*db, "status", "--json"))}
+    r = calwatch(*db, "status", "--json")
+    # The fiducial reference was measured through hand-eye v1: stale now, so status warns (10).
+    assert r.code == 10, r.err
+    status = {s["key"]["kind"]: s for s in json.loads(r.out)}
+    assert status["fiducial-reference"]["stale"]
     assert status["hand-eye"]["active"] == 2
     assert "easy_handeye2" in status["hand-eye"]["unmeasured"]
     assert status["intrinsics"]["unmeasured"] is None

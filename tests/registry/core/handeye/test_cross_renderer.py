@@ -36,8 +36,14 @@ def test_calwatch_holds_its_own_on_the_independent_renderer(
     for seed in SEEDS:
         data = render2_set(seed, n_views=N_VIEWS)
         poses = data.report(np.random.default_rng(500 + seed), 0.05, 0.01)
+        # The renderer's intrinsics are exact: no intrinsics share, so an optimistic sigma shows.
+        exact_k = [0.0] * (4 + data.camera.dist.size)
         res = solve_hand_eye(
-            Setup.EYE_IN_HAND, list(poses), data.observations(), camera=data.camera
+            Setup.EYE_IN_HAND,
+            list(poses),
+            data.observations(),
+            camera=data.camera,
+            intrinsics_std=exact_k,
         )
         calwatch.append(x_error(res.transform.matrix, data.X)[0])
         for m in res.methods:
