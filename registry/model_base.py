@@ -1,0 +1,36 @@
+"""What every artefact model shares: the artefact kinds and the pydantic settings and field
+types of the frozen models (:mod:`registry.artefacts`, :mod:`registry.residuals`)."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Annotated
+
+from pydantic import ConfigDict, Field
+
+__all__ = ["FROZEN", "TOKEN", "ArtefactKind", "Count", "GraspSource", "NonNeg"]
+
+
+class ArtefactKind(StrEnum):
+    INTRINSICS = "intrinsics"
+    HAND_EYE = "hand-eye"
+    GRASP = "grasp"
+    FIDUCIAL_REFERENCE = "fiducial-reference"
+
+
+class GraspSource(StrEnum):
+    """Where a grasp residual comes from: measured by picking or touching, or CAD's tolerance."""
+
+    PICK_TEST = "pick-test"
+    TOUCH_TEST = "touch-test"
+    CAD_TOLERANCE = "cad-tolerance"
+
+
+# allow_inf_nan=False: no float field of any artefact model takes NaN or infinity, from Python,
+# JSON (``Infinity``, ``NaN``) or strings ("inf"); a residual of infinity is not a residual.
+FROZEN = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True, allow_inf_nan=False)
+TOKEN = r"^[A-Za-z0-9][A-Za-z0-9._:+\-]{0,127}$"
+NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Count = Annotated[int, Field(ge=0)]
+"""``FROZEN``: the config of every artefact model; ``TOKEN``: the pattern of names (camera
+serials, lenses, parts, tools); ``NonNeg``/``Count``: finite non-negative floats, counts."""
