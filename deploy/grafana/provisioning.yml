@@ -1,4 +1,4 @@
-# Grafana dashboard provider for calwatch. Install (see README "Deployment on a cell PC"):
+# Grafana dashboard provider for calwatch. Install (see docs/deployment.md):
 #   install -D -m 0644 deploy/grafana/provisioning.yml /etc/grafana/provisioning/dashboards/calwatch.yml
 #   install -D -m 0644 deploy/grafana/calwatch-dashboard.json /var/lib/grafana/dashboards/calwatch/calwatch-dashboard.json
 # The dashboard's uid is `calwatch-cell`; it asks for a Prometheus datasource ($datasource) and

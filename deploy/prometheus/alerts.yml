@@ -1,5 +1,5 @@
 # calwatch alert rules. Every alert has a severity, a summary, a description and a runbook
-# anchor into the README's "Runbooks" section; `promtool test rules alerts_test.yml` proves each
+# anchor into docs/runbooks.md; `promtool test rules alerts_test.yml` proves each
 # fires when it should and stays quiet when it should not.
 #
 # Value alerts (drift, failing, overdue, uncommissioned, stale) go silent when the daemon dies
@@ -21,7 +21,7 @@ groups:
             {{ with printf `1000 * calwatch_drift_translation_meters{camera="%s",instance="%s"}` $labels.camera $labels.instance | query }}{{ . | first | value | printf "%.3f" }}{{ end }} mm,
             {{ with printf `57.29577951308232 * calwatch_drift_rotation_radians{camera="%s",instance="%s"}` $labels.camera $labels.instance | query }}{{ . | first | value | printf "%.4f" }}{{ end }} deg.
             Picks through this camera are suspect until it is checked.
-          runbook: "README.md#calwatchdriftalarm"
+          runbook: "docs/runbooks.md#calwatchdriftalarm"
 
       - alert: CalwatchDriftWarn
         expr: calwatch_check_verdict{verdict="warn"} == 1
@@ -34,7 +34,7 @@ groups:
             significant drift above the warn threshold:
             {{ with printf `1000 * calwatch_drift_translation_meters{camera="%s",instance="%s"}` $labels.camera $labels.instance | query }}{{ . | first | value | printf "%.3f" }}{{ end }} mm,
             {{ with printf `57.29577951308232 * calwatch_drift_rotation_radians{camera="%s",instance="%s"}` $labels.camera $labels.instance | query }}{{ . | first | value | printf "%.4f" }}{{ end }} deg.
-          runbook: "README.md#calwatchdriftwarn"
+          runbook: "docs/runbooks.md#calwatchdriftwarn"
 
       - alert: CalwatchCheckFailing
         expr: calwatch_check_verdict{verdict="failed"} == 1
@@ -47,7 +47,7 @@ groups:
             measure the fiducial (camera unavailable, fiducial not found, frame size or reprojection);
             `calwatch monitor history --camera {{ $labels.camera }}` shows the reason.
             Drift is not being watched meanwhile.
-          runbook: "README.md#calwatchcheckfailing"
+          runbook: "docs/runbooks.md#calwatchcheckfailing"
 
       - alert: CalwatchCheckOverdue
         expr: >-
@@ -62,7 +62,7 @@ groups:
             The last fiducial check of camera {{ $labels.camera }} on {{ $labels.instance }} that
             measured the fiducial was {{ $value | humanizeDuration }} ago, longer than one shift
             interval. The scheduler may be stuck or every check since has failed.
-          runbook: "README.md#calwatchcheckoverdue"
+          runbook: "docs/runbooks.md#calwatchcheckoverdue"
 
       - alert: CalwatchUncommissioned
         expr: calwatch_check_verdict{verdict="uncommissioned"} == 1
@@ -74,7 +74,7 @@ groups:
             Camera {{ $labels.camera }} on {{ $labels.instance }} has no fiducial reference measured
             through its active intrinsics and hand-eye (new install or recalibration), so drift is
             not being watched. Run `calwatch monitor commission --camera {{ $labels.camera }}`.
-          runbook: "README.md#calwatchuncommissioned"
+          runbook: "docs/runbooks.md#calwatchuncommissioned"
 
       - alert: CalwatchCalibrationStale
         expr: calwatch_calibration_info{stale="true"} == 1
@@ -86,7 +86,7 @@ groups:
           description: >-
             The active {{ $labels.kind }} version {{ $labels.version }} of camera {{ $labels.camera }}
             (lens {{ $labels.lens }}) was solved under other intrinsics than the active ones.
-          runbook: "README.md#calwatchcalibrationstale"
+          runbook: "docs/runbooks.md#calwatchcalibrationstale"
 
       # A counter series that appears with its first increment (a camera or reason the daemon
       # did not export at 0 at start-up) has no earlier sample, so increase() over it is empty
@@ -106,7 +106,7 @@ groups:
             The pick log on {{ $labels.instance }} dropped {{ $value | printf "%.0f" }} frames in the
             last 10 minutes (queue full, or a frame not encoded within max_frame_wait_s); pick
             records are kept, their images are not.
-          runbook: "README.md#calwatchpicklogdroppingframes"
+          runbook: "docs/runbooks.md#calwatchpicklogdroppingframes"
 
       # A lost pick is worse than a lost frame (its record, poses and keypoints are gone), so
       # any dropped pick or pick-log write error fires at once, critical; same first-increment
@@ -131,7 +131,7 @@ groups:
             calwatch_picks_dropped_total{reason}) or failed to write its files
             (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no
             record at all.
-          runbook: "README.md#calwatchpickloglosingpicks"
+          runbook: "docs/runbooks.md#calwatchpickloglosingpicks"
 
       - alert: CalwatchDaemonDown
         expr: up{job="calwatch"} == 0
@@ -143,7 +143,7 @@ groups:
           description: >-
             Prometheus cannot scrape the calwatch daemon on {{ $labels.instance }}: no fiducial
             checks, no pick log, and every other calwatch alert is silent until it is back.
-          runbook: "README.md#calwatchdaemondown"
+          runbook: "docs/runbooks.md#calwatchdaemondown"
 
       - alert: CalwatchDaemonAbsent
         expr: absent(up{job="calwatch"})
@@ -155,4 +155,4 @@ groups:
           description: >-
             Prometheus has no `up` series for job calwatch at all (scrape config or service
             discovery lost the target), so nothing about the cell's calibration is being watched.
-          runbook: "README.md#calwatchdaemonabsent"
+          runbook: "docs/runbooks.md#calwatchdaemonabsent"

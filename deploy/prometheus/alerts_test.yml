@@ -37,7 +37,7 @@ tests:
             exp_annotations:
               summary: "Camera 24051234: fiducial drift above the warn threshold"
               description: "The last fiducial check of camera 24051234 on cell1:9468 found a significant drift above the warn threshold: 0.400 mm, 0.0057 deg."
-              runbook: "README.md#calwatchdriftwarn"
+              runbook: "docs/runbooks.md#calwatchdriftwarn"
       - eval_time: 15m
         alertname: CalwatchDriftAlarm
         exp_alerts: []
@@ -48,7 +48,7 @@ tests:
             exp_annotations:
               summary: "Camera 24051234: fiducial drift alarm"
               description: "The last fiducial check of camera 24051234 on cell1:9468 found a significant drift above the alarm threshold: 1.500 mm, 0.0057 deg. Picks through this camera are suspect until it is checked."
-              runbook: "README.md#calwatchdriftalarm"
+              runbook: "docs/runbooks.md#calwatchdriftalarm"
       - eval_time: 25m
         alertname: CalwatchDriftWarn
         exp_alerts: []
@@ -86,7 +86,7 @@ tests:
             exp_annotations:
               summary: "Camera 24051234: fiducial check failed"
               description: "The last fiducial check of camera 24051234 on cell1:9468 could not measure the fiducial (camera unavailable, fiducial not found, frame size or reprojection); `calwatch monitor history --camera 24051234` shows the reason. Drift is not being watched meanwhile."
-              runbook: "README.md#calwatchcheckfailing"
+              runbook: "docs/runbooks.md#calwatchcheckfailing"
       - eval_time: 25m
         alertname: CalwatchCheckFailing
         exp_alerts: []
@@ -97,7 +97,7 @@ tests:
             exp_annotations:
               summary: "Camera 24051234: fiducial not commissioned for the active calibration"
               description: "Camera 24051234 on cell1:9468 has no fiducial reference measured through its active intrinsics and hand-eye (new install or recalibration), so drift is not being watched. Run `calwatch monitor commission --camera 24051234`."
-              runbook: "README.md#calwatchuncommissioned"
+              runbook: "docs/runbooks.md#calwatchuncommissioned"
       - eval_time: 35m
         alertname: CalwatchUncommissioned
         exp_alerts: []
@@ -128,7 +128,7 @@ tests:
             exp_annotations:
               summary: "Camera A: no successful fiducial check for over a shift"
               description: "The last fiducial check of camera A on cell1:9468 that measured the fiducial was 1h 20m 0s ago, longer than one shift interval. The scheduler may be stuck or every check since has failed."
-              runbook: "README.md#calwatchcheckoverdue"
+              runbook: "docs/runbooks.md#calwatchcheckoverdue"
 
   # Stale calibration: the hand-eye turns stale at 20 min (a new intrinsics version was activated).
   - interval: 1m
@@ -151,7 +151,7 @@ tests:
             exp_annotations:
               summary: "Camera 24051234: hand-eye calibration is stale"
               description: "The active hand-eye version 4 of camera 24051234 (lens lm8hc) was solved under other intrinsics than the active ones."
-              runbook: "README.md#calwatchcalibrationstale"
+              runbook: "docs/runbooks.md#calwatchcalibrationstale"
 
   # Pick log: 5 frames dropped per minute from 20 to 30 min, none before or after.
   - interval: 1m
@@ -169,7 +169,7 @@ tests:
             exp_annotations:
               summary: "Pick log on cell1:9468 is dropping frames"
               description: "The pick log on cell1:9468 dropped 50 frames in the last 10 minutes (queue full, or a frame not encoded within max_frame_wait_s); pick records are kept, their images are not."
-              runbook: "README.md#calwatchpicklogdroppingframes"
+              runbook: "docs/runbooks.md#calwatchpicklogdroppingframes"
       - eval_time: 55m
         alertname: CalwatchPickLogDroppingFrames
         exp_alerts: []
@@ -197,7 +197,7 @@ tests:
             exp_annotations:
               summary: "Pick log on cell1:9468 is dropping frames"
               description: "The pick log on cell1:9468 dropped 3 frames in the last 10 minutes (queue full, or a frame not encoded within max_frame_wait_s); pick records are kept, their images are not."
-              runbook: "README.md#calwatchpicklogdroppingframes"
+              runbook: "docs/runbooks.md#calwatchpicklogdroppingframes"
       - eval_time: 29m
         alertname: CalwatchPickLogDroppingFrames
         exp_alerts:
@@ -205,7 +205,7 @@ tests:
             exp_annotations:
               summary: "Pick log on cell1:9468 is dropping frames"
               description: "The pick log on cell1:9468 dropped 3 frames in the last 10 minutes (queue full, or a frame not encoded within max_frame_wait_s); pick records are kept, their images are not."
-              runbook: "README.md#calwatchpicklogdroppingframes"
+              runbook: "docs/runbooks.md#calwatchpicklogdroppingframes"
       - eval_time: 36m
         alertname: CalwatchPickLogDroppingFrames
         exp_alerts: []
@@ -216,7 +216,7 @@ tests:
             exp_annotations:
               summary: "Pick log on cell2:9468 is dropping frames"
               description: "The pick log on cell2:9468 dropped 6 frames in the last 10 minutes (queue full, or a frame not encoded within max_frame_wait_s); pick records are kept, their images are not."
-              runbook: "README.md#calwatchpicklogdroppingframes"
+              runbook: "docs/runbooks.md#calwatchpicklogdroppingframes"
       - eval_time: 62m
         alertname: CalwatchPickLogDroppingFrames
         exp_alerts: []
@@ -246,7 +246,7 @@ tests:
             exp_annotations:
               summary: "Pick log on cell1:9468 is losing picks"
               description: "The pick log on cell1:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
-              runbook: "README.md#calwatchpickloglosingpicks"
+              runbook: "docs/runbooks.md#calwatchpickloglosingpicks"
       - eval_time: 29m
         alertname: CalwatchPickLogLosingPicks
         exp_alerts:
@@ -254,7 +254,7 @@ tests:
             exp_annotations:
               summary: "Pick log on cell1:9468 is losing picks"
               description: "The pick log on cell1:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
-              runbook: "README.md#calwatchpickloglosingpicks"
+              runbook: "docs/runbooks.md#calwatchpickloglosingpicks"
       - eval_time: 35m
         alertname: CalwatchPickLogLosingPicks
         exp_alerts: []
@@ -268,7 +268,7 @@ tests:
             exp_annotations:
               summary: "Pick log on cell2:9468 is losing picks"
               description: "The pick log on cell2:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
-              runbook: "README.md#calwatchpickloglosingpicks"
+              runbook: "docs/runbooks.md#calwatchpickloglosingpicks"
       - eval_time: 49m
         alertname: CalwatchPickLogLosingPicks
         exp_alerts:
@@ -276,7 +276,7 @@ tests:
             exp_annotations:
               summary: "Pick log on cell2:9468 is losing picks"
               description: "The pick log on cell2:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
-              runbook: "README.md#calwatchpickloglosingpicks"
+              runbook: "docs/runbooks.md#calwatchpickloglosingpicks"
       - eval_time: 55m
         alertname: CalwatchPickLogLosingPicks
         exp_alerts: []
@@ -287,7 +287,7 @@ tests:
             exp_annotations:
               summary: "Pick log on cell1:9468 is losing picks"
               description: "The pick log on cell1:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
-              runbook: "README.md#calwatchpickloglosingpicks"
+              runbook: "docs/runbooks.md#calwatchpickloglosingpicks"
       - eval_time: 69m
         alertname: CalwatchPickLogLosingPicks
         exp_alerts:
@@ -295,7 +295,7 @@ tests:
             exp_annotations:
               summary: "Pick log on cell1:9468 is losing picks"
               description: "The pick log on cell1:9468 dropped whole picks (queue full or write error: calwatch_picks_dropped_total{reason}) or failed to write its files (calwatch_pick_log_write_errors_total) in the last 10 minutes; those picks have no record at all."
-              runbook: "README.md#calwatchpickloglosingpicks"
+              runbook: "docs/runbooks.md#calwatchpickloglosingpicks"
       - eval_time: 75m
         alertname: CalwatchPickLogLosingPicks
         exp_alerts: []
@@ -319,7 +319,7 @@ tests:
             exp_annotations:
               summary: "calwatch daemon on cell1:9468 is down"
               description: "Prometheus cannot scrape the calwatch daemon on cell1:9468: no fiducial checks, no pick log, and every other calwatch alert is silent until it is back."
-              runbook: "README.md#calwatchdaemondown"
+              runbook: "docs/runbooks.md#calwatchdaemondown"
       - eval_time: 20m
         alertname: CalwatchDaemonAbsent
         exp_alerts: []
@@ -330,4 +330,4 @@ tests:
             exp_annotations:
               summary: "No calwatch daemon is being scraped"
               description: "Prometheus has no `up` series for job calwatch at all (scrape config or service discovery lost the target), so nothing about the cell's calibration is being watched."
-              runbook: "README.md#calwatchdaemonabsent"
+              runbook: "docs/runbooks.md#calwatchdaemonabsent"

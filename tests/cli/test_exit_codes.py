@@ -1,5 +1,5 @@
 """Exit codes a script can act on (issue 12): one table (:mod:`cli.exit_codes`), the same for
-every command that reports a verdict, documented in ``--help`` and the README."""
+every command that reports a verdict, documented in ``--help`` and docs/cli.md."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ from tests.monitor.cellkit import FIDUCIAL, migrated_sqlite
 from tests.registry import factories as f
 
 REPO = Path(__file__).resolve().parents[2]
-README = (REPO / "README.md").read_text(encoding="utf-8")
+CLI_DOC = (REPO / "docs" / "cli.md").read_text(encoding="utf-8")
 CAMERA = "SIM-DEMO"
 
 
@@ -145,11 +145,11 @@ def test_gate_failure_exits_11(tmp_path: Path) -> None:
     assert r.code == 0, r.err  # stored as asked; nothing was refused
 
 
-def test_every_code_is_in_help_and_readme() -> None:
+def test_every_code_is_in_help_and_the_cli_reference() -> None:
     help_text = calwatch("monitor", "check", "--help").out
     top = calwatch("--help").out
     for code in ExitCode:
         name = code.name.lower()
         assert f"{code.value} {name}" in " ".join(help_text.split()), (code, help_text)
         assert f"{code.value} {name}" in " ".join(top.split()), code
-        assert re.search(rf"^\| {code.value} \| `{name}` \|", README, flags=re.M), code
+        assert re.search(rf"^\| {code.value} \| `{name}` \|", CLI_DOC, flags=re.M), code

@@ -259,17 +259,17 @@ def test_reindex_rebuilds_a_lost_index(sc: Scenario, tmp_path: Path) -> None:
     assert out.strip().endswith("0 added, 6 already indexed, 0 duplicates")
 
 
-def test_every_review_command_is_in_the_readme() -> None:
+def test_every_review_command_is_in_the_cli_reference() -> None:
     import click
 
     from cli.main import cli
     from tests.conftest import REPO
 
-    readme = (REPO / "README.md").read_text()
+    reference = (REPO / "docs" / "cli.md").read_text()
     group = cli.commands["review"]
     assert isinstance(group, click.Group)
     for name in group.commands:
-        assert f"`calwatch review {name}" in readme, name
+        assert f"`calwatch review {name}" in reference, name
 
 
 def test_show_and_replay_of_an_unfinished_file(sc: Scenario) -> None:

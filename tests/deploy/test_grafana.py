@@ -364,10 +364,10 @@ def test_provisioning_file_is_a_dashboard_provider() -> None:
     assert provider["type"] == "file"
     path = provider["options"]["path"]
     assert path.startswith("/")
-    readme = (REPO / "README.md").read_text()
-    assert "deploy/grafana/calwatch-dashboard.json" in readme
-    assert "deploy/grafana/provisioning.yml" in readme
-    assert path in readme  # the install line copies the dashboard where the provider looks
+    guide = (REPO / "docs" / "deployment.md").read_text()
+    assert "deploy/grafana/calwatch-dashboard.json" in guide
+    assert "deploy/grafana/provisioning.yml" in guide
+    assert path in guide  # the install line copies the dashboard where the provider looks
 
 
 def panel_expr(title: str, ref: str = "A") -> str:

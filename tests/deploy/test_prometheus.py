@@ -20,9 +20,11 @@ from monitor.metrics import PICK_LOG_METRICS, MonitorMetrics, RestoredCheck
 from monitor.picklog.metrics import PickLogMetrics
 from registry.core.drift import DriftThresholds, Verdict
 from tests.conftest import REPO, require_service
+from tests.docs.markdown import anchors, headings
 
 DEPLOY = REPO / "deploy" / "prometheus"
 ALERTS = DEPLOY / "alerts.yml"
+RUNBOOKS = REPO / "docs" / "runbooks.md"
 REQUIRED = {
     "CalwatchDriftWarn",
     "CalwatchDriftAlarm",
@@ -155,16 +157,9 @@ def test_every_counter_alert_counts_a_series_first_increment() -> None:
             assert r["alert"] in COUNTER_ALERTS_BEFORE_ISSUE_12, r["alert"]
 
 
-def github_anchor(heading: str) -> str:
-    s = heading.strip().lower()
-    s = re.sub(r"[^\w\- ]", "", s)
-    return s.replace(" ", "-")
-
-
 def test_every_alert_is_documented_and_has_a_runbook() -> None:
-    readme = (REPO / "README.md").read_text()
-    anchors = {github_anchor(h) for h in re.findall(r"^#{2,4} (.+)$", readme, flags=re.M)}
-    assert "runbooks" in anchors
+    """Each alert's ``runbook`` is ``docs/runbooks.md#<alert in lowercase>``, a heading there."""
+    assert RUNBOOKS.is_file() and "runbooks" in anchors(RUNBOOKS)
     names = set()
     for r in rules():
         names.add(r["alert"])
@@ -172,9 +167,17 @@ def test_every_alert_is_documented_and_has_a_runbook() -> None:
         ann = r["annotations"]
         assert ann["summary"] and ann["description"], r["alert"]
         path, _, anchor = ann["runbook"].partition("#")
-        assert path == "README.md" and anchor == r["alert"].lower()
-        assert anchor in anchors, f"README has no runbook heading for {r['alert']}"
+        assert path == RUNBOOKS.relative_to(REPO).as_posix(), ann["runbook"]
+        assert anchor == r["alert"].lower(), ann["runbook"]
+        assert anchor in anchors(RUNBOOKS), f"docs/runbooks.md has no heading for {r['alert']}"
     assert names == REQUIRED
+
+
+def test_every_runbook_is_an_alert() -> None:
+    """No runbook outlives its alert (a renamed alert leaves no orphan section)."""
+    alerts = {r["alert"] for r in rules()}
+    sections = {h for h in headings(RUNBOOKS) if h.startswith("Calwatch")}
+    assert sections == alerts, sections ^ alerts
 
 
 def test_alerts_reference_only_metrics_that_exist() -> None:

@@ -2,7 +2,7 @@
 
 Each test runs the real daemon (virtual cell, loopback) the way systemd would: under a seccomp
 filter built from the unit's own ``SystemCallFilter=`` lines and action, and as an unprivileged
-uid reading a config installed the README's way. See tests/faults/unitkit.py.
+uid reading a config installed the way docs/deployment.md says. See tests/faults/unitkit.py.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ import pytest
 from monitor.capture import open_camera
 from monitor.picklog.reader import read_picks
 from tests.conftest import REPO
+from tests.docs.markdown import section
 from tests.faults.unitkit import (
     CALWATCH,
     UNIT,
@@ -44,9 +45,9 @@ from tests.monitor.daemonkit import CONFIG, TOKEN, Daemon, commissioned_db, free
 
 pytestmark = pytest.mark.slow
 
-README = REPO / "README.md"
+DEPLOYMENT = REPO / "docs" / "deployment.md"
 UID = 61999  # in systemd's DynamicUser range (61184-65519), not in /etc/passwd here
-CALWATCH_GID = 61998  # stands in for the `calwatch` group the README creates
+CALWATCH_GID = 61998  # stands in for the `calwatch` group the install steps create
 
 
 def _size(value: str) -> int:
@@ -212,12 +213,11 @@ def test_the_daemon_runs_under_the_units_syscall_filter(cell: Cell, tmp_path: Pa
     stop_cleanly(d, cell.state / "picks")
 
 
-def readme_install(config_src: Path, etc: Path, gid: int) -> list[str]:
-    """The README's commands that write /etc/calwatch (config, token), on this test's paths."""
-    text = README.read_text(encoding="utf-8")
-    section = text.split("## Deployment on a cell PC", 1)[1].split("\n## ", 1)[0]
-    block = re.findall(r"```sh\n(.*?)```", section, flags=re.S)
-    assert block, "README: Deployment on a cell PC has no ```sh block of install steps"
+def documented_install(config_src: Path, etc: Path, gid: int) -> list[str]:
+    """The install steps' commands that write /etc/calwatch (config, token), on this test's
+    paths."""
+    block = re.findall(r"```sh\n(.*?)```", section(DEPLOYMENT, "Install"), flags=re.S)
+    assert block, "docs/deployment.md: Install has no ```sh block of install steps"
     commands = []
     for line in block[0].splitlines():
         if "/etc/calwatch/" not in line or line.startswith(("CALWATCH_", "/opt/")):
@@ -257,7 +257,7 @@ def install_config(cell: Cell, tmp_path: Path) -> tuple[Path, Path]:
         cell.config_text.replace(f'token = "{TOKEN}"', 'token_credential = "token"'),
         encoding="utf-8",
     )
-    for line in readme_install(src, etc, CALWATCH_GID):
+    for line in documented_install(src, etc, CALWATCH_GID):
         subprocess.run(["/bin/sh", "-ec", line], check=True, capture_output=True)
     return etc, src
 
@@ -282,12 +282,12 @@ def require_root() -> None:
         pytest.skip("switching to an unprivileged uid needs root")
 
 
-def test_the_daemon_runs_as_its_dynamic_user_with_the_readme_install(
+def test_the_daemon_runs_as_its_dynamic_user_with_the_documented_install(
     cell: Cell, tmp_path: Path
 ) -> None:
-    """Fault: DynamicUser= (a fresh uid, not root) reading a config installed the README's way.
+    """Fault: DynamicUser= (a fresh uid, not root) reading a config installed the documented way.
 
-    Must hold: with the README's install commands (config root:calwatch 0640, token root-only)
+    Must hold: with the install commands of docs/deployment.md (config root:calwatch 0640, token root-only)
     and the unit's SupplementaryGroups= (calwatch), the daemon as that uid, under the unit's
     filter, reads its config and its token credential (the API refuses no token, accepts the
     credential's), checks, logs a pick, and exits 0 on SIGTERM."""

@@ -1,0 +1,1 @@
+"""The README and the reference pages under docs/: links, anchors and coverage of the code."""
