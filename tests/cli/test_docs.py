@@ -7,7 +7,6 @@ import re
 from pathlib import Path
 
 import click
-
 from pydantic import BaseModel
 
 from cli.main import cli

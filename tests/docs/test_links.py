@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections import Counter
 
 from tests.conftest import REPO
-from tests.docs.markdown import DOCS, README, Link, anchors, links, pages
+from tests.docs.markdown import DOCS, README, Link, anchors, github_anchor, headings, links, pages
 
 
 def _broken(link: Link) -> str | None:
@@ -38,7 +38,7 @@ def test_anchors_agree_across_forges() -> None:
     """GitLab and Gitea collapse ``--`` and number repeats differently from GitHub: a page's
     headings are unique and their anchors have no double hyphen."""
     for page in pages():
-        a = anchors(page)
+        a = [github_anchor(h) for h in headings(page)]
         repeated = [x for x, n in Counter(a).items() if n > 1]
         assert not repeated, f"{page.name}: repeated headings {repeated}"
         doubled = [x for x in a if "--" in x]

@@ -287,9 +287,9 @@ def test_the_daemon_runs_as_its_dynamic_user_with_the_documented_install(
 ) -> None:
     """Fault: DynamicUser= (a fresh uid, not root) reading a config installed the documented way.
 
-    Must hold: with the install commands of docs/deployment.md (config root:calwatch 0640, token root-only)
-    and the unit's SupplementaryGroups= (calwatch), the daemon as that uid, under the unit's
-    filter, reads its config and its token credential (the API refuses no token, accepts the
+    Must hold: with the install commands of docs/deployment.md (config root:calwatch 0640, token
+    root-only) and the unit's SupplementaryGroups= (calwatch), the daemon as that uid, under the
+    unit's filter, reads its config and its token credential (the API refuses no token, accepts the
     credential's), checks, logs a pick, and exits 0 on SIGTERM."""
     require_root()
     etc, _ = install_config(cell, tmp_path)
