@@ -54,7 +54,7 @@ def solve_options(fn: F) -> F:
                 "calwatch (choose it for ChArUco intrinsics when the focal length matters most): "
                 "saddle refinement, lower corner noise (0.024 vs 0.037 px) and a third of the "
                 "focal-length error, but it shrinks each board's image by ~1e-4, which doubles "
-                "X's translation error (see README).",
+                "X's translation error (see docs/accuracy.md).",
             ),
             click.option(
                 "--workers", type=int, default=None, help="Detection threads (default: cores)."
@@ -91,7 +91,8 @@ def solve_options(fn: F) -> F:
 
 
 DEFAULT_CORNER_SPACE = CornerSpace.IMAGE
-"""The hand-eye default, chosen by ``tests/benchmarks/bench_corner_space`` (see README)."""
+"""The hand-eye default, chosen by ``tests/benchmarks/bench_corner_space``
+(see docs/accuracy.md)."""
 
 
 def corner_space_option(fn: F) -> F:
@@ -104,7 +105,8 @@ def corner_space_option(fn: F) -> F:
         help="Where corners are refined. image: in the distorted image, where lens distortion "
         "bends the board's edges and both refinements push corners outward (barrel: the board's "
         "image grows ~0.5e-4 at k1 = -0.35). undistorted: in small patches resampled into "
-        "undistorted coordinates with the intrinsics, which removes that bias (see README).",
+        "undistorted coordinates with the intrinsics, which removes that bias "
+        "(see docs/accuracy.md).",
     )(fn)
 
 
