@@ -243,7 +243,7 @@ class CheckRunner:
             pose = self._robot_pose(T_request) if he is not None and he.parent == "flange" else None
             outcome, measured = check_fiducial(
                 images,
-                self.cfg.marker(),
+                self.cfg.fiducial_kind(),
                 None if snap is None else snap.intrinsics,
                 he,
                 None if snap is None else snap.reference,

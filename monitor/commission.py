@@ -99,7 +99,7 @@ def commission(
     T_base_cam = base_from_camera(snap.hand_eye, T_base_flange)
     images = [camera.frames.grab().image for _ in range(frames)]
     refuse_frozen(images)  # repeats would make the reference's noise (and so every floor) small
-    m = measure_in_base(images, cfg.marker(), snap.intrinsics, T_base_cam)
+    m = measure_in_base(images, cfg.fiducial_kind(), snap.intrinsics, T_base_cam)
     artefact = Artefact(
         key=StreamKey(kind=ArtefactKind.FIDUCIAL_REFERENCE, camera=cfg.serial, lens=cfg.lens),
         payload=FiducialReferencePayload(

@@ -9,8 +9,9 @@ A camera (``[[monitor.cameras]]``) names its registry key (``serial``, ``lens``)
 source URI (``opencv:<index|device|pipeline>``, a GStreamer pipeline only with an OpenCV built
 with GStreamer; ``files:<glob>``, ``files:<directory>/`` fed by a capture tool;
 ``sim:<scenario>``), its
-fiducial spec (``aruco:DICT_5X5_250:<id>:<side_m>``), frames per check, drift thresholds (mm,
-deg) and, eye-in-hand, the robot check pose ``T_base_flange`` (``check_pose`` in
+fiducial spec (a marker ``aruco:DICT:ID:SIDE_M``, a board ``charuco:...``/``arucogrid:...`` or a
+marker plate ``markerplate:...``, :mod:`registry.core.fiducial_kinds`), frames per check, drift
+thresholds (mm, deg) and, eye-in-hand, the robot check pose ``T_base_flange`` (``check_pose`` in
 ``check_pose_format`` and ``check_pose_units``). Shifts (``[[monitor.shifts]]``) are cron
 expressions read in the explicit IANA ``timezone``.
 """
@@ -37,10 +38,9 @@ from pydantic_settings import (
 )
 
 from registry.core.drift import MAX_FRAMES_PER_CHECK, MIN_FRAMES_PER_CHECK, DriftThresholds
-from registry.core.fiducial import MarkerFiducial
+from registry.core.fiducial_kinds import Fiducial, parse_fiducial_spec
 from registry.core.frames import FramedTransform
 from registry.core.poses import PoseFormat, T_from_pose
-from registry.core.targets import ArucoSpec, parse_target_spec
 from registry.errors import CalwatchError, InvalidInput
 from registry.settings import ConfigSection, load_section
 
@@ -58,14 +58,10 @@ _TOKEN = r"^[A-Za-z0-9][A-Za-z0-9._+-]*$"
 _STRICT = ConfigDict(extra="forbid", frozen=True)
 
 
-def parse_fiducial(spec: str) -> MarkerFiducial:
-    """A single-marker fiducial from ``aruco:DICT:ID:SIDE_M``; raises InvalidInput otherwise."""
-    target = parse_target_spec(spec)
-    if not isinstance(target, ArucoSpec):
-        raise InvalidInput(
-            f"fiducial {spec!r}: expected a single ArUco marker aruco:DICT_5X5_250:<id>:<side_m>"
-        )
-    return MarkerFiducial(target.dictionary, target.marker_id, target.side_m)
+def parse_fiducial(spec: str) -> Fiducial:
+    """The fiducial of a spec string: a single marker, a ChArUco or ArUco grid board, or a
+    marker plate (:mod:`registry.core.fiducial_kinds`); raises InvalidInput otherwise."""
+    return parse_fiducial_spec(spec)
 
 
 class CameraConfig(BaseModel):
@@ -80,7 +76,14 @@ class CameraConfig(BaseModel):
             "sim:<scenario>"
         )
     )
-    fiducial: str = Field(description="fiducial spec, e.g. aruco:DICT_5X5_250:7:0.100")
+    fiducial: str = Field(
+        description=(
+            "fiducial spec: aruco:DICT:ID:SIDE_M (one marker), "
+            "charuco:SQUARESXxSQUARESY:SQUARE_M:MARKER_M:DICT[:legacy], "
+            "arucogrid:DICT:COLSxROWS:MARKER_M:SEP_M[:FIRST_ID] or "
+            "markerplate:DICT:SIDE_M:ID@X,Y[,YAW_DEG];... (metres, degrees)"
+        )
+    )
     frames_per_check: StrictInt = Field(
         5, description="frames grabbed per check (2-100: one frame cannot estimate its own noise)"
     )
@@ -156,7 +159,8 @@ class CameraConfig(BaseModel):
             max_reprojection_px=self.max_reprojection_px,
         )
 
-    def marker(self) -> MarkerFiducial:
+    def fiducial_kind(self) -> Fiducial:
+        """The parsed fiducial (marker, board or marker plate)."""
         return parse_fiducial(self.fiducial)
 
     def T_base_flange(self) -> FramedTransform | None:

@@ -21,14 +21,14 @@ from enum import StrEnum
 import numpy as np
 from numpy.typing import NDArray
 
+from monitor.sim.fiducials import FiducialTarget, fiducial_extent, fiducial_texture
 from monitor.sim.render import Placement, RayMap, RenderSettings, make_background, render_scene
 from monitor.sim.robot import Rig
-from monitor.sim.textures import make_plate_texture, make_texture
+from monitor.sim.textures import make_plate_texture
 from monitor.sources import CameraUnavailable, Clock, Frame, StampedPose
 from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform
 from registry.core.mount import Setup
-from registry.core.targets import ArucoSpec
 from registry.errors import InvalidInput
 
 __all__ = [
@@ -123,7 +123,7 @@ class VirtualCell:
 
     camera: CameraInfo
     rig: Rig
-    fiducial: ArucoSpec
+    fiducial: FiducialTarget
     T_base_fid: FramedTransform
     check_pose: FramedTransform
     clock: Clock
@@ -190,12 +190,13 @@ class VirtualCell:
     def _placements(self, t_ns: int) -> list[Placement]:
         T_cam_base = self.T_base_cam_at(t_ns).inverse()
         out = []
-        fid_tex = make_texture(self.fiducial)
+        fid_tex = fiducial_texture(self.fiducial)
         if self._active(FaultKind.OCCLUDED_FIDUCIAL, t_ns):
-            s = self.fiducial.side_m
+            x0, x1, y0, y1 = fiducial_extent(self.fiducial)
+            mx, my = (x1 - x0) / 2, (y1 - y0) / 2  # a cover twice the pattern's size
             out.append(
                 Placement(
-                    make_plate_texture((-s, s, -s, s), np.zeros((0, 2)), 0.0),
+                    make_plate_texture((x0 - mx, x1 + mx, y0 - my, y1 + my), np.zeros((0, 2)), 0.0),
                     T_cam_base @ self.T_base_fid,
                 )
             )

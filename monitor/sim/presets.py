@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from monitor.sim.cell import CameraInfo, PickObject, VirtualCell
+from monitor.sim.fiducials import fid_from_face, fiducial_target
 from monitor.sim.render import RenderSettings
 from monitor.sim.robot import Rig, make_rig
 from monitor.sources import Clock
@@ -12,7 +13,6 @@ from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.mount import Setup
 from registry.core.rotations import R_from_rotvec
-from registry.core.targets import ArucoSpec, parse_target_spec
 from registry.errors import InvalidInput
 
 __all__ = ["CAMERA_PRESETS", "camera_preset", "default_cell"]
@@ -62,33 +62,36 @@ def default_cell(
     fiducial: str = "aruco:DICT_5X5_250:7:0.08",
     settings: RenderSettings | None = None,
 ) -> VirtualCell:
-    """A plausible cell: random known X, a fiducial ~0.6 m from the camera tilted ~25°, two
-    objects with four keypoints each near the fiducial."""
-    spec = parse_target_spec(fiducial)
-    if not isinstance(spec, ArucoSpec):
-        raise InvalidInput(f"the fiducial must be a single ArUco marker, got {fiducial!r}")
+    """A plausible cell: random known X, a fiducial (any kind) ~0.6 m from the camera with its
+    face tilted ~25°, two objects with four keypoints each near the fiducial."""
+    spec = fiducial_target(fiducial)
     info = camera_preset(preset, mount=setup)
     rig: Rig = make_rig(setup, rng)
-    T_cam_fid = T_from_R_t(
-        R_from_rotvec(np.array([np.pi + 0.35, 0.25, 0.2])), np.array([0.03, -0.02, 0.6])
+    T_face_fid = fid_from_face(spec)
+    T_cam_face = FramedTransform(
+        "cam",
+        "face",
+        T_from_R_t(
+            R_from_rotvec(np.array([np.pi + 0.35, 0.25, 0.2])), np.array([0.03, -0.02, 0.6])
+        ),
     )
-    T_cam_fid_f = FramedTransform("cam", "fid", T_cam_fid)
     if setup is Setup.EYE_TO_HAND:
         check = FramedTransform("base", "flange", T_from_R_t(np.eye(3), np.array([0.4, -0.3, 0.5])))
-        T_base_fid = rig.X @ T_cam_fid_f
+        T_base_face = rig.X @ T_cam_face
     else:
-        T_base_fid = FramedTransform(
+        T_base_face = FramedTransform(
             "base",
-            "fid",
+            "face",
             T_from_R_t(R_from_rotvec(np.array([np.pi, 0, 0.3])), np.array([0.6, -0.15, 0.01])),
         )
-        check = T_base_fid @ T_cam_fid_f.inverse() @ rig.X.inverse()
+        check = T_base_face @ T_cam_face.inverse() @ rig.X.inverse()
+    T_base_fid = T_base_face @ T_face_fid
     kp = np.array(
         [[-0.02, -0.015, 0.0], [0.02, -0.015, 0.0], [0.02, 0.015, 0.0], [-0.02, 0.015, 0.0]]
     )
     objects = []
     for k, (dx, dy) in enumerate([(-0.12, 0.06), (0.1, 0.07)]):
-        T = T_base_fid.matrix @ T_from_R_t(
+        T = T_base_face.matrix @ T_from_R_t(
             R_from_rotvec(np.array([0.0, 0.0, 0.4 * k])), np.array([dx, dy, 0.0])
         )
         objects.append(PickObject(f"part{k}", FramedTransform("base", "obj", T), kp))

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from registry.core.marker_plate import MarkerPlateSpec
 from registry.core.targets import (
     ArucoGridSpec,
     ArucoSpec,
@@ -25,7 +26,16 @@ from registry.core.targets import (
     marker_bits,
 )
 
-__all__ = ["BLACK", "NONE", "PlateTexture", "TargetTexture", "make_plate_texture", "make_texture"]
+__all__ = [
+    "BLACK",
+    "NONE",
+    "MarkerPlateTexture",
+    "PlateTexture",
+    "TargetTexture",
+    "make_marker_plate_texture",
+    "make_plate_texture",
+    "make_texture",
+]
 
 Arr = NDArray[np.floating[Any]]
 
@@ -124,6 +134,57 @@ class PlateTexture:
         for px, py in self.dots:
             val[(x - px) ** 2 + (y - py) ** 2 < self.dot_m**2] = 0.08
         return val
+
+
+@dataclass(frozen=True, eq=False)
+class MarkerPlateTexture:
+    """A white plate carrying individual markers (:class:`MarkerPlateSpec`, y up, printed on +z).
+
+    ``extent`` (x0, x1, y0, y1) m in the plate frame; ``centres`` (K, 2) m, ``yaws`` (K,) rad,
+    ``bits`` (K, C, C) 0/1 marker cells incl. border, ``side`` m.
+    """
+
+    extent: tuple[float, float, float, float]
+    centres: NDArray[np.float64]
+    yaws: NDArray[np.float64]
+    bits: NDArray[np.uint8]
+    side: float
+    front_is_minus_z: bool = False
+
+    def inside(self, x: Arr, y: Arr) -> NDArray[np.bool_]:
+        """Whether plane points (N,) lie on the plate."""
+        x0, x1, y0, y1 = self.extent
+        return (x >= x0) & (x < x1) & (y >= y0) & (y < y1)
+
+    def reflectance(self, x: Arr, y: Arr) -> Arr:
+        """Reflectance (N,) at plane points on the plate: white, markers where they are."""
+        val: Arr = np.ones(x.shape, dtype=x.dtype)
+        cells = self.bits.shape[1]
+        for k in range(len(self.centres)):
+            c, s = np.cos(self.yaws[k]), np.sin(self.yaws[k])
+            dx, dy = x - self.centres[k, 0], y - self.centres[k, 1]
+            # Marker-local coordinates (x right, y up), then cells: column from the left edge,
+            # row from the top edge (corners 0 -> 1).
+            lx, ly = c * dx + s * dy, -s * dx + c * dy
+            col = (lx / self.side + 0.5) * cells
+            row = (0.5 - ly / self.side) * cells
+            hit = np.flatnonzero((col >= 0) & (col < cells) & (row >= 0) & (row < cells))
+            if hit.size:
+                val[hit] = self.bits[k, row[hit].astype(np.int32), col[hit].astype(np.int32)]
+        return val
+
+
+def make_marker_plate_texture(spec: MarkerPlateSpec) -> MarkerPlateTexture:
+    """The texture of a marker plate, with a white margin of half a marker around the markers."""
+    x0, x1, y0, y1 = spec.extent()
+    mg = 0.5 * spec.side_m
+    return MarkerPlateTexture(
+        extent=(x0 - mg, x1 + mg, y0 - mg, y1 + mg),
+        centres=np.array([[m.x_m, m.y_m] for m in spec.markers]),
+        yaws=np.radians([m.yaw_deg for m in spec.markers]),
+        bits=np.stack([marker_bits(spec.dictionary, m) for m in spec.marker_ids]),
+        side=spec.side_m,
+    )
 
 
 def make_plate_texture(

@@ -236,7 +236,9 @@ class FramePose:
     ``T_cam_fid``: the fiducial in the camera optical frame. ``P_fid`` (M, 3), m: object points;
     ``uv`` (M, 2), px: their detections; ``residuals_px`` (M, 2): detection minus reprojection.
     ``ambiguity``: RMS of the other IPPE solution over the chosen one's (``inf`` for board PnP);
-    near 1 means the tilt is ambiguous (head-on small marker).
+    near 1 means the tilt is ambiguous (head-on small marker). ``ids`` (M,): the fiducial's
+    corner ids of the rows (``None``: rows 0..M-1, every corner, as for a single marker); frames
+    of a partly occluded board see different subsets.
     """
 
     T_cam_fid: FramedTransform
@@ -244,6 +246,14 @@ class FramePose:
     uv: Array = field(repr=False)
     residuals_px: Array = field(repr=False)
     ambiguity: float
+    ids: NDArray[np.int64] | None = field(default=None, repr=False)
+
+    @property
+    def point_ids(self) -> NDArray[np.int64]:
+        """Corner ids (M,) of the rows (``ids``, or 0..M-1)."""
+        if self.ids is None:
+            return np.arange(self.P_fid.shape[0], dtype=np.int64)
+        return self.ids
 
     @property
     def rms_px(self) -> float:

@@ -27,16 +27,12 @@ from registry.core.drift import (
     failed_check,
     uncommissioned_check,
 )
-from registry.core.fiducial import (
-    CorruptFrame,
-    FiducialNotFound,
-    FrameSizeMismatch,
-    MarkerFiducial,
-)
+from registry.core.fiducial import CorruptFrame, FiducialNotFound, FrameSizeMismatch
+from registry.core.fiducial_kinds import Fiducial
 from registry.core.fiducial_measurement import (
     FiducialMeasurement,
     FiducialUnstable,
-    measure_marker,
+    measure_fiducial,
     to_base_frame,
 )
 from registry.core.frames import FramedTransform
@@ -87,15 +83,16 @@ def base_from_camera(
 
 def measure_in_base(
     frames: Sequence[NDArray[np.uint8]],
-    fiducial: MarkerFiducial,
+    fiducial: Fiducial,
     intrinsics: Intrinsics,
     T_base_cam: FramedTransform,
     prior_base: FramedTransform | None = None,
 ) -> FiducialMeasurement:
-    """``T_base_fid`` with its covariance from ``frames``; ``prior_base`` (``T_base_fid``, the
-    reference) resolves the IPPE ambiguity. Raises the fiducial errors."""
+    """``T_base_fid`` with its covariance from ``frames`` of any fiducial kind; ``prior_base``
+    (``T_base_fid``, the reference) resolves a marker's IPPE ambiguity and starts a board's
+    PnP. Raises the fiducial errors."""
     prior = None if prior_base is None else T_base_cam.inverse() @ prior_base
-    m = measure_marker(
+    m = measure_fiducial(
         frames,
         fiducial,
         intrinsics.K,
@@ -123,7 +120,7 @@ def failure_for(exc: CalwatchError) -> CheckOutcome:
 
 def check_fiducial(
     frames: Sequence[NDArray[np.uint8]],
-    fiducial: MarkerFiducial,
+    fiducial: Fiducial,
     intrinsics: Intrinsics | None,
     hand_eye: FramedTransform | None,
     reference: FiducialMeasurement | None,

@@ -37,12 +37,14 @@ from registry.core.fiducial import (
     FramePose,
     MarkerFiducial,
     check_grey_frame,
-    detect_marker,
-    estimate_marker_pose,
-    make_marker_detector,
-    marker_object_points,
     reproject,
     roi_around,
+)
+from registry.core.fiducial_kinds import (
+    Fiducial,
+    fiducial_object_points,
+    make_fiducial_detector,
+    solve_frame_pose,
 )
 from registry.core.frames import FramedTransform, T_from_R_t, rotation_angle
 from registry.core.lens_projection import point_jacobian
@@ -53,7 +55,7 @@ __all__ = [
     "FiducialUnstable",
     "combine_frame_poses",
     "geometric_median",
-    "measure_marker",
+    "measure_fiducial",
     "pose_jacobian",
     "to_base_frame",
     "to_base_frame_eye_in_hand",
@@ -196,7 +198,7 @@ def combine_frame_poses(
         )
         R_med = frames[int(np.argmin(angles.sum(axis=1)))].T_cam_fid.R
         rss = np.array([float(np.sum(f.residuals_px**2)) for f in frames])
-        dof_frame = 2 * frames[0].P_fid.shape[0] - 6
+        dof_frames = np.array([max(2 * f.P_fid.shape[0] - 6, 1) for f in frames])
         raw = np.array(
             [
                 float(_delta(f.T_cam_fid, R_med, t_med) @ info @ _delta(f.T_cam_fid, R_med, t_med))
@@ -210,7 +212,7 @@ def combine_frame_poses(
         # directions); the larger of the two is used, so a frame is rejected only when it is far
         # out under both. Frames scattered far beyond what the in-frame noise explains mean the
         # camera or the fiducial moved during the check.
-        var_rss = max(float(np.median(rss)) / chi2.median(max(dof_frame, 1)), 1e-8)
+        var_rss = max(float(np.median(rss / chi2.median(dof_frames))), 1e-8)
         var_scatter = float(np.median(raw)) / chi2.median(6)
         limit = chi2.isf(OUTLIER_PROBABILITY, 6)
         if var_scatter > UNSTABLE_RATIO * var_rss:
@@ -224,24 +226,25 @@ def combine_frame_poses(
     t_mean = np.mean([f.T_cam_fid.t for f in used], axis=0)
     R_mean = Rotation.from_matrix(np.array([f.T_cam_fid.R for f in used])).mean().as_matrix()
     T = FramedTransform("cam", "fid", T_from_R_t(R_mean, t_mean))
-    m = used[0].P_fid.shape[0]
     n_used = len(used)
     if n_used >= 2:
-        # Frame-to-frame scatter of each corner about its mean over the frames: the noise a
-        # drift sees. The static misfit (detector bias not representable by a pose) is common
-        # to reference and check and is left out; M (N - 1) degrees of freedom per axis.
-        E = np.array([f.uv for f in used])
-        E = E - E.mean(axis=0)
-        dof_axis = m * (n_used - 1)
+        # Frame-to-frame scatter of each corner about its mean over the frames that see it: the
+        # noise a drift sees. The static misfit (detector bias not representable by a pose) is
+        # common to reference and check and is left out; sum over corners of (frames seeing it
+        # - 1) degrees of freedom per axis (M (N - 1) when every frame sees every corner).
+        E, dof_axis = _scatter(used)
     else:
         # One frame: the PnP reprojection residuals (M - 3 per axis; include the static misfit,
         # so conservative).
-        E = np.array([f.residuals_px for f in used])
-        dof_axis = m - 3
+        E = [used[0].residuals_px]
+        dof_axis = used[0].P_fid.shape[0] - 3
     if dof_axis <= 0:
-        raise InvalidInput(f"{m} points in {n_used} frame(s) leave no residual to estimate noise")
+        raise InvalidInput(
+            f"{sum(f.P_fid.shape[0] for f in used)} points in {n_used} frame(s) leave no "
+            "residual to estimate noise"
+        )
     dof = 2 * dof_axis
-    square = m == 4 if anisotropic is None else anisotropic
+    square = all(f.P_fid.shape[0] == 4 for f in used) if anisotropic is None else anisotropic
     if square:
         # Sub-pixel corners of a square are less noisy along the diagonal (radial) than across
         # it (measured ~1.6x in sd): model each corner's noise in its radial/tangential axes.
@@ -249,9 +252,10 @@ def combine_frame_poses(
         a = np.concatenate([np.einsum("mkc,mc->mk", Di, Ei) for Di, Ei in zip(D, E, strict=True)])
         var_rt = np.sum(a**2, axis=0) / dof_axis
     else:
-        var_rt = np.full(2, float(np.sum(E**2)) / dof)
+        var_rt = np.full(2, sum(float(np.sum(Ei**2)) for Ei in E) / dof)
     cov = np.zeros((6, 6))
     for k, f in enumerate(used):
+        m = f.P_fid.shape[0]
         J = pose_jacobian(f.T_cam_fid, f.P_fid, Km, d, fisheye=fisheye).reshape(m, 2, 6)
         A_inv = np.linalg.inv(np.einsum("mki,mkj->ij", J, J))
         if square:
@@ -272,6 +276,25 @@ def combine_frame_poses(
         rms,
         tuple(inliers),
     )
+
+
+def _scatter(frames: Sequence[FramePose]) -> tuple[list[Array], int]:
+    """Each frame's corners (M_i, 2) px minus that corner's mean over the frames that see it,
+    and the degrees of freedom per axis (corners seen in one frame only contribute none)."""
+    ids = [f.point_ids for f in frames]
+    if all(np.array_equal(i, ids[0]) for i in ids):
+        uv = np.array([f.uv for f in frames])
+        return list(uv - uv.mean(axis=0)), ids[0].size * (len(frames) - 1)
+    all_ids = np.unique(np.concatenate(ids))
+    total = np.zeros((all_ids.size, 2))
+    count = np.zeros(all_ids.size)
+    rows = [np.searchsorted(all_ids, i) for i in ids]
+    for f, r in zip(frames, rows, strict=True):
+        np.add.at(total, r, f.uv)
+        np.add.at(count, r, 1.0)
+    mean = total / np.maximum(count, 1.0)[:, None]
+    E = [f.uv - mean[r] for f, r in zip(frames, rows, strict=True)]
+    return E, int(np.sum(np.maximum(count - 1, 0)))
 
 
 def _corner_axes(uv: Array) -> Array:
@@ -326,9 +349,9 @@ def _roi_for(uv: Array, image_size_wh: tuple[int, int]) -> tuple[int, int, int, 
     return roi_around(uv, image_size_wh, max(0.5 * side_px, 48.0))
 
 
-def measure_marker(
+def measure_fiducial(
     frames: Sequence[NDArray[np.uint8]],
-    fiducial: MarkerFiducial,
+    fiducial: Fiducial,
     K: Array,
     dist: Array,
     image_size_wh: tuple[int, int],
@@ -336,40 +359,43 @@ def measure_marker(
     *,
     fisheye: bool = False,
 ) -> FiducialMeasurement:
-    """Detect, solve and combine a single-marker fiducial in grey ``frames`` (each (H, W) uint8).
+    """Detect, solve and combine any fiducial kind (:mod:`registry.core.fiducial_kinds`) in grey
+    ``frames`` (each (H, W) uint8).
 
     Every frame is validated first (:class:`~registry.core.fiducial.CorruptFrame`,
     :class:`~registry.core.fiducial.FrameSizeMismatch` against ``image_size_wh`` (w, h) px).
-    Frames where the marker is not found are skipped while a majority still has it; otherwise
-    :class:`~registry.core.fiducial.FiducialNotFound` is raised. ``prior``: ``T_cam_fid`` used to
-    resolve the IPPE ambiguity (the reference mapped into the camera). The marker is searched
-    in a window around where the prior (or else the first frame) puts it, then in the whole
-    frame if it is not there. ``fisheye``: ``dist`` is ``cv2.fisheye``'s ``k1..k4``, not radtan.
+    Frames where the fiducial is not found (for a board: fewer points than its minimum-points
+    rule) are skipped while a majority still has it; otherwise
+    :class:`~registry.core.fiducial.FiducialNotFound` is raised. ``prior``: ``T_cam_fid`` (the
+    reference mapped into the camera) resolves a single marker's IPPE ambiguity and starts a
+    board's PnP. The fiducial is searched in a window around where the prior (or else the first
+    frame) puts it, then in the whole frame if it is not there. ``fisheye``: ``dist`` is
+    ``cv2.fisheye``'s ``k1..k4``, not radtan.
     """
     if not frames:
         raise InvalidInput("no frames: expected at least one frame per check")
     for image in frames:
         check_grey_frame(image, image_size_wh)
-    detector = make_marker_detector(fiducial.dictionary)
+    detect = make_fiducial_detector(fiducial)
     roi = None
     if prior is not None:
         # Search where the reference puts the fiducial (a nudge moves it by a few pixels; a
-        # bigger move falls back to the whole frame), with a margin of half a marker side.
-        roi = _roi_for(
-            reproject(prior, marker_object_points(fiducial.side_m), K, dist, fisheye=fisheye),
-            image_size_wh,
-        )
+        # bigger move falls back to the whole frame), with a margin of half its size.
+        _, P_all = fiducial_object_points(fiducial)
+        roi = _roi_for(reproject(prior, P_all, K, dist, fisheye=fisheye), image_size_wh)
     poses: list[FramePose] = []
     missing: FiducialNotFound | None = None
     for image in frames:
         try:
-            uv = detect_marker(image, fiducial, detector, roi)
+            pts = detect(image, roi)
         except FiducialNotFound as exc:
             missing = exc
             continue
-        poses.append(estimate_marker_pose(uv, fiducial.side_m, K, dist, prior, fisheye=fisheye))
+        poses.append(solve_frame_pose(fiducial, pts, K, dist, prior, fisheye=fisheye))
         if roi is None:  # no reference: search the later frames where the first one found it
-            roi = _roi_for(uv, image_size_wh)
+            roi = _roi_for(pts.uv, image_size_wh)
     if missing is not None and 2 * len(poses) <= len(frames):
         raise missing
-    return combine_frame_poses(poses, K, dist, fisheye=fisheye)
+    return combine_frame_poses(
+        poses, K, dist, anisotropic=isinstance(fiducial, MarkerFiducial), fisheye=fisheye
+    )

@@ -43,7 +43,7 @@ def test_good_config_parses(tmp_path: Path) -> None:
     T = cam.T_base_flange()
     assert T is not None and T.name == "T_base_flange"
     assert T.t.tolist() == [0.5, 0.0, 0.4]
-    assert cam.marker().marker_id == 7
+    assert cam.fiducial_kind().marker_id == 7
     assert m.shifts[0].cron == "0 6 * * mon-fri"
     assert load_section(DaemonSettings, path).port == 9000
 
