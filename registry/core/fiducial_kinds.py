@@ -59,6 +59,7 @@ __all__ = [
     "FiducialPoints",
     "PlateFiducial",
     "TooFewPoints",
+    "check_min_points",
     "fiducial_object_points",
     "make_fiducial_detector",
     "parse_fiducial_spec",
@@ -176,7 +177,9 @@ def fiducial_object_points(fiducial: Fiducial) -> tuple[NDArray[np.int64], Array
     return ids, spec.object_points()
 
 
-def _check_enough(fiducial: BoardFiducial | PlateFiducial, pts: FiducialPoints) -> None:
+def check_min_points(fiducial: BoardFiducial | PlateFiducial, pts: FiducialPoints) -> None:
+    """Raise :class:`TooFewPoints` unless ``pts`` satisfy the minimum-points rule of a board or
+    marker plate (module docstring)."""
     name = fiducial.spec.to_string()
     if isinstance(fiducial.spec, CharucoSpec):
         sq = fiducial.spec.square_m
@@ -243,7 +246,7 @@ def make_fiducial_detector(
     def found(image: NDArray[np.uint8]) -> FiducialPoints:
         pts = _detect_points(image, fiducial, marker_det)
         if not isinstance(fiducial, MarkerFiducial):
-            _check_enough(fiducial, pts)
+            check_min_points(fiducial, pts)
         return pts
 
     def detect(
