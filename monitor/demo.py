@@ -76,7 +76,9 @@ log = logging.getLogger(__name__)
 MARKER = ".calwatch-demo"
 SERIAL = "SIM-DEMO-01"
 LENS = "c270-fixed-focus"
-FIDUCIAL = "aruco:DICT_5X5_250:7:0.08"
+# A 240 mm ChArUco board (8x8 squares of 30 mm): on this 640x480 camera at 0.6 m its rotation
+# floor is ~6x below an 80 mm single marker's (bench_fiducial --kinds).
+FIDUCIAL = "charuco:8x8:0.03:0.022:DICT_4X4_50"
 BOARD = "charuco:5x7:0.04:0.02:DICT_6X6_250"
 # A knocked camera: 2 mm and 0.5 deg (the fiducial 0.6 m away then appears ~7 mm off).
 NUDGE_MM = (2.0, 0.0, 0.0)
@@ -131,11 +133,12 @@ lens = "{LENS}"
 source = "sim:demo"
 fiducial = "{FIDUCIAL}"
 frames_per_check = 5
-# Above the noise floor of this 640x480 camera at 0.6 m (commissioning reports it).
-warn_mm = 1.5
-alarm_mm = 3.0
-warn_deg = 0.6
-alarm_deg = 1.0
+# Above the noise floor of this board on this 640x480 camera at 0.6 m (commissioning reports
+# it: ~0.5 mm / 0.1 deg; a single 80 mm marker's is ~1 mm / 0.5 deg).
+warn_mm = 1.0
+alarm_mm = 2.0
+warn_deg = 0.15
+alarm_deg = 0.3
 
 [[monitor.shifts]]
 name = "early"

@@ -344,9 +344,11 @@ def to_base_frame_eye_in_hand(
     return to_base_frame(measurement, T_base_flange @ T_flange_cam)
 
 
-def _roi_for(uv: Array, image_size_wh: tuple[int, int]) -> tuple[int, int, int, int]:
+def _roi_for(
+    uv: Array, image_size_wh: tuple[int, int], margin: float = 0.5
+) -> tuple[int, int, int, int]:
     side_px = float(np.max(np.ptp(uv, axis=0)))
-    return roi_around(uv, image_size_wh, max(0.5 * side_px, 48.0))
+    return roi_around(uv, image_size_wh, max(margin * side_px, 48.0))
 
 
 def measure_fiducial(
@@ -377,12 +379,15 @@ def measure_fiducial(
     for image in frames:
         check_grey_frame(image, image_size_wh)
     detect = make_fiducial_detector(fiducial)
+    # A board's points are its inner corners: its outer squares and markers (which must be seen
+    # whole, with their quiet zone) lie up to 1.5 squares beyond them.
+    margin = 0.5 if isinstance(fiducial, MarkerFiducial) else 1.0
     roi = None
     if prior is not None:
         # Search where the reference puts the fiducial (a nudge moves it by a few pixels; a
         # bigger move falls back to the whole frame), with a margin of half its size.
         _, P_all = fiducial_object_points(fiducial)
-        roi = _roi_for(reproject(prior, P_all, K, dist, fisheye=fisheye), image_size_wh)
+        roi = _roi_for(reproject(prior, P_all, K, dist, fisheye=fisheye), image_size_wh, margin)
     poses: list[FramePose] = []
     missing: FiducialNotFound | None = None
     for image in frames:
@@ -393,7 +398,7 @@ def measure_fiducial(
             continue
         poses.append(solve_frame_pose(fiducial, pts, K, dist, prior, fisheye=fisheye))
         if roi is None:  # no reference: search the later frames where the first one found it
-            roi = _roi_for(pts.uv, image_size_wh)
+            roi = _roi_for(pts.uv, image_size_wh, margin)
     if missing is not None and 2 * len(poses) <= len(frames):
         raise missing
     return combine_frame_poses(

@@ -1,6 +1,11 @@
 """Fiducial check benchmark: noise floor, false alarms, nudge detection, time per check.
 
     python -m tests.benchmarks.bench_fiducial [--checks 2000] [--nudge-checks 500] [--quick]
+    python -m tests.benchmarks.bench_fiducial --kinds-only [--kind-checks 40]
+
+``--kinds`` / ``--kinds-only``: one marker vs boards (ChArUco, ArUco grid) on the 640x480 demo
+camera and the 5 MP camera of the virtual cell: noise floor per axis and nudge detection
+(``tests/benchmarks/fiducial_kinds.py``).
 
 Scene: 5 MP camera (2448 x 2048, 3.45 um pixels) with an 8 mm lens (f = 2319 px), a 100 mm
 DICT_5X5_250 marker at 1 m seen at ~25 deg, sensor noise (2 DN read + shot) and optical blur
@@ -213,7 +218,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="200 / 100 / 40 checks, for a smoke run")
     ap.add_argument("--renderer", choices=["warp", "cell"], default="warp")
     ap.add_argument("--sweep-only", action="store_true", help="only the detection sweep")
+    ap.add_argument("--kinds", action="store_true", help="also compare marker vs boards")
+    ap.add_argument("--kinds-only", action="store_true", help="only compare marker vs boards")
+    ap.add_argument("--kind-checks", type=int, default=40, help="checks per nudge in --kinds")
     a = ap.parse_args(argv)
+    if a.kinds or a.kinds_only:
+        from tests.benchmarks.fiducial_kinds import compare_kinds
+
+        compare_kinds(a.kind_checks)
+        if a.kinds_only:
+            return 0
     if a.quick:
         a.checks, a.nudge_checks, a.sweep_checks = 200, 100, 40
     scene = Scene(a.renderer)
