@@ -136,7 +136,7 @@ def compare_kinds(checks: int, seed: int = 3) -> dict[tuple[str, str], tuple[flo
                 f"x {r_ax[0]:.4f} y {r_ax[1]:.4f} z {r_ax[2]:.4f} deg (worst axis {r_w:.4f} "
                 f"deg, {base_r / r_w:.1f}x below the marker)"
             )
-            for k, (nudge_name, N) in enumerate(NUDGES.items()):
+            for nudge_name, N in NUDGES.items():
                 T_new = FramedTransform("cam", "cam", N).inverse() @ crop.T_cam_fid
                 clean1 = crop.clean(T_new)
                 hits = alarms = 0
@@ -150,6 +150,5 @@ def compare_kinds(checks: int, seed: int = 3) -> dict[tuple[str, str], tuple[flo
                 print(
                     f"    nudge {nudge_name}: significant in {100 * hits / checks:.0f} %, "
                     f"not ok in {100 * alarms / checks:.0f} % of {checks} checks"
-                    + ("" if k < len(NUDGES) - 1 else "")
                 )
     return out

@@ -75,7 +75,7 @@ def test_bad_spec_says_what_is_wrong(spec: str, match: str) -> None:
 
 def test_config_refuses_a_bad_fiducial_naming_the_forms() -> None:
     base = {"serial": "S1", "lens": "L1", "source": "sim:demo"}
-    with pytest.raises(ValueError, match="chessboard cannot be a fiducial.*markerplate:DICT"):
+    with pytest.raises(ValueError, match=r"chessboard cannot be a fiducial.*markerplate:DICT"):
         CameraConfig.model_validate({**base, "fiducial": "chessboard:9x6:0.025"})
     cfg = CameraConfig.model_validate({**base, "fiducial": PLATE})
     assert isinstance(cfg.fiducial_kind(), PlateFiducial)

@@ -42,8 +42,12 @@ def _drift_runs(nudge: np.ndarray, seeds: int) -> dict[str, np.ndarray]:
     est, covs, sigmas = [], [], []
     for seed in range(seeds):
         rng = np.random.default_rng(seed)
-        ref = measure_fiducial([add_noise(clean0, rng) for _ in range(N_FRAMES)], fid, K, DIST0, size)
-        chk = measure_fiducial([add_noise(clean1, rng) for _ in range(N_FRAMES)], fid, K, DIST0, size)
+        ref = measure_fiducial(
+            [add_noise(clean0, rng) for _ in range(N_FRAMES)], fid, K, DIST0, size
+        )
+        chk = measure_fiducial(
+            [add_noise(clean1, rng) for _ in range(N_FRAMES)], fid, K, DIST0, size
+        )
         rb, cb = to_base_frame(ref, base_cam), to_base_frame(chk, base_cam)
         est.append(np.r_[Rotation.from_matrix(cb.T.R @ rb.T.R.T).as_rotvec(), cb.T.t - rb.T.t])
         covs.append(rb.cov + cb.cov)
