@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import click
+import numpy as np
 
 from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP
@@ -58,6 +59,7 @@ def _intrinsics_json(run: IntrinsicsRun) -> dict[str, Any]:
         "distortion": sol.distortion.tolist(),
         "image_size": list(sol.image_size),
         "K_std_px": {k: float(v) for k, v in zip(("fx", "fy", "cx", "cy"), sol.K_std, strict=True)},
+        "covariance": None if sol.covariance is None else sol.covariance.tolist(),
         "residuals": {
             "rms_px": sol.rms_px,
             "per_view_px": sol.per_view_rms_px,
@@ -86,6 +88,14 @@ def _intrinsics_text(run: IntrinsicsRun) -> str:
         f"  RMS reprojection {sol.rms_px:.4f} px ({sol.quality.value}), "
         f"coverage {sol.coverage:.0%}",
     ]
+    if sol.covariance is not None and len(sol.covariance) > 4:
+        C = sol.covariance
+        sd = np.sqrt(np.maximum(np.diag(C), 1e-300))
+        rho = C / np.outer(sd, sd)
+        lines.append(
+            f"  correlations (full covariance stored): fx-fy {rho[0, 1]:+.2f}, "
+            f"fx-k1 {rho[0, 4]:+.2f}, fy-k1 {rho[1, 4]:+.2f}"
+        )
     if sol.without_rejection is not None:
         lines.append(f"  without rejection: RMS {sol.without_rejection.rms_px:.4f} px")
     if run.diagnostics:

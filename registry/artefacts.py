@@ -280,6 +280,18 @@ class Artefact(BaseModel):
             (self.payload.part, self.payload.gripper) != (self.key.part, self.key.gripper)
         ):
             raise ValueError("grasp payload part/gripper differ from the stream key")
+        if (
+            isinstance(self.payload, IntrinsicsPayload)
+            and isinstance(self.residuals, IntrinsicsResiduals)
+            and self.residuals.covariance is not None
+            and len(self.residuals.covariance) != 4 + len(self.payload.distortion)
+        ):
+            raise ValueError(
+                f"intrinsics covariance is {len(self.residuals.covariance)} x "
+                f"{len(self.residuals.covariance)}, expected {4 + len(self.payload.distortion)} "
+                f"(fx, fy, cx, cy and the {len(self.payload.distortion)} coefficients of "
+                f"{self.payload.distortion_model})"
+            )
         lin = self.lineage
         if kind in (ArtefactKind.INTRINSICS, ArtefactKind.GRASP) and (
             lin.intrinsics_version or lin.hand_eye_version

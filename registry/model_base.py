@@ -3,12 +3,13 @@ types of the frozen models (:mod:`registry.artefacts`, :mod:`registry.residuals`
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from enum import StrEnum
-from typing import Annotated
+from typing import Annotated, Any
 
 from pydantic import ConfigDict, Field
 
-__all__ = ["FROZEN", "TOKEN", "ArtefactKind", "Count", "GraspSource", "NonNeg"]
+__all__ = ["FROZEN", "TOKEN", "ArtefactKind", "Count", "GraspSource", "NonNeg", "omit_none"]
 
 
 class ArtefactKind(StrEnum):
@@ -34,3 +35,10 @@ NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Count = Annotated[int, Field(ge=0)]
 """``FROZEN``: the config of every artefact model; ``TOKEN``: the pattern of names (camera
 serials, lenses, parts, tools); ``NonNeg``/``Count``: finite non-negative floats, counts."""
+
+
+def omit_none(data: dict[str, Any], names: Iterable[str]) -> dict[str, Any]:
+    """``data`` without the fields ``names`` that are None: an optional field added to a model
+    after artefacts were registered is left out of their JSON (and so of their content hash)
+    when it is absent, so an old artefact read back hashes as it did."""
+    return {k: v for k, v in data.items() if not (k in names and v is None)}

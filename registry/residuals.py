@@ -8,15 +8,18 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from pydantic import (
     BaseModel,
     Discriminator,
     Field,
+    SerializerFunctionWrapHandler,
     Tag,
+    model_serializer,
     model_validator,
 )
 
-from registry.model_base import FROZEN, TOKEN, ArtefactKind, Count, GraspSource, NonNeg
+from registry.model_base import FROZEN, TOKEN, ArtefactKind, Count, GraspSource, NonNeg, omit_none
 
 __all__ = [
     "AnyResiduals",
@@ -41,6 +44,32 @@ class IntrinsicsResiduals(BaseModel):
     coverage: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
         description="fraction of the image covered by detected points, 0..1"
     )
+    covariance: tuple[tuple[float, ...], ...] | None = Field(
+        None,
+        description="covariance of (fx, fy, cx, cy, distortion...) as calibrated, row-major "
+        "(px^2 for K, unitless for the coefficients); absent when not computed",
+    )
+
+    @model_validator(mode="after")
+    def _covariance_shape(self) -> IntrinsicsResiduals:
+        if self.covariance is not None:
+            C = np.array(self.covariance, dtype=np.float64)
+            n = len(C)
+            if (
+                C.shape != (n, n)
+                or n < 4
+                or not np.allclose(C, C.T, rtol=1e-9, atol=0.0)
+                or np.any(np.diag(C) < 0)
+            ):
+                raise ValueError(
+                    f"intrinsics covariance must be a symmetric (4 + n) x (4 + n) matrix with a "
+                    f"non-negative diagonal, got shape {C.shape}"
+                )
+        return self
+
+    @model_serializer(mode="wrap")
+    def _omit_absent(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return omit_none(handler(self), ("covariance",))
 
 
 class HandEyeResiduals(BaseModel):

@@ -137,5 +137,8 @@ def intrinsics_artefact(run: IntrinsicsRun, camera: str, lens: str) -> Artefact:
             views_used=len(sol.views_used),
             views_rejected=len(sol.views_rejected),
             coverage=sol.coverage,
+            covariance=None
+            if sol.covariance is None
+            else tuple(tuple(float(x) for x in row) for row in sol.covariance),
         ),
     )

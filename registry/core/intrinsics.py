@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform, T_from_R_t
+from registry.core.intrinsics_covariance import calibration_covariance
 from registry.errors import CalibrationError, InvalidInput
 
 __all__ = [
@@ -80,6 +81,8 @@ class IntrinsicsSolution:
     px; ``per_view_rms_px`` by view name (views used); ``K_std`` = standard deviations of
     (fx, fy, cx, cy) px (radtan models; NaN for fisheye); ``T_cam_target`` per view used;
     ``image_points`` (N, 2) px and ``residuals_px`` (N, 2) px (projected - observed) per view;
+    ``covariance`` (4 + n, 4 + n): the full covariance of ``(fx, fy, cx, cy, distortion...)``
+    (:mod:`~registry.core.intrinsics_covariance`; None when the views do not determine it);
     ``without_rejection`` is the solve on all usable views when any view was rejected.
     """
 
@@ -96,6 +99,7 @@ class IntrinsicsSolution:
     T_cam_target: dict[str, FramedTransform]
     image_points: dict[str, NDArray[np.float64]] = field(default_factory=dict, repr=False)
     residuals_px: dict[str, NDArray[np.float64]] = field(default_factory=dict, repr=False)
+    covariance: NDArray[np.float64] | None = field(default=None, repr=False)
     warnings: tuple[str, ...] = ()
     without_rejection: IntrinsicsSolution | None = field(default=None, repr=False)
 
@@ -166,7 +170,9 @@ def _calibrate(
         T_from_R_t(cv2.Rodrigues(np.asarray(r, dtype=np.float64))[0], np.asarray(t).reshape(3))
         for r, t in zip(rvecs, tvecs, strict=True)
     ]
-    return np.asarray(K, np.float64), np.asarray(D, np.float64).reshape(-1), poses, std
+    # OpenCV returns 14 coefficients for the rational models, those beyond the model fixed at 0
+    D = np.asarray(D, np.float64).reshape(-1)[: model.n_coefficients]
+    return np.asarray(K, np.float64), D, poses, std
 
 
 def _project(
@@ -198,6 +204,20 @@ def _solve_once(
         sq = float(np.sum(r**2))
         per_view[v.name] = float(np.sqrt(sq / len(r)))
         sq_sum, n_sum = sq_sum + sq, n_sum + len(r)
+    try:
+        cov: NDArray[np.float64] | None = calibration_covariance(
+            [v.object_points for v in views],
+            [v.image_points for v in views],
+            poses,
+            K,
+            D,
+            model,
+            fix_aspect_ratio=fix_aspect,
+        )
+    except CalibrationError:
+        cov = None
+    if cov is not None and not np.all(np.isfinite(std)):  # fisheye: OpenCV gives none
+        std = np.sqrt(np.maximum(np.diag(cov)[:4], 0.0))
     return IntrinsicsSolution(
         K=K,
         distortion=D,
@@ -214,6 +234,7 @@ def _solve_once(
         },
         image_points={v.name: v.image_points for v in views},
         residuals_px=residuals,
+        covariance=cov,
     )
 
 
@@ -282,6 +303,11 @@ def solve_intrinsics(
         )
     if weak:
         warnings.append(f"{len(weak)} weak view(s) dropped: " + ", ".join(v.name for v in weak))
+    if result.covariance is None:
+        warnings.append(
+            "the views do not determine the intrinsics' covariance (too few corners for the "
+            "parameters, or a degenerate geometry): stored without one"
+        )
     return IntrinsicsSolution(
         **{
             **result.__dict__,
