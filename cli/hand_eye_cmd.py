@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import click
+import numpy as np
+from numpy.typing import NDArray
 
 from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP
@@ -23,7 +26,7 @@ from cli.solved import (
     solve_options,
     start_report,
 )
-from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
+from registry.artefacts import ArtefactKind, IntrinsicsPayload, IntrinsicsResiduals, StreamKey
 from registry.calibrate.hand_eye import (
     HandEyeInputs,
     HandEyeRun,
@@ -64,9 +67,10 @@ def _no_intrinsics(camera: str, lens: str) -> InvalidInput:
 
 def _registered_intrinsics(
     obj: CliContext, camera: str, lens: str, which: str
-) -> tuple[CameraModel, int]:
-    """The registered intrinsics (``active`` or a version) for ``camera``/``lens``; a fresh
-    machine (no embedded registry yet) or a camera without intrinsics gets the same advice."""
+) -> tuple[CameraModel, int, NDArray[np.float64] | None]:
+    """The registered intrinsics (``active`` or a version) for ``camera``/``lens``, with the
+    covariance stored with them (None when they have none); a fresh machine (no embedded
+    registry yet) or a camera without intrinsics gets the same advice."""
     target, _ = db_target(obj)
     path = sqlite_path(target.url)
     if target.embedded_default and path is not None and not path.exists():
@@ -84,7 +88,11 @@ def _registered_intrinsics(
             "--version N --reason TEXT`, or pass `--intrinsics VERSION` or `--intrinsics FILE`"
         )
     assert isinstance(v.artefact.payload, IntrinsicsPayload)
-    return camera_model_from_payload(v.artefact.payload), v.version
+    res = v.artefact.measured
+    cov = None
+    if isinstance(res, IntrinsicsResiduals) and res.covariance is not None:
+        cov = np.array(res.covariance, dtype=np.float64)
+    return camera_model_from_payload(v.artefact.payload), v.version, cov
 
 
 def _missing(names: list[str]) -> str:
@@ -248,6 +256,7 @@ def hand_eye(
     check_report_path(report_path)
     intr_version: int | None = None
     camera_model: CameraModel | None = None
+    intr_cov: NDArray[np.float64] | None = None
     src = intrinsics_src or (None if dataset else "active")
     if src is not None and (src == "active" or src.isdigit()):
         if not (camera and lens):
@@ -255,14 +264,14 @@ def hand_eye(
                 "the target is detected with the camera's intrinsics: pass --camera and --lens "
                 "to use the registered ones, or --intrinsics FILE"
             )
-        camera_model, intr_version = _registered_intrinsics(obj, camera, lens, src)
+        camera_model, intr_version, intr_cov = _registered_intrinsics(obj, camera, lens, src)
     elif src is not None:
         camera_model = load_intrinsics_file(Path(src))
     inputs: HandEyeInputs
     if dataset is not None:
         inputs = inputs_from_ros_industrial(dataset)
         if camera_model is not None:
-            inputs = HandEyeInputs(**{**inputs.__dict__, "camera": camera_model})
+            inputs = replace(inputs, camera=camera_model)
     else:
         assert camera_model is not None and poses_file is not None and images is not None
         assert setup is not None
@@ -275,6 +284,7 @@ def hand_eye(
             parse_target_spec(str(target_text)),
             camera_model,
         )
+    inputs = replace(inputs, intrinsics_covariance=intr_cov)
     if do_register and intr_version is None:
         raise InvalidInput(
             "--register needs registered intrinsics (lineage): register them and pass "

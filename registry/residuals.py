@@ -72,6 +72,16 @@ class IntrinsicsResiduals(BaseModel):
         return omit_none(handler(self), ("covariance",))
 
 
+_HAND_EYE_ADDED = (
+    "x_sigma_bound_mm",
+    "x_sigma_bound_deg",
+    "x_sigma_intrinsics_mm",
+    "x_sigma_intrinsics_deg",
+    "intrinsics_covariance",
+)
+"""Hand-eye residual fields added after artefacts were registered: left out when absent."""
+
+
 class HandEyeResiduals(BaseModel):
     """Fixed-target consistency, reprojection, method agreement, data diversity, method choice."""
 
@@ -99,6 +109,29 @@ class HandEyeResiduals(BaseModel):
         None,
         description="predicted 1-sigma of X's rotation, largest axis, deg (refined X only)",
     )
+    x_sigma_bound_mm: NonNeg | None = Field(
+        None,
+        description="x_sigma_mm without the intrinsics' share (robot + corner noise), mm",
+    )
+    x_sigma_bound_deg: NonNeg | None = Field(
+        None,
+        description="x_sigma_deg without the intrinsics' share (robot + corner noise), deg",
+    )
+    x_sigma_intrinsics_mm: NonNeg | None = Field(
+        None, description="the intrinsics' share of X's translation 1-sigma, largest axis, mm"
+    )
+    x_sigma_intrinsics_deg: NonNeg | None = Field(
+        None, description="the intrinsics' share of X's rotation 1-sigma, largest axis, deg"
+    )
+    intrinsics_covariance: Literal["stored", "stated", "derived"] | None = Field(
+        None,
+        description="where the intrinsics' covariance came from: stored with the intrinsics, "
+        "stated, or derived from the hand-eye views (none stored)",
+    )
+
+    @model_serializer(mode="wrap")
+    def _omit_absent(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return omit_none(handler(self), _HAND_EYE_ADDED)
 
 
 class GraspResiduals(BaseModel):

@@ -59,7 +59,10 @@ class HandEyeInputs:
     ``poses`` are ``T_base_flange`` (4, 4) m, one per image; ``rows``/``fmt``/``units`` are the
     raw pose rows as read (for naming a convention mismatch; None when the source had no rows);
     ``hashed`` are the files whose content identifies the dataset; ``pairing`` says how poses
-    were paired with images.
+    were paired with images; ``intrinsics_covariance`` the full covariance of the camera's
+    (fx, fy, cx, cy, distortion...) stored with its intrinsics (None when they have none:
+    imported, or registered before calwatch stored it; X's sigma then derives the intrinsics'
+    share from the views).
     """
 
     setup: Setup
@@ -72,6 +75,7 @@ class HandEyeInputs:
     units: Units
     hashed: tuple[Path, ...]
     pairing: Pairing = Pairing.IN_ORDER
+    intrinsics_covariance: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)
@@ -171,9 +175,9 @@ def run_hand_eye(
     ``corner_space``: refine corners in the distorted image, or in patches undistorted with
     ``inputs.camera`` (removes the board-scale bias of distortion; see
     :mod:`registry.core.corner_space`). ``robot_noise``: the stated robot noise, a prior of the
-    noise estimated from the data (used as is with ``pin_robot_noise``). The camera model
-    carries no covariance, so the intrinsics' share of X's sigma is estimated from the views
-    (said in a diagnostic)."""
+    noise estimated from the data (used as is with ``pin_robot_noise``). The intrinsics' share
+    of X's sigma uses ``inputs.intrinsics_covariance``, or is derived from the views when there
+    is none (the refinement summary says which)."""
     found = detect_images(
         inputs.images,
         inputs.spec,
@@ -210,6 +214,7 @@ def run_hand_eye(
         robot_noise=robot_noise,
         alternatives=alternatives,
         pin_robot_noise=pin_robot_noise,
+        intrinsics_covariance=inputs.intrinsics_covariance,
     )
     noise = robot_noise or RobotNoise()
     settings = (
@@ -264,6 +269,11 @@ def hand_eye_artefact(
             method_reason=r.selected.reason,
             x_sigma_mm=None if refined is None else max(refined.x_sigma_mm),
             x_sigma_deg=None if refined is None else max(refined.x_sigma_deg),
+            x_sigma_bound_mm=None if refined is None else max(refined.x_sigma_data_mm),
+            x_sigma_bound_deg=None if refined is None else max(refined.x_sigma_data_deg),
+            x_sigma_intrinsics_mm=None if refined is None else max(refined.x_sigma_intrinsics_mm),
+            x_sigma_intrinsics_deg=None if refined is None else max(refined.x_sigma_intrinsics_deg),
+            intrinsics_covariance=None if refined is None else refined.intrinsics_source,
         ),
         lineage=Lineage(intrinsics_version=intrinsics_version),
     )

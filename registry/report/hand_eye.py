@@ -65,15 +65,19 @@ def holdout_rows(run: HandEyeRun) -> list[list[str]]:
 
 
 def sigma_split(run: HandEyeRun) -> str | None:
-    """X's 1-sigma split: from robot and corner noise vs from the intrinsics (largest axis)."""
+    """X's 1-sigma (largest axis): the total, the bound without the intrinsics (robot and
+    corner noise alone) and the intrinsics' share, and where the intrinsics' covariance came
+    from (stored with them, or derived from the views)."""
     ref = run.result.refinement
     if ref is None or run.result.selected.method != "refined":
         return None
     return (
-        f"from robot + corner noise {max(ref.x_sigma_data_mm):.3f} mm / "
-        f"{max(ref.x_sigma_data_deg):.4f} deg; from the intrinsics "
+        f"total {max(ref.x_sigma_mm):.3f} mm / {max(ref.x_sigma_deg):.4f} deg; bound without "
+        f"intrinsics (robot + corner noise) {max(ref.x_sigma_data_mm):.3f} mm / "
+        f"{max(ref.x_sigma_data_deg):.4f} deg; intrinsics share "
         f"{max(ref.x_sigma_intrinsics_mm):.3f} mm / {max(ref.x_sigma_intrinsics_deg):.4f} deg "
-        f"(intrinsics covariance: {ref.intrinsics_covariance})"
+        f"(added per axis in variance; intrinsics covariance {ref.intrinsics_source}: "
+        f"{ref.intrinsics_covariance})"
     )
 
 

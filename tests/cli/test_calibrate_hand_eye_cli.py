@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from registry.artefacts import ArtefactKind, StreamKey
+from registry.artefacts import ArtefactKind, HandEyeResiduals, StreamKey
 from registry.core.frames import FramedTransform
 from registry.core.poses import PoseFormat, Units, pose_from_T
 from registry.store import Registry
@@ -170,6 +170,17 @@ def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
         assert out["selected"]["method"] == "refined"
         assert res.x_sigma_mm == max(out["refinement"]["x_sigma_mm"]) > 0  # type: ignore[union-attr]
         assert res.x_sigma_deg == max(out["refinement"]["x_sigma_deg"]) > 0  # type: ignore[union-attr]
+        # calwatch calibrated the intrinsics: their stored covariance is in X's sigma, and the
+        # split (bound without intrinsics, intrinsics share) is recorded with the artefact.
+        assert isinstance(res, HandEyeResiduals)
+        assert out["refinement"]["intrinsics_source"] == res.intrinsics_covariance == "stored"
+        assert res.x_sigma_bound_mm == max(out["refinement"]["x_sigma_data_mm"])
+        assert res.x_sigma_intrinsics_mm == max(out["refinement"]["x_sigma_intrinsics_mm"]) > 0
+        assert res.x_sigma_bound_mm is not None and res.x_sigma_bound_mm <= res.x_sigma_mm  # type: ignore[operator]
+    intr_cov = json.loads(intr.out)["covariance"]
+    assert len(intr_cov) == 9 and intr_cov[0][0] > 0
+    html = (tmp_path / "he.html").read_text()
+    assert "bound without intrinsics" in html and "intrinsics covariance stored" in html
     b = calwatch(
         "--db",
         migrated_url,

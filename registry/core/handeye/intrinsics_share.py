@@ -8,26 +8,35 @@ problem ``r(p, k)``):
     dp/dk = -(J_p^T J_p)^-1 J_p^T J_k,   cov_X(K) = S Sigma_k S^T,  S = rows of X in dp/dk
 
 with ``k = (fx, fy, cx, cy, distortion...)`` and ``J_k`` by central differences of the pixel
-residuals. ``Sigma_k`` is the intrinsics' covariance where the caller has it (e.g. OpenCV's
-``stdDeviationsIntrinsics``, taken as independent), or else derived from the hand-eye views
-themselves as if K were calibrated from them (each view's board pose free: the Schur complement
-of the poses in the information matrix of corners, pose and k), which is what an intrinsics
-calibration on the same images would report.
+residuals. ``Sigma_k`` (:func:`intrinsics_prior`) is, in order of preference, the full
+covariance stored with the intrinsics when calwatch calibrated them
+(:mod:`registry.core.intrinsics_covariance`), standard deviations the caller states (taken as
+independent), or else derived from the hand-eye views themselves as if K were calibrated from
+them (each view's board pose free: the Schur complement of the poses in the information matrix
+of corners, pose and k), which is what an intrinsics calibration on the same images would
+report.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from registry.core.camera import CameraModel, DistortionFamily
 from registry.core.handeye.bundle import Bundle, pose_jacobian
 from registry.core.handeye.model import Camera
 from registry.core.handeye.projection import project, transform_points
+from registry.errors import InvalidInput
 
 __all__ = [
+    "IntrinsicsPrior",
+    "IntrinsicsSource",
     "intrinsics_parameters",
+    "intrinsics_prior",
     "intrinsics_x_covariance",
     "sigma_from_std",
     "views_intrinsics_covariance",
@@ -110,3 +119,66 @@ def sigma_from_std(std: Sequence[float], n_k: int) -> Array:
     vals = np.asarray(std, dtype=np.float64)[:n_k]
     s[: len(vals)] = vals
     return np.diag(s**2)
+
+
+class IntrinsicsSource(StrEnum):
+    """Where the intrinsics' covariance in X's sigma came from."""
+
+    STORED = "stored"
+    """The full covariance of the calibration (stored with calwatch's intrinsics)."""
+    STATED = "stated"
+    """Standard deviations the caller stated (independent; zeros for an exact camera)."""
+    DERIVED = "derived"
+    """None known: derived from the hand-eye views as if K were calibrated from them."""
+
+
+@dataclass(frozen=True, eq=False)
+class IntrinsicsPrior:
+    """The intrinsics' covariance ``sigma_k`` (n_k, n_k) in the order of the solve's
+    :class:`Camera` (fx, fy, cx, cy, k1 k2 p1 p2 k3 ...), or stated standard deviations ``std``
+    (sized at the solve's camera by :func:`sigma_from_std`), or neither to derive it from the
+    views; ``source`` and ``note`` say which, and why when a stored one could not be used."""
+
+    sigma_k: Array | None
+    source: IntrinsicsSource
+    note: str = ""
+    std: tuple[float, ...] | None = None
+
+
+def intrinsics_prior(
+    camera: Camera | CameraModel | None,
+    std: Sequence[float] | None,
+    covariance: ArrayLike | None,
+) -> IntrinsicsPrior:
+    """The prior for ``camera`` from stated standard deviations ``std`` or a stored
+    ``covariance`` (4 + n, 4 + n) of ``(fx, fy, cx, cy, distortion...)`` in the camera model's
+    own coefficient order (not both). A covariance of a model the solve handles by undistorting
+    the corners (fisheye, the tilted 14-coefficient model) is not in the solve's parameters:
+    then the share is derived from the views, and ``note`` says so."""
+    if std is not None and covariance is not None:
+        raise InvalidInput("give the intrinsics' standard deviations or their covariance, not both")
+    if covariance is None:
+        if std is None:
+            return IntrinsicsPrior(None, IntrinsicsSource.DERIVED)
+        return IntrinsicsPrior(None, IntrinsicsSource.STATED, std=tuple(float(v) for v in std))
+    C = np.array(covariance, dtype=np.float64)
+    n_coeff = len(camera.dist) if isinstance(camera, CameraModel) else None
+    if C.ndim != 2 or C.shape[0] != C.shape[1] or not np.all(np.isfinite(C)):
+        raise InvalidInput(f"intrinsics covariance of shape {C.shape}: expected a finite square")
+    if n_coeff is not None and C.shape[0] != 4 + n_coeff:
+        raise InvalidInput(
+            f"intrinsics covariance is {C.shape[0]} x {C.shape[0]} but the camera has "
+            f"{n_coeff} distortion coefficients: expected {4 + n_coeff} (fx, fy, cx, cy, ...)"
+        )
+    if isinstance(camera, CameraModel) and (
+        camera.model is not DistortionFamily.RADTAN or len(camera.dist) > 12
+    ):
+        return IntrinsicsPrior(
+            None,
+            IntrinsicsSource.DERIVED,
+            f"the stored covariance of a {camera.model.value} model with {len(camera.dist)} "
+            "coefficients is not propagated (the solve undistorts its corners)",
+        )
+    if C.shape[0] > 16:
+        raise InvalidInput(f"intrinsics covariance is {C.shape[0]} square: at most 16 (K + 12)")
+    return IntrinsicsPrior(C, IntrinsicsSource.STORED)

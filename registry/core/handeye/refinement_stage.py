@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from registry.core.handeye.diagnostics import Code, Diagnostic, Severity
 from registry.core.handeye.holdout import Holdout, holdout_method, holdout_refined
 from registry.core.handeye.intrinsics_share import (
+    IntrinsicsPrior,
     intrinsics_parameters,
     intrinsics_x_covariance,
     sigma_from_std,
@@ -109,6 +110,23 @@ def _noise_diagnostics(
     return out
 
 
+def _intrinsics_sigma(
+    prior: IntrinsicsPrior, camera: Camera, ref: Refinement, B: Array, corners: Corners
+) -> tuple[Array, str]:
+    """The intrinsics' covariance for X's sigma and the sentence saying where it came from."""
+    if prior.sigma_k is not None:
+        return prior.sigma_k, "stored with the intrinsics (the calibration's full covariance)"
+    if prior.std is not None:
+        return sigma_from_std(prior.std, intrinsics_parameters(camera)), "given"
+    # Said in the summary (and the CLI, JSON and report), not as a diagnostic: it is the
+    # usual case, and clean data stays quiet.
+    why = prior.note or "none stored with the intrinsics"
+    return views_intrinsics_covariance(ref.bundle, B[corners.views]), (
+        f"{why}: derived from the {len(corners.views)} hand-eye views as if K were "
+        "calibrated from them"
+    )
+
+
 def refine_and_choose(
     setup: Setup,
     T_base_flange: Array,
@@ -122,13 +140,14 @@ def refine_and_choose(
     view_sigma_px: Array,
     loss: Loss,
     pin_robot_noise: bool,
-    intrinsics_std: Sequence[float] | None,
+    intrinsics: IntrinsicsPrior,
 ) -> Stage:
     """Refine from ``start`` (the best method), then choose between it and ``valid`` methods.
 
     ``T_base_flange`` (N, 4, 4) measured poses and ``A``, ``B`` (N, 4, 4) of the inlying views,
-    indexed like ``corners.view``. ``intrinsics_std``: standard deviations of (fx, fy, cx, cy,
-    distortion...), or None when unknown (then derived from these views, as the summary says).
+    indexed like ``corners.view``. ``intrinsics``: the intrinsics' covariance, stored or stated, or
+    to be derived from these views (:func:`~.intrinsics_share.intrinsics_prior`; the summary
+    says which).
     """
     assert start.X is not None and start.Y is not None
     diags: list[Diagnostic] = []
@@ -187,18 +206,7 @@ def refine_and_choose(
             est = replace(alt_est, components=comps)
     _, ref_res = compute_residuals(A, B, ref.X, ref.Y, camera, corners)
     diags += _noise_diagnostics(est, stated, ref, stated_adopted)
-    n_k = intrinsics_parameters(camera)
-    if intrinsics_std is None:
-        sigma_k = views_intrinsics_covariance(ref.bundle, B[corners.views])
-        # Said in the summary (and the CLI, JSON and report), not as a diagnostic: it is the
-        # usual case, and clean data stays quiet.
-        k_source = (
-            f"none given: derived from the {len(corners.views)} hand-eye views as if K were "
-            "calibrated from them"
-        )
-    else:
-        sigma_k = sigma_from_std(intrinsics_std, n_k)
-        k_source = "given"
+    sigma_k, k_source = _intrinsics_sigma(intrinsics, camera, ref, B, corners)
     cov_k = intrinsics_x_covariance(ref.bundle, ref.p, ref.info_inv, sigma_k)
     cov = ref.x_covariance + cov_k
     corr_mm = 1000.0 * np.linalg.norm(ref.corrections[:, 3:], axis=1)
@@ -228,6 +236,7 @@ def refine_and_choose(
         x_sigma_intrinsics_mm=k_mm,
         x_sigma_intrinsics_deg=k_deg,
         intrinsics_covariance=k_source,
+        intrinsics_source=intrinsics.source.value,
     )
     scores = [holdout_method(s.method, A, B, camera, corners) for s in valid]
     choice = choose(refined, scores)

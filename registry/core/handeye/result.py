@@ -69,8 +69,10 @@ class RefinementSummary:
     ``x_sigma_deg``: X's predicted 1-sigma translation and rotation along / about the axes of
     X's child frame (the camera frame eye-in-hand and eye-to-hand alike): the Gauss-Newton
     covariance of the bundle adjustment with the noise used (``x_sigma_data_*``) plus the
-    intrinsics' share (``x_sigma_intrinsics_*``; ``intrinsics_covariance`` says where their
-    covariance came from); ``x_covariance`` the whole (6, 6) covariance of X's right
+    intrinsics' share (``x_sigma_intrinsics_*``; ``intrinsics_covariance`` says in words where
+    their covariance came from, ``intrinsics_source`` as a token: ``stored`` with the intrinsics,
+    ``stated`` by the caller, or ``derived`` from the views); ``x_sigma_data_*`` is the bound
+    without the intrinsics' share; ``x_covariance`` the whole (6, 6) covariance of X's right
     perturbation ``X @ exp(rotvec, t)`` (rad, m), both parts.
     """
 
@@ -93,6 +95,7 @@ class RefinementSummary:
     x_sigma_intrinsics_mm: tuple[float, float, float]
     x_sigma_intrinsics_deg: tuple[float, float, float]
     intrinsics_covariance: str
+    intrinsics_source: str
 
     def noise_component(self, name: str) -> NoiseComponent:
         """``corners``, ``robot_rotation`` or ``robot_translation``."""

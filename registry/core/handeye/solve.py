@@ -26,6 +26,7 @@ from registry.core.handeye.diagnostics import (
     rotation_diversity,
 )
 from registry.core.handeye.holdout import Holdout
+from registry.core.handeye.intrinsics_share import intrinsics_prior
 from registry.core.handeye.methods import MethodSolution, run_methods
 from registry.core.handeye.model import (
     Camera,
@@ -90,6 +91,7 @@ def solve_hand_eye(
     do_refine: bool = True,
     pin_robot_noise: bool = False,
     intrinsics_std: Sequence[float] | None = None,
+    intrinsics_covariance: ArrayLike | None = None,
 ) -> HandEyeResult:
     """Solve X for ``setup`` from robot poses and per-view target observations.
 
@@ -102,9 +104,11 @@ def solve_hand_eye(
     used. ``pixel_sigma_px``: corner noise for every view; when None each view's is estimated
     from its own PnP residuals (either way its common scale is estimated). ``intrinsics_std``:
     standard deviations of the camera's (fx, fy, cx, cy, distortion...), propagated into X's
-    covariance; None when unknown (then estimated as if K came from these views, with a
-    diagnostic), zeros for an exactly known camera. X is chosen among the refinement and the
-    methods by leave-one-view-out prediction (:mod:`.select`).
+    covariance; None when unknown (then estimated as if K came from these views, said in the
+    refinement summary), zeros for an exactly known camera. ``intrinsics_covariance``: instead,
+    the full (4 + n, 4 + n) covariance of the camera's (fx, fy, cx, cy, distortion...) as
+    calibrated (:class:`~registry.artefacts.IntrinsicsResiduals` ``covariance``). X is chosen
+    among the refinement and the methods by leave-one-view-out prediction (:mod:`.select`).
     ``alternatives``: other readings of the same raw robot poses (name -> list of T_base_flange,
     e.g. from :func:`~registry.core.handeye.readings.alternative_readings`), used to name a
     rotation-convention mismatch. Views with fewer than ``min_corners`` corners (or than the
@@ -128,6 +132,7 @@ def solve_hand_eye(
             check_T(obs.T_cam_target, f"T_cam_target of view {i}")
             if obs.uv is not None and camera is None:
                 raise InvalidInput("corner pixels given without a camera (K, dist)")
+    prior = intrinsics_prior(camera, intrinsics_std, intrinsics_covariance)
     if camera is not None:
         camera, observations = as_pinhole(camera, list(observations))
     used, rejected, diags = weak_views(observations, min_corners)
@@ -215,7 +220,7 @@ def solve_hand_eye(
             sigma,
             loss,
             pin_robot_noise,
-            intrinsics_std,
+            prior,
         )
         X, Y, res, selection = stage.X, stage.Y, stage.residuals, stage.selection
         summary, holdout = stage.summary, stage.holdout

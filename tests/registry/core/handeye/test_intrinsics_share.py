@@ -6,9 +6,12 @@ import cv2
 import numpy as np
 import pytest
 
+from registry.core.camera import CameraModel, DistortionFamily
 from registry.core.handeye import RobotNoise, Setup, solve_hand_eye
 from registry.core.handeye.intrinsics_share import (
+    IntrinsicsSource,
     intrinsics_parameters,
+    intrinsics_prior,
     intrinsics_x_covariance,
     views_intrinsics_covariance,
 )
@@ -17,7 +20,9 @@ from registry.core.handeye.model import Camera, robot_side
 from registry.core.handeye.projection import pack_corners
 from registry.core.handeye.refine import Loss, refine
 from registry.core.handeye.residuals import batch_inv
-from tests.registry.core.handeye.scenes import IMAGE_SIZE, make_scene
+from registry.core.intrinsics import ViewPoints, solve_intrinsics
+from registry.errors import InvalidInput
+from tests.registry.core.handeye.scenes import IMAGE_SIZE, K_DEFAULT, make_scene
 
 SIG_PX = 0.15
 
@@ -112,3 +117,45 @@ def test_the_split_is_reported_and_an_exact_camera_adds_nothing() -> None:
     # Diagonals add (the two parts are independent): the total is their quadrature sum.
     np.testing.assert_allclose(u.x_sigma_mm, total, rtol=1e-9)
     assert u.to_dict()["x_sigma_intrinsics_mm"] == list(u.x_sigma_intrinsics_mm)
+
+
+def test_a_stored_covariance_is_used_with_its_correlations() -> None:
+    """The calibration's full covariance: its diagonal alone gives what the same standard
+    deviations give; the correlations (here those of a real calibration of these views) change
+    the share, and the summary says the covariance was stored."""
+    sc = make_scene(np.random.default_rng(33), Setup.EYE_IN_HAND, 12, rows=6, cols=5)
+    views = [
+        ViewPoints(f"v{i}", o.P_target, o.uv)
+        for i, o in enumerate(sc.observations)
+        if o.uv is not None and o.P_target is not None
+    ]
+    C = solve_intrinsics(views, IMAGE_SIZE).covariance
+    assert C is not None and C.shape == (9, 9)
+    kw = {"camera": sc.camera, "robot_noise": RobotNoise(0.05, 0.01), "pin_robot_noise": True}
+
+    def share(**extra: object) -> tuple[np.ndarray, str, str]:
+        res = solve_hand_eye(Setup.EYE_IN_HAND, sc.T_base_flange, sc.observations, **kw, **extra)  # type: ignore[arg-type]
+        assert res.refinement is not None
+        r = res.refinement
+        return np.array(r.x_sigma_intrinsics_mm), r.intrinsics_source, r.intrinsics_covariance
+
+    stated, src_s, _ = share(intrinsics_std=list(np.sqrt(np.diag(C))))
+    diag, src_d, text = share(intrinsics_covariance=np.diag(np.diag(C)))
+    full, _, _ = share(intrinsics_covariance=C)
+    assert (src_s, src_d) == ("stated", "stored") and "stored with the intrinsics" in text
+    np.testing.assert_allclose(diag, stated, rtol=1e-9)
+    assert np.max(np.abs(full / diag - 1.0)) > 0.05  # the correlations matter
+
+
+def test_prior_refuses_what_does_not_fit_and_says_why_it_derives() -> None:
+    radtan = CameraModel(np.array(K_DEFAULT), np.zeros(5), IMAGE_SIZE)
+    with pytest.raises(InvalidInput, match="expected 9"):
+        intrinsics_prior(radtan, None, np.eye(8))
+    with pytest.raises(InvalidInput, match="not both"):
+        intrinsics_prior(radtan, [1.0] * 9, np.eye(9))
+    assert intrinsics_prior(radtan, None, np.eye(9)).source is IntrinsicsSource.STORED
+    assert intrinsics_prior(radtan, None, None).source is IntrinsicsSource.DERIVED
+    fisheye = CameraModel(np.array(K_DEFAULT), np.zeros(4), IMAGE_SIZE, DistortionFamily.FISHEYE)
+    p = intrinsics_prior(fisheye, None, np.eye(8))
+    assert p.source is IntrinsicsSource.DERIVED and p.sigma_k is None
+    assert "fisheye model with 4 coefficients is not propagated" in p.note
