@@ -1,6 +1,7 @@
 """Hand-eye on two independent renderers: calwatch (default options) against every OpenCV method.
 
     python -m tests.benchmarks.bench_handeye_cross [--seeds 20] [--renderers sim,render2]
+        [--intrinsics exact|calibrated]
 
 Renderers: the virtual cell (``monitor.sim``: webcam-640, ChArUco 7x5 30/22 mm, 20 views) and the
 second, independent renderer ``tests.render2`` (strong radtan k1 = -0.35, ChArUco 9x6 25/18 mm
@@ -17,6 +18,12 @@ chi-square 12.59).
 Corners are refined in the image, as ``calibrate hand-eye`` does by default; ``--corner-space
 undistorted`` refines them in locally undistorted patches (``detect_target(..., camera=...)``,
 the CLI's ``--corner-space undistorted``).
+``--intrinsics calibrated`` calibrates the intrinsics with calwatch (``solve_intrinsics``, the
+true model's coefficient count) from the *same* images' corners, PnPs every view with them and
+passes their stored full covariance into the solve, as ``calibrate hand-eye`` does after
+``calibrate intrinsics --register``: the error then contains the intrinsics' error, and the
+honesty lines say whether the sigma with the stored covariance covers it (the exact-K default
+measures the rest of the sigma alone).
 Rendered images are cached on disk (``$CALWATCH_BENCH_CACHE``, default
 ~/.cache/calwatch-bench): a rerun only detects and solves.
 """
@@ -30,7 +37,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from registry.core.handeye import HandEyeResult, Setup, solve_hand_eye
+from registry.core.camera import CameraModel
+from registry.core.distortion import DistortionModel
+from registry.core.handeye import (
+    HandEyeResult,
+    Setup,
+    ViewObservation,
+    observation_from_corners,
+    solve_hand_eye,
+)
+from registry.core.intrinsics import ViewPoints, solve_intrinsics
 from tests.benchmarks.bench_handeye import NOISES, collect, print_table
 from tests.benchmarks.cross_data import RENDERERS, CrossSet
 
@@ -86,7 +102,31 @@ class Honesty:
         )
 
 
-def run(renderer: str, seeds: int, undistorted: bool = False) -> None:
+def calibrated(
+    data: CrossSet, obs: list[ViewObservation | None]
+) -> tuple[CameraModel, Arr, list[ViewObservation | None]]:
+    """Intrinsics calibrated by calwatch from the views' detected corners (the true model's
+    coefficient count), their full covariance, and the views PnP'd again with them."""
+    views = [
+        ViewPoints(f"v{i}", o.P_target, o.uv)
+        for i, o in enumerate(obs)
+        if o is not None and o.uv is not None and o.P_target is not None
+    ]
+    model = {5: DistortionModel.RADTAN5, 8: DistortionModel.RADTAN8}[data.camera.dist.size]
+    sol = solve_intrinsics(views, data.camera.image_size, model=model)
+    if sol.covariance is None:
+        raise SystemExit(f"{data.name}: the views do not determine the intrinsics' covariance")
+    cam = CameraModel(sol.K, sol.distortion, data.camera.image_size)
+    again: list[ViewObservation | None] = [
+        None
+        if o is None or o.uv is None or o.P_target is None
+        else observation_from_corners(o.uv, o.P_target, cam)
+        for o in obs
+    ]
+    return cam, sol.covariance, again
+
+
+def run(renderer: str, seeds: int, undistorted: bool = False, calibrate: bool = False) -> None:
     errs: dict[tuple[float, float], dict[str, list[tuple[float, float]]]] = {n: {} for n in NOISES}
     honesty = {n: Honesty() for n in NOISES}
     selected: dict[tuple[float, float], dict[str, int]] = {n: {} for n in NOISES}
@@ -96,14 +136,24 @@ def run(renderer: str, seeds: int, undistorted: bool = False) -> None:
         data: CrossSet = RENDERERS[renderer](seed)
         name = data.name
         obs = data.observations(undistorted)
+        camera: CameraModel = data.camera
+        intrinsics: dict[str, object] = {
+            # The renderers' intrinsics are the truth: an exact K has no share in X's sigma
+            # (otherwise the solver derives one from the views, as on a real cell).
+            "intrinsics_std": [0.0] * (4 + data.camera.dist.size)
+        }
+        if calibrate:
+            camera, cov, obs = calibrated(data, obs)
+            intrinsics = {"intrinsics_covariance": cov}
         for level, (sigma_mm, sigma_deg) in enumerate(NOISES):
             rng = np.random.default_rng(9000 + 10 * seed + level)
             poses = data.report(rng, sigma_mm, sigma_deg)
-            # The renderers' intrinsics are the truth: an exact K has no share in X's sigma
-            # (otherwise the solver derives one from the views, as on a real cell).
-            exact_k = [0.0] * (4 + data.camera.dist.size)
             res = solve_hand_eye(
-                Setup.EYE_IN_HAND, list(poses), obs, camera=data.camera, intrinsics_std=exact_k
+                Setup.EYE_IN_HAND,
+                list(poses),
+                obs,
+                camera=camera,
+                **intrinsics,  # type: ignore[arg-type]
             )
             noise = (sigma_mm, sigma_deg)
             collect(errs[noise], res, data.X, np.random.default_rng(seed))
@@ -111,9 +161,10 @@ def run(renderer: str, seeds: int, undistorted: bool = False) -> None:
             sel = selected[noise]
             sel[res.selected.method] = sel.get(res.selected.method, 0) + 1
     where = "undistorted patches" if undistorted else "the distorted image"
+    k = "calibrated from the same images, stored covariance" if calibrate else "exact"
     print(
         f"\n== {name}: {seeds} seeds in {time.perf_counter() - t0:.0f} s (default options; "
-        f"corners refined in {where})"
+        f"corners refined in {where}; intrinsics {k})"
     )
     for noise in NOISES:
         title = f"{name}, robot noise {noise[0]} mm / {noise[1]} deg, {seeds} seeds"
@@ -133,9 +184,21 @@ def main() -> None:
         default="image",
         help="where corners are refined (the CLI's --corner-space; default image, as the CLI)",
     )
+    parser.add_argument(
+        "--intrinsics",
+        choices=["exact", "calibrated"],
+        default="exact",
+        help="the renderer's true intrinsics (exact, no share in sigma), or calibrated by "
+        "calwatch from the same images with their stored covariance",
+    )
     args = parser.parse_args()
     for renderer in args.renderers.split(","):
-        run(renderer, args.seeds, args.corner_space == "undistorted")
+        run(
+            renderer,
+            args.seeds,
+            args.corner_space == "undistorted",
+            args.intrinsics == "calibrated",
+        )
 
 
 if __name__ == "__main__":
