@@ -8,7 +8,11 @@ estimated from the data) and with the default noise pinned (the solver before th
 the held-out reprojection RMS (px) and target consistency (mm, deg) of the refined X and every
 OpenCV method, which X is selected and why, the noise found, X's sigma split (robot + corners
 vs intrinsics), the published acceptance figures, and the time of the solve next to a baseline
-measured in the same run (the seven methods alone).
+measured in the same run (the seven methods alone). Then the intrinsics' share as a real cell
+has it: intrinsics calibrated by calwatch (``solve_intrinsics``, radtan5) from the corners of the
+same usable views, the views PnP'd with them, and X solved twice, with the calibration's stored
+full covariance and without it (the share derived from the views, as for intrinsics registered
+without one).
 """
 
 from __future__ import annotations
@@ -18,15 +22,18 @@ from pathlib import Path
 
 import numpy as np
 
-from registry.core.handeye import HandEyeResult, Setup, solve_hand_eye
+from registry.core.camera import CameraModel
+from registry.core.handeye import HandEyeResult, Setup, observation_from_corners, solve_hand_eye
 from registry.core.handeye.methods import run_methods
 from registry.core.handeye.model import robot_side
 from registry.core.handeye.projection import pack_corners
+from registry.core.intrinsics import ViewPoints, solve_intrinsics
 from tests.registry.core.handeye.rosi_data import load
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 DATASET = "industrial_calibration_test_set_charuco"
 WEAK = (2, 15)
+IMAGE_SIZE = (1600, 1200)
 
 
 def report(label: str, res: HandEyeResult, cpu: float, base: float) -> None:
@@ -89,6 +96,34 @@ def main() -> None:
             ro.observations,
             camera=ro.camera,
             pin_robot_noise=pin,
+        )
+        report(label, res, time.process_time() - t0, base)
+    views = [
+        ViewPoints(f"v{i}", o.P_target, o.uv)
+        for i, o in enumerate(ro.observations)
+        if i in keep and o is not None and o.uv is not None and o.P_target is not None
+    ]
+    sol = solve_intrinsics(views, IMAGE_SIZE)
+    print(
+        f"\ncalwatch intrinsics from the {len(views)} usable views: fx {sol.K[0, 0]:.2f} "
+        f"fy {sol.K[1, 1]:.2f} cx {sol.K[0, 2]:.2f} cy {sol.K[1, 2]:.2f} px, RMS "
+        f"{sol.rms_px:.3f} px (the dataset's: fx {ro.camera.K[0, 0]:.2f} fy "
+        f"{ro.camera.K[1, 1]:.2f} cx {ro.camera.K[0, 2]:.2f} cy {ro.camera.K[1, 2]:.2f})"
+    )
+    cam = CameraModel(sol.K, sol.distortion, IMAGE_SIZE)
+    obs = [
+        None
+        if o is None or o.uv is None or o.P_target is None
+        else observation_from_corners(o.uv, o.P_target, cam)
+        for o in ro.observations
+    ]
+    for label, cov in (
+        ("calwatch intrinsics, stored covariance", sol.covariance),
+        ("calwatch intrinsics, no covariance (derived)", None),
+    ):
+        t0 = time.process_time()
+        res = solve_hand_eye(
+            Setup.EYE_TO_HAND, ro.T_base_tool0, obs, camera=cam, intrinsics_covariance=cov
         )
         report(label, res, time.process_time() - t0, base)
 
