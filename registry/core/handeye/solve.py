@@ -1,16 +1,20 @@
-"""``solve_hand_eye``: the entry point of the hand-eye solve.
+"""``solve_hand_eye``: the entry point of the hand-eye solve, as five named stages.
 
-Order of work: validate, drop weak views, judge the data (rotation diversity, inverted poses,
-rotation convention, units), find and exclude outlying samples, run the seven OpenCV methods,
-refine the best of them by bundle adjustment with the noise levels estimated from the data,
-select by held-out prediction (never ground truth), and measure the spread between methods
-(:mod:`.refinement_stage`).
+1. :func:`screen`: validate, drop weak views, judge the data (rotation diversity, inverted
+   poses, rotation convention, units);
+2. :func:`reject_outliers`: find and exclude outlying samples;
+3. :func:`select_method`: run the seven OpenCV methods and pick the best;
+4. :func:`refine_or_keep`: refine it by bundle adjustment with the noise levels estimated from
+   the data and select by held-out prediction (never ground truth; :mod:`.refinement_stage`),
+   or keep the closed-form pick;
+5. :func:`package`: the spread between methods, sorted diagnostics, the frozen result.
 """
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -20,13 +24,14 @@ from registry.core.frames import FramedTransform, check_T
 from registry.core.handeye.diagnostics import (
     Code,
     Diagnostic,
+    RotationDiversity,
     Severity,
     check_methods_agree,
     core_method_spread,
     rotation_diversity,
 )
 from registry.core.handeye.holdout import Holdout
-from registry.core.handeye.intrinsics_share import intrinsics_prior
+from registry.core.handeye.intrinsics_share import IntrinsicsPrior, intrinsics_prior
 from registry.core.handeye.methods import MethodSolution, run_methods
 from registry.core.handeye.model import (
     Camera,
@@ -37,14 +42,31 @@ from registry.core.handeye.model import (
     robot_side,
 )
 from registry.core.handeye.outliers import find_outliers
-from registry.core.handeye.projection import pack_corners
+from registry.core.handeye.projection import Corners, pack_corners
 from registry.core.handeye.refine import Loss, estimate_view_sigmas
 from registry.core.handeye.refinement_stage import refine_and_choose
-from registry.core.handeye.result import HandEyeResult, MethodResult, RejectedSample, Selection
+from registry.core.handeye.residuals import Residuals
+from registry.core.handeye.result import (
+    HandEyeResult,
+    MethodResult,
+    RefinementSummary,
+    RejectedSample,
+    Selection,
+)
 from registry.core.handeye.screen import screen_data, target_inverted_by_pixels, weak_views
 from registry.errors import CalibrationError, InvalidInput
 
-__all__ = ["solve_hand_eye"]
+__all__ = [
+    "Chosen",
+    "Kept",
+    "Screened",
+    "package",
+    "refine_or_keep",
+    "reject_outliers",
+    "screen",
+    "select_method",
+    "solve_hand_eye",
+]
 
 log = logging.getLogger(__name__)
 
@@ -121,8 +143,84 @@ def solve_hand_eye(
     """
     if not isinstance(setup, Setup):
         raise InvalidInput(f"setup {setup!r}: expected a Setup (eye-in-hand or eye-to-hand)")
-    noise = robot_noise or RobotNoise()
     Tbf, hand = _robot_arrays(robot_poses)
+    prior = intrinsics_prior(camera, intrinsics_std, intrinsics_covariance)
+    data = screen(setup, Tbf, observations, camera, alternatives, min_corners)
+    inliers, rejected, diags = reject_outliers(data, max_outliers)
+    chosen = select_method(data, inliers, diags)
+    refined = refine_or_keep(
+        data,
+        inliers,
+        chosen,
+        diags,
+        do_refine=do_refine,
+        robot_noise=robot_noise or RobotNoise(),
+        pixel_sigma_px=pixel_sigma_px,
+        loss=loss,
+        pin_robot_noise=pin_robot_noise,
+        intrinsics=prior,
+    )
+    return package(data, hand, chosen, refined, inliers, rejected)
+
+
+@dataclass(frozen=True, eq=False)
+class Screened:
+    """The screen stage's findings: the views left after weak ones (``used``, indices into the
+    caller's lists), the generic ``A``/``B`` of every view, the pinhole camera and observations
+    the solve works on, the diagnostics so far and whether the data is structurally wrong
+    (``structural``: no outlier search then)."""
+
+    setup: Setup
+    T_base_flange: Array
+    observations: list[ViewObservation | None]
+    camera: Camera | None
+    used: list[int]
+    weak: list[RejectedSample]
+    A: Array
+    B: Array
+    diversity: RotationDiversity
+    diagnostics: list[Diagnostic]
+    structural: bool
+
+
+@dataclass(frozen=True, eq=False)
+class Chosen:
+    """The select stage's closed-form pick on the inliers: every method's solution, the valid
+    ones, the best by reprojection RMS (or consistency without pixels) and why."""
+
+    solutions: list[MethodSolution]
+    valid: list[MethodSolution]
+    best: MethodSolution
+    corners: Corners
+    camera: Camera | None
+    selection: Selection
+
+
+@dataclass(frozen=True, eq=False)
+class Kept:
+    """The refine-or-keep stage's X, Y and residuals, with the selection and what the
+    refinement found (``summary``/``holdout`` empty when it did not run)."""
+
+    X: Array
+    Y: Array
+    residuals: Residuals
+    selection: Selection
+    summary: RefinementSummary | None
+    holdout: tuple[Holdout, ...]
+    diagnostics: list[Diagnostic]
+
+
+def screen(
+    setup: Setup,
+    Tbf: Array,
+    observations: Sequence[ViewObservation | None],
+    camera: Camera | CameraModel | None,
+    alternatives: Mapping[str, Sequence[ArrayLike]] | None,
+    min_corners: int,
+) -> Screened:
+    """Validate the observations, drop weak views, and judge the data (rotation diversity,
+    inverted poses, rotation convention, units). Raises :class:`InvalidInput` for malformed
+    input and :class:`CalibrationError` when fewer than 3 views remain."""
     if len(observations) != len(Tbf):
         raise InvalidInput(
             f"{len(Tbf)} robot poses but {len(observations)} observations: expected one each"
@@ -132,50 +230,76 @@ def solve_hand_eye(
             check_T(obs.T_cam_target, f"T_cam_target of view {i}")
             if obs.uv is not None and camera is None:
                 raise InvalidInput("corner pixels given without a camera (K, dist)")
-    prior = intrinsics_prior(camera, intrinsics_std, intrinsics_covariance)
+    pinhole: Camera | None = None
+    views = list(observations)
     if camera is not None:
-        camera, observations = as_pinhole(camera, list(observations))
-    used, rejected, diags = weak_views(observations, min_corners)
+        pinhole, views = as_pinhole(camera, views)
+    used, weak, diags = weak_views(views, min_corners)
     if len(used) < MIN_VIEWS:
         raise CalibrationError(
             f"only {len(used)} usable views of {len(Tbf)}: hand-eye needs at least {MIN_VIEWS}"
         )
     A_all = robot_side(setup, Tbf)
-    B_all = np.array([o.T_cam_target if o is not None else np.eye(4) for o in observations])
+    B_all = np.array([o.T_cam_target if o is not None else np.eye(4) for o in views])
     alt_A: dict[str, Array] = {}
     for name, poses in (alternatives or {}).items():
         alt, _ = _robot_arrays(poses)
         if len(alt) != len(Tbf):
             raise InvalidInput(f"alternative {name!r} has {len(alt)} poses, expected {len(Tbf)}")
         alt_A[name] = robot_side(setup, alt)[used]
-    used_obs = [o for o in (observations[i] for i in used) if o is not None]
-    flipped = target_inverted_by_pixels(B_all[used], used_obs, camera)
+    used_obs = [o for o in (views[i] for i in used) if o is not None]
+    flipped = target_inverted_by_pixels(B_all[used], used_obs, pinhole)
     diversity = rotation_diversity(A_all[used])
     data_diags, structural = screen_data(A_all[used], B_all[used], alt_A, setup, flipped, diversity)
-    diags += data_diags
+    return Screened(
+        setup,
+        Tbf,
+        views,
+        pinhole,
+        used,
+        list(weak),
+        A_all,
+        B_all,
+        diversity,
+        [*diags, *data_diags],
+        structural,
+    )
 
-    inliers = list(used)
-    if not structural:
-        limit = max_outliers if max_outliers is not None else max(2, len(used) // 10)
-        for out in find_outliers(A_all[used], B_all[used], limit):
-            idx = used[out.index]
-            inliers.remove(idx)
-            why = f"leave-one-out residual {out.residual_mm:.1f} mm ({out.z:.0f} robust sigma)"
-            rejected.append(RejectedSample(idx, f"outlier: {why}"))
-            diags.append(
-                Diagnostic(
-                    Code.SAMPLE_OUTLIER,
-                    Severity.WARNING,
-                    f"sample {idx} is an outlier ({why}): stale or unsynchronised robot pose? "
-                    "excluded",
-                )
+
+def reject_outliers(
+    data: Screened, max_outliers: int | None
+) -> tuple[list[int], list[RejectedSample], list[Diagnostic]]:
+    """Exclude up to ``max_outliers`` (default ``max(2, N // 10)``) outlying samples (none when
+    the data is structurally wrong): the inlying view indices, every rejected sample (weak and
+    outlying) and the diagnostics so far."""
+    used = data.used
+    inliers, rejected, diags = list(used), list(data.weak), list(data.diagnostics)
+    if data.structural:
+        return inliers, rejected, diags
+    limit = max_outliers if max_outliers is not None else max(2, len(used) // 10)
+    for out in find_outliers(data.A[used], data.B[used], limit):
+        idx = used[out.index]
+        inliers.remove(idx)
+        why = f"leave-one-out residual {out.residual_mm:.1f} mm ({out.z:.0f} robust sigma)"
+        rejected.append(RejectedSample(idx, f"outlier: {why}"))
+        diags.append(
+            Diagnostic(
+                Code.SAMPLE_OUTLIER,
+                Severity.WARNING,
+                f"sample {idx} is an outlier ({why}): stale or unsynchronised robot pose? excluded",
             )
-    A, B = A_all[inliers], B_all[inliers]
-    obs_in = [observations[i] for i in inliers]
-    corners = pack_corners([o for o in obs_in if o is not None])
-    use_pixels = camera is not None and not corners.empty
-    cam = camera if use_pixels else None
+        )
+    return inliers, rejected, diags
 
+
+def select_method(data: Screened, inliers: list[int], diags: list[Diagnostic]) -> Chosen:
+    """Run the seven OpenCV methods on the inliers and pick the best by reprojection RMS (or
+    consistency score without corner pixels). Raises :class:`CalibrationError` when every
+    method fails (naming each failure and the diagnostics so far)."""
+    A, B = data.A[inliers], data.B[inliers]
+    corners = pack_corners([o for o in (data.observations[i] for i in inliers) if o is not None])
+    use_pixels = data.camera is not None and not corners.empty
+    cam = data.camera if use_pixels else None
     solutions = run_methods(A, B, cam, corners if use_pixels else None)
     valid = [s for s in solutions if s.ok]
     if not valid:
@@ -185,49 +309,92 @@ def solve_hand_eye(
             + "".join(f" [{d.code.value}] {d.message}" for d in diags)
         )
     best = min(valid, key=_rank_key)
-    assert best.X is not None and best.Y is not None and best.residuals is not None
-    X, Y, res = best.X, best.Y, best.residuals
     metric = "reprojection RMS" if use_pixels else "consistency score"
     unit = "px" if use_pixels else "mm"
     selection = Selection(
         best.method.value,
         f"lowest {metric} of {len(valid)} valid methods: {_rank_key(best):.3f} {unit}",
     )
-    summary = None
-    holdout: tuple[Holdout, ...] = ()
+    return Chosen(solutions, valid, best, corners, cam, selection)
+
+
+def refine_or_keep(
+    data: Screened,
+    inliers: list[int],
+    chosen: Chosen,
+    diags: list[Diagnostic],
+    *,
+    do_refine: bool,
+    robot_noise: RobotNoise,
+    pixel_sigma_px: float | None,
+    loss: Loss,
+    pin_robot_noise: bool,
+    intrinsics: IntrinsicsPrior,
+) -> Kept:
+    """Refine the best method by bundle adjustment and choose by held-out prediction
+    (:func:`~.refinement_stage.refine_and_choose`), or keep the closed-form pick: without
+    corner pixels, with ``do_refine`` off, or when the data has error-level diagnostics."""
+    best = chosen.best
+    assert best.X is not None and best.Y is not None and best.residuals is not None
+    selection = chosen.selection
     data_errors = any(d.severity is Severity.ERROR for d in diags)
     if data_errors:
         selection = Selection(
             selection.method,
             selection.reason + "; not refined: the data has error-level diagnostics",
         )
-    if do_refine and use_pixels and cam is not None and not data_errors:
-        sigma = (
-            np.full(len(corners.uv), pixel_sigma_px)
-            if pixel_sigma_px
-            else estimate_view_sigmas(cam, B, corners)
-        )
-        stage = refine_and_choose(
-            setup,
-            Tbf[inliers],
-            A,
-            B,
-            best,
-            valid,
-            cam,
-            corners,
-            noise,
-            sigma,
-            loss,
-            pin_robot_noise,
-            prior,
-        )
-        X, Y, res, selection = stage.X, stage.Y, stage.residuals, stage.selection
-        summary, holdout = stage.summary, stage.holdout
-        diags += stage.diagnostics
+    cam, corners = chosen.camera, chosen.corners
+    if not (do_refine and cam is not None and not data_errors):
+        return Kept(best.X, best.Y, best.residuals, selection, None, (), list(diags))
+    A, B = data.A[inliers], data.B[inliers]
+    sigma = (
+        np.full(len(corners.uv), pixel_sigma_px)
+        if pixel_sigma_px
+        else estimate_view_sigmas(cam, B, corners)
+    )
+    stage = refine_and_choose(
+        data.setup,
+        data.T_base_flange[inliers],
+        A,
+        B,
+        best,
+        chosen.valid,
+        cam,
+        corners,
+        robot_noise,
+        sigma,
+        loss,
+        pin_robot_noise,
+        intrinsics,
+    )
+    return Kept(
+        stage.X,
+        stage.Y,
+        stage.residuals,
+        stage.selection,
+        stage.summary,
+        stage.holdout,
+        [*diags, *stage.diagnostics],
+    )
+
+
+def package(
+    data: Screened,
+    hand: str,
+    chosen: Chosen,
+    kept: Kept,
+    inliers: list[int],
+    rejected: list[RejectedSample],
+) -> HandEyeResult:
+    """The frozen result: framed X and Y, every method's result, the spread between methods,
+    the diagnostics sorted by severity (and logged)."""
+    solutions, X, res, selection = chosen.solutions, kept.X, kept.residuals, kept.selection
     spread = core_method_spread(solutions, X)
-    diags += check_methods_agree(solutions, X, res.consistency_mean_mm, res.consistency_mean_deg)
-    (xp, xc), (yp, yc) = setup.frames(hand)
+    diags = [
+        *kept.diagnostics,
+        *check_methods_agree(solutions, X, res.consistency_mean_mm, res.consistency_mean_deg),
+    ]
+    (xp, xc), (yp, yc) = data.setup.frames(hand)
     methods = tuple(
         MethodResult(
             s.method.value,
@@ -241,7 +408,7 @@ def solve_hand_eye(
     diags.sort(key=lambda d: order[d.severity])
     log.info(
         "hand-eye %s: %s selected (%s), %d views used, %d rejected, %d diagnostics",
-        setup.value,
+        data.setup.value,
         selection.method,
         selection.reason,
         len(inliers),
@@ -256,17 +423,17 @@ def solve_hand_eye(
             d.message,
         )
     return HandEyeResult(
-        setup=setup,
+        setup=data.setup,
         transform=FramedTransform(xp, xc, X),
-        target=FramedTransform(yp, yc, Y),
+        target=FramedTransform(yp, yc, kept.Y),
         residuals=res,
         methods=methods,
         selected=selection,
         rejected_samples=tuple(sorted(rejected, key=lambda r: r.index)),
         diagnostics=tuple(diags),
-        refinement=summary,
+        refinement=kept.summary,
         method_spread=spread,
-        diversity=diversity,
+        diversity=data.diversity,
         views_used=tuple(inliers),
-        holdout=holdout,
+        holdout=kept.holdout,
     )
