@@ -46,7 +46,8 @@ def test_screen_drops_weak_views_and_refuses_too_few(scene) -> None:  # type: ig
     with pytest.raises(InvalidInput, match="12 robot poses but 11 observations"):
         screen(SETUP, scene.T_base_flange, scene.observations[:11], scene.camera, None, 10)
     with pytest.raises(CalibrationError, match="only 2 usable views"):
-        screen(SETUP, scene.T_base_flange, [*scene.observations[:2], *[None] * 10], None, None, 10)
+        few = [*scene.observations[:2], *[None] * 10]
+        screen(SETUP, scene.T_base_flange, few, scene.camera, None, 10)
 
 
 def test_reject_outliers_finds_a_stale_pose(scene) -> None:  # type: ignore[no-untyped-def]
