@@ -54,7 +54,8 @@ def projection_jacobians(
         J = np.asarray(J, dtype=np.float64)
         # columns: rvec (3), tvec (3), f (2), c (2), distortion (n)
         jk, jp = J[:, 6 : 10 + len(D)], J[:, :6]
-    return np.asarray(uv, dtype=np.float64).reshape(-1, 2), jk, jp
+    out = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    return out, np.asarray(jk, dtype=np.float64), np.asarray(jp, dtype=np.float64)
 
 
 def calibration_covariance(
