@@ -36,6 +36,10 @@ from pydantic_settings import (
     SettingsConfigDict,
 )
 
+from monitor.picklog.encoder import FrameFormat
+from monitor.picklog.frame_policy import FramePolicy, FramePreset, FrameRule
+from monitor.picklog.record import PickOutcome
+from monitor.picklog.retention import Retention
 from registry.core.drift import MAX_FRAMES_PER_CHECK, MIN_FRAMES_PER_CHECK, DriftThresholds
 from registry.core.fiducial import MarkerFiducial
 from registry.core.frames import FramedTransform
@@ -307,8 +311,48 @@ class PickLogSettings(ConfigSection):
     retention_max_age_s: float | None = Field(
         90 * 24 * 3600.0, gt=0, description="delete finished files older than this (none: keep)"
     )
-    retention_max_total_bytes: int | None = Field(
-        None, gt=0, description="keep at most this many bytes of finished files (none: no cap)"
+    retention_max_total_bytes: Annotated[int, Field(gt=0)] | Literal["auto", "unlimited"] = (
+        Field(
+            "auto",
+            description="size budget of the finished files, bytes; auto: "
+            "retention_disk_fraction of the file system; unlimited: no cap (the free-space "
+            "floor still holds)",
+        )
+    )
+    retention_disk_fraction: float = Field(
+        0.8,
+        gt=0,
+        le=1,
+        description="retention_max_total_bytes auto: this fraction of the file system holding "
+        "the directory",
+    )
+    retention_min_free_bytes: int = Field(
+        10 * 1024**3,
+        ge=0,
+        description="delete the oldest files while the file system has less free than this",
+    )
+    frame_policy: FramePreset = Field(
+        FramePreset.FAILED_EVERY_N,
+        description="which picks keep their frame: all | failed | failed+every-n | none "
+        "(metadata is always kept; fiducial-check frames always)",
+    )
+    frame_every_n: int = Field(
+        100, ge=1, description="every-n: keep the first and every N-th frame (per camera)"
+    )
+    frame_outcomes: dict[PickOutcome, FrameRule] = Field(
+        default_factory=dict,
+        description="per-outcome rule overriding frame_policy: {miss = 'keep', ...}; "
+        "rules keep | every-n | skip",
+    )
+    frame_kinds: dict[str, FrameRule] = Field(
+        default_factory=dict,
+        description="per application kind (application.kind) rule, before the outcome's",
+    )
+    success_frame_format: Literal["png", "jpeg"] | None = Field(
+        "jpeg", description="kept successes in this format (none: frame_format)"
+    )
+    success_frame_scale: float = Field(
+        0.5, gt=0, le=1, description="kept successes shrunk by this factor (1: full size)"
     )
 
     @model_validator(mode="after")
@@ -319,4 +363,30 @@ class PickLogSettings(ConfigSection):
                 f"({self.fsync_interval_s}) so a pick is on disk one fsync interval after it is "
                 "acknowledged"
             )
+        try:
+            self.frames()
+        except InvalidInput as exc:
+            raise ValueError(str(exc)) from exc
         return self
+
+    def frames(self) -> FramePolicy:
+        """The frame policy these keys describe."""
+        fmt = self.success_frame_format
+        return FramePolicy(
+            preset=self.frame_policy,
+            every_n=self.frame_every_n,
+            outcomes=dict(self.frame_outcomes),
+            kinds=dict(self.frame_kinds),
+            success_format=None if fmt is None else FrameFormat(fmt),
+            success_scale=self.success_frame_scale,
+        )
+
+    def retention(self) -> Retention:
+        """The retention these keys describe."""
+        cap = self.retention_max_total_bytes
+        return Retention(
+            max_age_s=self.retention_max_age_s,
+            max_total_bytes=cap if isinstance(cap, int) else None,
+            disk_fraction=self.retention_disk_fraction if cap == "auto" else None,
+            min_free_bytes=self.retention_min_free_bytes,
+        )

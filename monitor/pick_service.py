@@ -31,7 +31,6 @@ from monitor.picklog.errors import InvalidPick, PickLogError
 from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
 from monitor.picklog.record import Pick, PickOutcome
 from monitor.picklog.reindex import recent_pick_keys, reindex_files
-from monitor.picklog.retention import Retention
 from monitor.picklog.writer import Rotation
 from registry.artefacts import (
     ArtefactKind,
@@ -186,7 +185,6 @@ class PickLogService:
 
     def _open(self, sets: list[CalibrationSet]) -> PickLogger:
         s = self.settings
-        retention = Retention(s.retention_max_age_s, s.retention_max_total_bytes)
         logger = PickLogger(
             self.directory,
             sets,
@@ -199,9 +197,10 @@ class PickLogService:
             max_frame_wait_s=s.max_frame_wait_s,
             rotation=Rotation(s.rotation_max_bytes, s.rotation_max_duration_s),
             fsync_interval_s=s.fsync_interval_s,
-            retention=retention,
+            retention=s.retention(),
             clock=self.clock,
             index_sink=self.index_sink,
+            frame_policy=s.frames(),
         )
         for r in logger.repaired:
             log.warning("pick log: repaired a file left by an unclean stop: %s", r)

@@ -41,9 +41,16 @@ class EncodedFrame:
     height_px: int
 
 
-def encode_frame(frame: NDArray[Any], fmt: FrameFormat, jpeg_quality: int = 95) -> EncodedFrame:
+def encode_frame(
+    frame: NDArray[Any], fmt: FrameFormat, jpeg_quality: int = 95, scale: float = 1.0
+) -> EncodedFrame:
     """Encode ``frame`` ((H, W) or (H, W, 3) BGR) as PNG (compression 1: fast, still lossless)
-    or JPEG at ``jpeg_quality``."""
+    or JPEG at ``jpeg_quality``, first shrunk by ``scale`` in (0, 1] (area-averaged; at least
+    1 px a side) when below 1."""
+    if scale < 1.0:
+        h0, w0 = frame.shape[:2]
+        size = (max(1, round(w0 * scale)), max(1, round(h0 * scale)))
+        frame = cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
     if fmt is FrameFormat.PNG:
         ok, buf = cv2.imencode(".png", frame, [cv2.IMWRITE_PNG_COMPRESSION, 1])
     else:
@@ -81,8 +88,11 @@ class FrameEncoder:
         else:
             self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="picklog-encode")
 
-    def submit(self, frame: NDArray[Any]) -> Future[EncodedFrame]:
-        return self._pool.submit(encode_frame, frame, self.fmt, self.jpeg_quality)
+    def submit(
+        self, frame: NDArray[Any], fmt: FrameFormat | None = None, scale: float = 1.0
+    ) -> Future[EncodedFrame]:
+        """Encode ``frame`` in ``fmt`` (``None``: the pool's format), shrunk by ``scale``."""
+        return self._pool.submit(encode_frame, frame, fmt or self.fmt, self.jpeg_quality, scale)
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=False)

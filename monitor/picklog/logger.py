@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import shutil
 import threading
 import time
 from collections import OrderedDict, deque
@@ -42,6 +43,7 @@ from prometheus_client import CollectorRegistry
 from monitor.picklog.calibration import CalibrationSet
 from monitor.picklog.encoder import EncodedFrame, EncoderKind, FrameEncoder, FrameFormat
 from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError, PickNotWritten
+from monitor.picklog.frame_policy import FrameChoice, FramePolicy, FrameSampler
 from monitor.picklog.lock import DirectoryLock
 from monitor.picklog.messages import ResolvedPick, pick_messages, resolve_pick
 from monitor.picklog.metrics import DropReason, PickLogMetrics
@@ -49,7 +51,8 @@ from monitor.picklog.outcome import LogOutcome, PickIndexEntry
 from monitor.picklog.pickfile import FileHeader, software_versions
 from monitor.picklog.record import Pick
 from monitor.picklog.repair import repair_leftovers
-from monitor.picklog.retention import Retention, apply_retention
+from monitor.picklog.budget import RetentionRunner
+from monitor.picklog.retention import DiskUsage, Retention
 from monitor.picklog.writer import PickLogWriter, Rotation
 from registry.errors import InvalidInput
 
@@ -57,12 +60,16 @@ __all__ = ["LogOutcome", "PickIndexEntry", "PickLogger"]
 
 log = logging.getLogger(__name__)
 
+_NO_FRAME = FrameChoice(False)
+
 
 @dataclass
 class _Item:
     resolved: ResolvedPick
     frame_dropped: bool
     enqueued_s: float  # time.monotonic() at log()
+    choice: FrameChoice  # the frame policy's answer (how a kept frame is encoded)
+    frame_skipped: bool = False  # not kept by the frame policy (not a drop)
 
     @property
     def pick(self) -> Pick:
@@ -83,6 +90,15 @@ class PickLogger:
     disk (safe against power loss) within a further ``fsync_interval_s``. Keep
     ``max_frame_wait_s`` below ``fsync_interval_s`` so that every pick logged more than one fsync
     interval before a crash is complete after repair; ``None`` waits for every frame.
+
+    ``frame_policy``: which picks keep their frame and how a kept success is stored
+    (:mod:`monitor.picklog.frame_policy`; default: every frame, as given). A frame the policy
+    does not keep is counted as skipped (``calwatch_pick_frames_skipped``), never as dropped.
+
+    ``retention`` runs at start and after each rotation (and while the disk cannot be written);
+    ``removal_sink(paths, time_ns)`` hears of the files it deleted (the index marks their rows).
+    The budget, the bytes used and how long the budget holds at the current rate are exported;
+    a budget that cannot hold ``retention.max_age_s`` is logged at start as a warning.
     """
 
     def __init__(
@@ -108,9 +124,13 @@ class PickLogger:
         index_sink: Callable[[PickIndexEntry], None] | None = None,
         recent_ids: int = 65536,
         max_clock_ahead_s: float = 86400.0,
+        frame_policy: FramePolicy | None = None,
+        removal_sink: Callable[[list[Path], int], None] | None = None,
+        disk_usage: Callable[[Path], DiskUsage] = shutil.disk_usage,
     ) -> None:
         self.directory = Path(directory)
         self.metrics = PickLogMetrics(registry)
+        self._sampler = FrameSampler(frame_policy or FramePolicy())
         self._cals = self._check_cals(calibrations)
         self.metrics.add_cameras(self._cals)
         self._clock = clock
@@ -120,7 +140,13 @@ class PickLogger:
         self._retry_ns = int(retry_interval_s * 1e9)
         self._max_ahead_ns = int(max_clock_ahead_s * 1e9)
         self._idle_s = min(fsync_interval_s, retry_interval_s)
-        self._retention = retention
+        self._retention = (
+            None
+            if retention is None
+            else RetentionRunner(
+                self.directory, retention, self.metrics, clock, removal_sink, disk_usage
+            )
+        )
         self._index_sink = index_sink
         self._check_directory()
         self._lock = DirectoryLock(self.directory)
@@ -156,6 +182,7 @@ class PickLogger:
         self._failed_at_ns: int | None = None
         self._unwritable = False  # log() refuses picks until the writer writes again
         self.last_error: PickLogWriteError | None = None
+        self._apply_retention()
         self._thread = threading.Thread(target=self._run, name="picklog-writer", daemon=True)
         self._thread.start()
 
@@ -265,6 +292,15 @@ class PickLogger:
         self._recent[key] = None
         if len(self._recent) > self._recent_max:
             self._recent.popitem(last=False)
+        choice = _NO_FRAME
+        skipped = False
+        if pick.frame is not None:
+            choice = self._sampler.choose(serial, pick.outcome, pick.application)
+            if not choice.keep:
+                skipped = True
+                self.metrics.frames_skipped.labels(serial).inc()
+                resolved = dataclasses.replace(resolved, pick=dataclasses.replace(pick, frame=None))
+                pick = resolved.pick
         drop = pick.frame is not None and self._frames_pending >= self._max_frames
         if drop:
             self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
@@ -272,7 +308,7 @@ class PickLogger:
             resolved = dataclasses.replace(resolved, pick=dataclasses.replace(pick, frame=None))
         elif pick.frame is not None:
             self._frames_pending += 1
-        self._queue.append(_Item(resolved, drop, time.monotonic()))
+        self._queue.append(_Item(resolved, drop, time.monotonic(), choice, skipped))
         self.metrics.queue_depth.set(len(self._queue))
         self._cond.notify()
         return LogOutcome.FRAME_DROPPED if drop else LogOutcome.QUEUED
@@ -353,18 +389,18 @@ class PickLogger:
             item = self._queue.popleft()
             fut = None
             if isinstance(item, _Item) and item.pick.frame is not None and not item.frame_dropped:
-                fut = self._submit(item.pick.frame)
+                fut = self._submit(item.pick.frame, item.choice)
             inflight.append((item, fut))
 
-    def _submit(self, frame: NDArray[Any]) -> Future[EncodedFrame]:
+    def _submit(self, frame: NDArray[Any], choice: FrameChoice) -> Future[EncodedFrame]:
         """Hand ``frame`` to the encoder; a broken pool (a worker died) is replaced once."""
         try:
-            return self._encoder.submit(frame)
+            return self._encoder.submit(frame, choice.fmt, choice.scale)
         except (BrokenExecutor, RuntimeError) as exc:
             log.error("pick log: encoder pool broken (%s); starting a new one", exc)
             self._encoder = FrameEncoder(*self._encoder_args)
         try:
-            return self._encoder.submit(frame)
+            return self._encoder.submit(frame, choice.fmt, choice.scale)
         except (BrokenExecutor, RuntimeError) as exc:
             failed: Future[EncodedFrame] = Future()
             failed.set_exception(exc)
@@ -379,6 +415,7 @@ class PickLogger:
         failed = self._failed_at_ns
         if failed is None or self._clock() - failed < self._retry_ns:
             return
+        self._apply_retention()  # a disk filled by anything: free what the budget says
         try:  # no pick comes while log() refuses them: try a new file without one
             self._writer.probe()
         except PickLogWriteError as exc:
@@ -417,7 +454,12 @@ class PickLogger:
         if self._failed_at_ns is not None and now - self._failed_at_ns < self._retry_ns:
             self._count_lost(pick, encoded)
             return
-        messages = pick_messages(item.resolved, encoded, frame_dropped=item.frame_dropped)
+        messages = pick_messages(
+            item.resolved,
+            encoded,
+            frame_dropped=item.frame_dropped,
+            frame_skipped=item.frame_skipped,
+        )
         try:
             path, seq = self._writer.write_pick(pick.time_ns, messages, serial)
         except PickLogWriteError as exc:
@@ -434,6 +476,11 @@ class PickLogger:
         if self._failed_at_ns is not None:
             self._recovered()
         self.metrics.picks_logged.labels(serial).inc()
+        current = self._writer.current
+        if self._retention is not None:
+            self._retention.set_open_bytes(current.size_bytes if current is not None else 0)
+        if encoded is not None:
+            self.metrics.frames_kept.labels(serial).inc()
         if self._writer.finished:
             self._after_rotation()
         if self._index_sink is not None:
@@ -483,5 +530,8 @@ class PickLogger:
 
     def _after_rotation(self) -> None:
         self._writer.finished.clear()
+        self._apply_retention()
+
+    def _apply_retention(self) -> None:
         if self._retention is not None:
-            apply_retention(self.directory, self._retention, self._clock())
+            self._retention.run()

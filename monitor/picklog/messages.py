@@ -79,11 +79,16 @@ def resolve_pick(pick: Pick, cal: CalibrationSet) -> ResolvedPick:
 
 
 def pick_messages(
-    item: ResolvedPick, encoded: EncodedFrame | None, *, frame_dropped: bool = False
+    item: ResolvedPick,
+    encoded: EncodedFrame | None,
+    *,
+    frame_dropped: bool = False,
+    frame_skipped: bool = False,
 ) -> list[tuple[str, bytes]]:
     """(topic, serialized message) of one pick, small ones first and the frame last; the record
     lists every topic written. ``encoded`` is ``None`` when the frame was dropped or absent;
-    ``frame_dropped`` says the logger dropped it before it reached the writer."""
+    ``frame_dropped`` says the logger dropped it before it reached the writer, ``frame_skipped``
+    that the frame policy did not keep it."""
     pick, cal = item.pick, item.cal
     serial = pick.camera_serial
     t = pick.time_ns
@@ -102,7 +107,11 @@ def pick_messages(
             encoding=encoded.fmt.value, width_px=encoded.width_px, height_px=encoded.height_px
         )
     else:
-        info = FrameInfo(encoding=None, dropped=frame_dropped or pick.frame is not None)
+        info = FrameInfo(
+            encoding=None,
+            dropped=frame_dropped or pick.frame is not None,
+            skipped=frame_skipped,
+        )
     record = PickRecord(
         pick_id=pick.pick_id,
         time_ns=t,

@@ -9,6 +9,7 @@ burst (the alert rules cover series that appear later too).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from enum import StrEnum
 
@@ -57,6 +58,18 @@ class PickLogMetrics:
             ["camera", "reason"],
             registry=registry,
         )
+        self.frames_kept = Counter(
+            "calwatch_pick_frames_kept",
+            "Frames written with their pick (the frame policy kept them).",
+            ["camera"],
+            registry=registry,
+        )
+        self.frames_skipped = Counter(
+            "calwatch_pick_frames_skipped",
+            "Frames the frame policy did not keep (by design: not a drop; the pick is written).",
+            ["camera"],
+            registry=registry,
+        )
         self.queue_depth = Gauge(
             "calwatch_pick_log_queue_depth",
             "Picks waiting to be encoded and written.",
@@ -73,6 +86,31 @@ class PickLogMetrics:
             registry=registry,
         )
         self.writable.set(1)
+        self.budget_bytes = Gauge(
+            "calwatch_pick_log_budget_bytes",
+            "Size budget of the finished pick-log files now (explicit cap, fraction of the file "
+            "system, free-space floor: the smallest); NaN: no size limit.",
+            registry=registry,
+        )
+        self.used_bytes = Gauge(
+            "calwatch_pick_log_used_bytes",
+            "Bytes of pick-log files in the directory (finished and open).",
+            registry=registry,
+        )
+        self.budget_horizon = Gauge(
+            "calwatch_pick_log_budget_horizon_seconds",
+            "How long the size budget holds picks at the current write rate; NaN: unknown (no "
+            "budget, or less than an hour of files).",
+            registry=registry,
+        )
+        self.budget_short = Gauge(
+            "calwatch_pick_log_budget_short",
+            "1 when the size budget cannot hold retention_max_age_s at the current rate (picks "
+            "are deleted by size before they reach that age), else 0.",
+            registry=registry,
+        )
+        for g in (self.budget_bytes, self.budget_horizon):
+            g.set(math.nan)
         self.add_cameras(cameras)
 
     def add_cameras(self, cameras: Iterable[str]) -> None:
@@ -81,6 +119,8 @@ class PickLogMetrics:
         for camera in cameras:
             self.picks_logged.labels(camera)
             self.picks_duplicate.labels(camera)
+            self.frames_kept.labels(camera)
+            self.frames_skipped.labels(camera)
             for reason in PICK_DROP_REASONS:
                 self.picks_dropped.labels(camera, reason.value)
             for reason in DropReason:

@@ -227,6 +227,9 @@ class FrameInfo(BaseModel):
     width_px: int = 0
     height_px: int = 0
     dropped: bool = Field(False, description="true when the frame was dropped under overload")
+    skipped: bool = Field(
+        False, description="true when the frame policy did not keep the frame (not a drop)"
+    )
 
 
 class PickRecord(BaseModel):
