@@ -14,11 +14,13 @@ import click
 from cli.context import CliContext
 from cli.registry_opts import open_registry
 from cli.render import emit, format_ns, json_option, parse_iso_ns, table
-from monitor.picklog import PickOutcome
+from cli.exit_codes import ExitCode, exit_with
+from monitor.picklog import PickFileRemoved, PickIndexEntry, PickOutcome
 from monitor.picklog.reindex import reindex
 from monitor.review import (
     export_pick,
     file_calibration,
+    file_removed_note,
     last_check_before,
     list_picks,
     load_pick,
@@ -57,6 +59,21 @@ def _shown(text: object) -> str:
     Python escapes (``\\n``, ``\\x00``), so one pick stays one line."""
     s = str(text)
     return s if s.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in s)
+
+
+def _removed_json(entry: PickIndexEntry) -> dict[str, Any]:
+    note = file_removed_note(entry)
+    if note is None:
+        return {"file_removed": None}
+    return {"file_removed": {"by": note.by, "on_utc": note.on_utc, "message": str(note)}}
+
+
+def _file_cell(entry: PickIndexEntry) -> str:
+    note = file_removed_note(entry)
+    if note is None:
+        return _shown(entry.file.name)
+    what = "removed by retention" if note.by == "retention" else "file missing"
+    return f"{what} on {note.on_utc}"
 
 
 def _mm_deg(mm: float | None, deg: float | None) -> str:
@@ -100,7 +117,7 @@ def list_cmd(
             limit=limit,
         )
     emit(
-        [r.to_dict() | {"time_utc": format_ns(r.time_ns)} for r in rows],
+        [r.to_dict() | {"time_utc": format_ns(r.time_ns)} | _removed_json(r) for r in rows],
         as_json,
         lambda: (
             table(
@@ -113,7 +130,7 @@ def list_cmd(
                         _shown(r.outcome),
                         r.inliers,
                         None if r.reprojection_rms_px is None else f"{r.reprojection_rms_px:.3f}",
-                        _shown(r.file.name),
+                        _file_cell(r),
                     ]
                     for r in rows
                 ],
@@ -130,16 +147,19 @@ def list_cmd(
 @json_option
 @click.pass_obj
 def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -> None:
-    """One pick: its record, the calibration active then, the last fiducial check before it."""
+    """One pick: its record, the calibration active then, the last fiducial check before it.
+
+    A pick whose file is gone (removed by retention) is answered from the index, with that note;
+    exits 10 (warn) then."""
     with open_registry(ctx) as reg:
         entry = lookup_pick(reg.engine, pick_id, camera)
-        stored = load_pick(entry)
+        removed = file_removed_note(entry)
+        stored = None if removed is not None else load_pick(entry)
         try:
             active = reg.active_set_at(entry.camera, entry.time_ns)
         except StreamNotFound:
             active = []
         check = last_check_before(reg.engine, entry.camera, entry.time_ns)
-    rec = stored.record
     active_rows = [
         {
             "kind": v.key.kind.value,
@@ -151,6 +171,11 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
         }
         for v in active
     ]
+    if stored is None:
+        assert removed is not None
+        _show_removed(entry, removed, active_rows, check, as_json)
+        return
+    rec = stored.record
     by_kind = {a["kind"]: a["version"] for a in active_rows if a["part"] is None}
     grasps = {(a["part"], a["gripper"]): a["version"] for a in active_rows if a["kind"] == "grasp"}
     part_grasp = grasps.get((rec.part, rec.gripper), grasps.get((rec.part, None)))
@@ -213,6 +238,45 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
         return "\n".join(lines)
 
     emit(data, as_json, human)
+
+
+def _show_removed(
+    entry: PickIndexEntry,
+    removed: PickFileRemoved,
+    active_rows: list[dict[str, Any]],
+    check: dict[str, Any] | None,
+    as_json: bool,
+) -> None:
+    """``review show`` of a pick whose file is gone: what the index knows, then exit 10."""
+    data: dict[str, Any] = {
+        "index": entry.to_dict() | {"time_utc": format_ns(entry.time_ns)},
+        "record": None,
+        "complete": False,
+        "active_calibration": active_rows,
+        "last_check": check,
+    } | _removed_json(entry)
+
+    def human() -> str:
+        rms = entry.reprojection_rms_px
+        lines = [
+            f"pick {_shown(entry.pick_id)}  camera {_shown(entry.camera)}  "
+            f"{format_ns(entry.time_ns)}",
+            f"outcome {_shown(entry.outcome)}  inliers {entry.inliers}  "
+            f"rms {'-' if rms is None else f'{rms:.3f}'} px  (from the index)",
+            f"NOTE: {removed}",
+            "active then:   "
+            + (", ".join(f"{a['kind']} v{a['version']}" for a in active_rows) or "none"),
+            "last check before: "
+            + (
+                "none"
+                if check is None
+                else f"{check['verdict']} at {format_ns(int(check['finished_ns']))}"
+            ),
+        ]
+        return "\n".join(lines)
+
+    emit(data, as_json, human)
+    exit_with(ExitCode.WARN)
 
 
 @click.command("export")
@@ -338,6 +402,11 @@ def reindex_cmd(ctx: CliContext, directory: Path, as_json: bool) -> None:
             f"{directory}: {report.files} files, {report.picks} picks: {report.inserted} added, "
             f"{report.already} already indexed, {len(report.duplicates)} duplicates"
         ]
+        if report.marked_missing or report.unmarked:
+            lines.append(
+                f"rows of files gone, marked now: {report.marked_missing}; rows of files there "
+                f"again, unmarked: {report.unmarked}"
+            )
         lines += [f"duplicate: {_shown(d)}" for d in report.duplicates]
         lines += [f"skipped: {_shown(p)}" for p in report.problems]
         return "\n".join(lines)

@@ -13,7 +13,8 @@ import numpy as np
 from prometheus_client import CollectorRegistry
 
 from monitor.picklog.calibration import CalibrationSet
-from monitor.picklog.logger import PickIndexEntry, PickLogger
+from monitor.picklog.logger import PickLogger
+from monitor.picklog.pick_rows import PickIndexEntry
 from monitor.picklog.record import Pick, PickOutcome
 from monitor.sim.cell import VirtualCell
 from registry.core.frames import FramedTransform, T_from_R_t

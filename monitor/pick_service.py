@@ -28,9 +28,10 @@ from monitor.config import CameraConfig, PickLogSettings
 from monitor.picklog.calibration import CalibrationSet, GraspOffset, RosDistortionModel
 from monitor.picklog.encoder import FrameFormat
 from monitor.picklog.errors import InvalidPick, PickLogError
-from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
+from monitor.picklog.logger import LogOutcome, PickLogger
+from monitor.picklog.pick_rows import PickIndexEntry, recent_pick_keys
 from monitor.picklog.record import Pick, PickOutcome
-from monitor.picklog.reindex import recent_pick_keys, reindex_files
+from monitor.picklog.reindex import reindex_files
 from monitor.picklog.writer import Rotation
 from registry.artefacts import (
     ArtefactKind,
@@ -167,6 +168,7 @@ class PickLogService:
         clock: Callable[[], int] = time.time_ns,
         index_sink: Callable[[PickIndexEntry], None] | None = None,
         tf_frames: Mapping[str, str] | None = None,
+        removal_sink: Callable[[list[Path], int], None] | None = None,
     ) -> None:
         self.settings = settings
         self.tf_frames = dict(tf_frames or {})
@@ -176,6 +178,7 @@ class PickLogService:
         self.metrics_registry = metrics_registry
         self.clock = clock
         self.index_sink = index_sink
+        self.removal_sink = removal_sink
         self.logger: PickLogger | None = None
         self.error: str | None = None
         self._keys: set[tuple[str, tuple[tuple[str, int], ...], tuple[Any, ...]]] = set()
@@ -201,6 +204,7 @@ class PickLogService:
             clock=self.clock,
             index_sink=self.index_sink,
             frame_policy=s.frames(),
+            removal_sink=self.removal_sink,
         )
         for r in logger.repaired:
             log.warning("pick log: repaired a file left by an unclean stop: %s", r)

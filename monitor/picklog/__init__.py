@@ -7,6 +7,7 @@
 
 from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
 from monitor.picklog.encoder import EncoderKind, FrameEncoder, FrameFormat, encode_frame
+from monitor.picklog.frame_policy import FramePolicy, FramePreset, FrameRule
 from monitor.picklog.errors import (
     AmbiguousPick,
     CorruptMcapFile,
@@ -14,6 +15,7 @@ from monitor.picklog.errors import (
     InvalidPick,
     PickLogClosed,
     PickLogError,
+    PickFileRemoved,
     PickLogWriteError,
     PickNotFound,
     PickNotWritten,
@@ -21,8 +23,9 @@ from monitor.picklog.errors import (
 )
 from monitor.picklog.index import PickIndex
 from monitor.picklog.lock import DirectoryLock, directory_in_use
-from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
+from monitor.picklog.logger import LogOutcome, PickLogger
 from monitor.picklog.metrics import DropReason, PickLogMetrics
+from monitor.picklog.pick_rows import FileRemoval, PickIndexEntry
 from monitor.picklog.pickfile import FileHeader, PickFile
 from monitor.picklog.reader import StoredPick, find_picks, read_picks
 from monitor.picklog.record import FrameInfo, Pick, PickOutcome, PickRecord
@@ -42,13 +45,18 @@ __all__ = [
     "DuplicatePick",
     "EncoderKind",
     "FileHeader",
+    "FileRemoval",
     "FrameEncoder",
     "FrameFormat",
     "FrameInfo",
+    "FramePolicy",
+    "FramePreset",
+    "FrameRule",
     "InvalidPick",
     "LogOutcome",
     "Pick",
     "PickFile",
+    "PickFileRemoved",
     "PickIndex",
     "PickIndexEntry",
     "PickLogClosed",

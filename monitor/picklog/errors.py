@@ -13,7 +13,8 @@
         ├── CorruptMcapFile (ValueError)         a file that is not, or no longer, a readable MCAP
         ├── DuplicatePick (ValueError)           a pick id indexed twice for one camera
         ├── AmbiguousPick (ValueError)           a pick id on several cameras: say which one
-        └── PickNotFound (LookupError)           no such pick in the index, or not in its file
+        ├── PickNotFound (LookupError)           no such pick in the index, or not in its file
+        └── PickFileRemoved (LookupError)        the pick is indexed, its file is gone (retention)
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ __all__ = [
     "InvalidPick",
     "PickLogClosed",
     "PickLogError",
+    "PickFileRemoved",
     "PickLogWriteError",
     "PickNotFound",
     "PickNotWritten",
@@ -124,3 +126,19 @@ class PickNotFound(PickLogError, LookupError):
         self.pick_id = pick_id
         self.where = where
         super().__init__(f"pick {pick_id!r} not found {where}")
+
+
+class PickFileRemoved(PickLogError, LookupError):
+    """The pick is in the index but its file is gone: ``by`` ``retention`` (the pick log deleted
+    it) or ``missing`` (`review reindex` found it gone); ``on_utc``: when, ISO 8601 UTC."""
+
+    def __init__(self, pick_id: str, file: str, by: str, on_utc: str) -> None:
+        self.pick_id = pick_id
+        self.file = file
+        self.by = by
+        self.on_utc = on_utc
+        what = "removed by retention" if by == "retention" else "found missing by reindex"
+        super().__init__(
+            f"pick {pick_id!r}: its file {file} was {what} on {on_utc}; the index still has the "
+            "pick's metadata (`review show`), not its frame or poses"
+        )

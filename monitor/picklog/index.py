@@ -10,29 +10,35 @@ retried row by row, so one bad row never costs another; a second pick with an in
 pick id) is a :class:`DuplicatePick`. Each is logged and counted, and the index thread survives
 any error; the pick itself is in its MCAP file whatever happens, and :func:`reindex` rebuilds
 the index from the files (:mod:`monitor.picklog.reindex`, e.g. after losing the database).
+
+:meth:`PickIndex.files_removed` is the logger's ``removal_sink``: the rows of the files retention
+deleted are marked (not deleted), in order with the inserts queued before (the same queue).
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import threading
 from collections import deque
+from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
 
 from prometheus_client import CollectorRegistry, Counter, Gauge
 from sqlalchemy import Engine, insert
 from sqlalchemy.exc import DBAPIError, IntegrityError, InterfaceError, OperationalError
 
 from monitor.picklog.errors import DuplicatePick
-from monitor.picklog.logger import PickIndexEntry
-from monitor.picklog.record import INT32_MAX, id_problem, time_problem
+from monitor.picklog.pick_rows import (
+    FileRemoval,
+    PickIndexEntry,
+    index_problem,
+    mark_files_removed,
+)
 from registry.db.engine import make_engine
 from registry.db.monitor_tables import picks
 
-__all__ = ["IndexErrorReason", "PickIndex", "PickIndexMetrics", "index_problem"]
+__all__ = ["IndexErrorReason", "PickIndex", "PickIndexMetrics"]
 
 log = logging.getLogger(__name__)
 
@@ -59,43 +65,17 @@ class PickIndexMetrics:
         self.pending = Gauge(
             "calwatch_pick_index_pending", "Entries waiting to be indexed.", registry=registry
         )
+        self.marked = Counter(
+            "calwatch_pick_index_rows_file_removed",
+            "Index rows marked because retention deleted their file (the rows are kept).",
+            registry=registry,
+        )
 
 
-_MAX_FILE_CHARS = 512  # picks.file is VARCHAR(512)
-
-
-def index_problem(e: PickIndexEntry) -> str | None:
-    """Why the index cannot hold ``e`` (ids with control characters or too long, a time out of
-    int64, inliers or sequence out of int32, a non-finite rms), or ``None``."""
-    for name, value in (("pick_id", e.pick_id), ("camera", e.camera_serial)):
-        problem = id_problem(name, value)
-        if problem is not None:
-            return problem
-    problem = time_problem("time_ns", e.time_ns)
-    if problem is not None:
-        return problem
-    for name, n in (("inliers", e.inliers), ("sequence", e.sequence)):
-        if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n <= INT32_MAX:
-            return f"{name} {n!r} is out of range: expected an int in [0, {INT32_MAX}]"
-    rms = e.reprojection_rms_px
-    if rms is not None and not math.isfinite(rms):
-        return f"reprojection_rms_px {rms!r} is not finite"
-    if len(str(Path(e.path).absolute())) > _MAX_FILE_CHARS:
-        return f"file path longer than {_MAX_FILE_CHARS} characters"
-    return None
-
-
-def index_row(e: PickIndexEntry) -> dict[str, Any]:
-    return {
-        "pick_id": e.pick_id,
-        "camera": e.camera_serial,
-        "time_ns": e.time_ns,
-        "outcome": e.outcome,
-        "inliers": e.inliers,
-        "reprojection_rms_px": e.reprojection_rms_px,
-        "file": str(Path(e.path).absolute()),
-        "sequence": e.sequence,
-    }
+@dataclass(frozen=True)
+class _Removal:
+    files: tuple[Path, ...]
+    time_ns: int
 
 
 class PickIndex:
@@ -126,7 +106,7 @@ class PickIndex:
         self._max = max_pending
         self._close_timeout = close_timeout_s
         self._cond = threading.Condition()
-        self._queue: deque[PickIndexEntry] = deque()
+        self._queue: deque[PickIndexEntry | _Removal] = deque()
         self._inflight = 0
         self._stop = False
         self._thread = threading.Thread(target=self._run, name="pick-index", daemon=True)
@@ -142,6 +122,14 @@ class PickIndex:
             self.metrics.pending.set(len(self._queue))
             if len(self._queue) >= self._batch:
                 self._cond.notify()
+
+    def files_removed(self, files: list[Path], time_ns: int) -> None:
+        """Queue marking the rows of ``files`` as removed by retention at ``time_ns`` (never
+        blocks on the database; retried like the inserts while it is unreachable)."""
+        with self._cond:
+            self._queue.append(_Removal(tuple(files), time_ns))
+            self.metrics.pending.set(len(self._queue))
+            self._cond.notify()
 
     def flush(self, timeout_s: float = 10.0) -> bool:
         """Wait until every queued entry was attempted; ``False`` on timeout."""
@@ -174,16 +162,17 @@ class PickIndex:
                     self._cond.wait(self._interval)
                 if self._stop:
                     return
-                n = min(self._batch, len(self._queue))
-                batch = [self._queue.popleft() for _ in range(n)]
-                self._inflight = n
-            retry: list[PickIndexEntry] = []
-            if batch:
+                work = self._take()
+                self._inflight = 1 if isinstance(work, _Removal) else len(work)
+            retry: list[PickIndexEntry | _Removal] = []
+            if isinstance(work, _Removal):
+                retry = self._mark(work)
+            elif work:
                 try:
-                    retry = self._write(batch)
+                    retry = list(self._write(work))
                 except Exception:  # last resort: the index thread outlives any batch
-                    log.exception("pick index: %d entries not indexed", len(batch))
-                    self.metrics.errors.labels(IndexErrorReason.DB_ERROR).inc(len(batch))
+                    log.exception("pick index: %d entries not indexed", len(work))
+                    self.metrics.errors.labels(IndexErrorReason.DB_ERROR).inc(len(work))
             with self._cond:
                 if retry:
                     self._queue.extendleft(reversed(retry))
@@ -192,6 +181,35 @@ class PickIndex:
                 self._cond.notify_all()
                 if retry:
                     self._cond.wait_for(lambda: self._stop, self._retry)
+
+    def _take(self) -> list[PickIndexEntry] | _Removal:
+        """The next batch of entries, up to a removal; or that removal (``_cond`` held)."""
+        if self._queue and isinstance(self._queue[0], _Removal):
+            return self._queue.popleft()  # type: ignore[return-value]
+        batch: list[PickIndexEntry] = []
+        while self._queue and len(batch) < self._batch:
+            head = self._queue[0]
+            if isinstance(head, _Removal):
+                break
+            batch.append(head)
+            self._queue.popleft()
+        return batch
+
+    def _mark(self, work: _Removal) -> list[PickIndexEntry | _Removal]:
+        """Mark the rows of removed files; ``[work]`` to retry when the database is away."""
+        try:
+            with self.engine.begin() as conn:
+                n = mark_files_removed(conn, work.files, work.time_ns, FileRemoval.RETENTION)
+        except DBAPIError as exc:
+            if is_transient(exc):
+                self._unavailable(exc)
+                return [work]
+            self.metrics.errors.labels(IndexErrorReason.DB_ERROR).inc()
+            log.error("pick index: rows of %d removed files not marked: %s", len(work.files), exc)
+            return []
+        self.metrics.marked.inc(n)
+        log.info("pick index: marked %d rows of %d files removed by retention", n, len(work.files))
+        return []
 
     def _write(self, batch: list[PickIndexEntry]) -> list[PickIndexEntry]:
         """Insert ``batch``; return the entries to retry (the database is unreachable)."""
@@ -205,8 +223,8 @@ class PickIndex:
             log.error(
                 "pick index: pick %r of camera %r in %s not indexed: %s",
                 e.pick_id,
-                e.camera_serial,
-                e.path,
+                e.camera,
+                e.file,
                 problem,
             )
         if not good:
@@ -219,7 +237,7 @@ class PickIndex:
         with conn:
             try:
                 with conn.begin():
-                    conn.execute(insert(picks), [index_row(e) for e in good])
+                    conn.execute(insert(picks), [e.to_row() for e in good])
                 self.metrics.indexed.inc(len(good))
                 return []
             except DBAPIError as exc:
@@ -233,11 +251,11 @@ class PickIndex:
             for n, e in enumerate(good):
                 try:
                     with conn.begin():
-                        conn.execute(insert(picks), [index_row(e)])
+                        conn.execute(insert(picks), [e.to_row()])
                     self.metrics.indexed.inc()
                 except IntegrityError:
                     self.metrics.errors.labels(IndexErrorReason.DUPLICATE).inc()
-                    dup = DuplicatePick(e.camera_serial, e.pick_id, str(e.path))
+                    dup = DuplicatePick(e.camera, e.pick_id, str(e.file))
                     log.error("pick index: %s", dup)
                 except DBAPIError as exc:
                     if is_transient(exc):
@@ -257,9 +275,9 @@ class PickIndex:
         log.error(
             "pick index: pick %r of camera %r not indexed (%s); the pick is in %s",
             e.pick_id,
-            e.camera_serial,
+            e.camera,
             first_line(exc),
-            e.path,
+            e.file,
         )
 
 

@@ -47,7 +47,8 @@ from monitor.picklog.frame_policy import FrameChoice, FramePolicy, FrameSampler
 from monitor.picklog.lock import DirectoryLock
 from monitor.picklog.messages import ResolvedPick, pick_messages, resolve_pick
 from monitor.picklog.metrics import DropReason, PickLogMetrics
-from monitor.picklog.outcome import LogOutcome, PickIndexEntry
+from monitor.picklog.outcome import LogOutcome
+from monitor.picklog.pick_rows import PickIndexEntry
 from monitor.picklog.pickfile import FileHeader, software_versions
 from monitor.picklog.record import Pick
 from monitor.picklog.repair import repair_leftovers
@@ -486,14 +487,14 @@ class PickLogger:
         if self._index_sink is not None:
             rms = pick.reprojection_rms_px
             entry = PickIndexEntry(
-                pick.pick_id,
-                serial,
-                pick.time_ns,
-                pick.outcome.value,
-                pick.inliers,
-                path,
-                seq,
-                None if math.isnan(rms) else float(rms),  # NaN: not given
+                pick_id=pick.pick_id,
+                camera=serial,
+                time_ns=pick.time_ns,
+                outcome=pick.outcome.value,
+                inliers=pick.inliers,
+                file=path,
+                sequence=seq,
+                reprojection_rms_px=None if math.isnan(rms) else float(rms),  # NaN: not given
             )
             try:
                 self._index_sink(entry)

@@ -1,12 +1,10 @@
-"""What :meth:`PickLogger.log` did with a pick, and where a written pick is (the index's row)."""
+"""What :meth:`PickLogger.log` did with a pick (the index's row: :mod:`monitor.picklog.pick_rows`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from enum import StrEnum
-from pathlib import Path
 
-__all__ = ["LogOutcome", "PickIndexEntry"]
+__all__ = ["LogOutcome"]
 
 
 class LogOutcome(StrEnum):
@@ -18,16 +16,3 @@ class LogOutcome(StrEnum):
     DUPLICATE = "duplicate"  # not queued: this camera logged this pick id already
     NOT_WRITABLE = "not-writable"  # not queued: the log cannot write (disk full); retry later
 
-
-@dataclass(frozen=True)
-class PickIndexEntry:
-    """Where a written pick is: what the registry's pick index stores (DB-backed review)."""
-
-    pick_id: str
-    camera_serial: str
-    time_ns: int
-    outcome: str
-    inliers: int
-    path: Path  # the finished (``.mcap``) name of the file
-    sequence: int  # the MCAP message ``sequence`` of the pick's messages in that file
-    reprojection_rms_px: float | None = None  # None when the vision app gave none

@@ -3,12 +3,16 @@
 Reads every pick record of each file, adds the ones the index does not hold, and reports the
 rest: already indexed, duplicates, unreadable files and rows the index cannot hold (a value out
 of range or an id with a control character in an old file), each skipped without costing another.
+Then the index follows the directory: rows of files under it that are gone are marked
+(``missing``; rows retention marked keep their mark), and rows of a marked file that is there
+again (restored from a backup) are unmarked.
 """
 
 from __future__ import annotations
 
 import json
 import struct
+import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,15 +25,22 @@ from sqlalchemy import Engine, insert, select, tuple_
 from sqlalchemy.exc import DBAPIError, IntegrityError
 
 from monitor.picklog.errors import CorruptMcapFile, DuplicatePick
-from monitor.picklog.index import first_line, index_problem, index_row, is_transient
-from monitor.picklog.logger import PickIndexEntry
+from monitor.picklog.index import first_line, is_transient
+from monitor.picklog.pick_rows import (
+    FileRemoval,
+    PickIndexEntry,
+    index_problem,
+    indexed_files,
+    mark_files_removed,
+    unmark_files,
+)
 from monitor.picklog.pickfile import ACTIVE_SUFFIX, finished_name
 from monitor.picklog.reader import has_trailing_magic
 from monitor.picklog.record import PickRecord
 from monitor.picklog.schemas import Topics
 from registry.db.monitor_tables import picks
 
-__all__ = ["ReindexReport", "recent_pick_keys", "reindex", "reindex_files"]
+__all__ = ["ReindexReport", "reindex", "reindex_files"]
 
 
 @dataclass
@@ -42,6 +53,8 @@ class ReindexReport:
     already: int = 0
     duplicates: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
+    marked_missing: int = 0  # rows whose file is gone, marked now
+    unmarked: int = 0  # rows of a marked file that is there again
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -51,6 +64,8 @@ class ReindexReport:
             "already_indexed": self.already,
             "duplicates": list(self.duplicates),
             "problems": list(self.problems),
+            "rows_marked_file_missing": self.marked_missing,
+            "rows_unmarked": self.unmarked,
         }
 
 
@@ -82,28 +97,52 @@ def _entries(path: Path) -> Iterator[PickIndexEntry]:
     final = finished_name(path) if path.name.endswith(ACTIVE_SUFFIX) else path
     for seq, r in _records(path):
         yield PickIndexEntry(
-            r.pick_id,
-            r.camera_serial,
-            r.time_ns,
-            r.outcome.value,
-            r.inliers,
-            final.absolute(),
-            seq,
-            r.reprojection_rms_px,
+            pick_id=r.pick_id,
+            camera=r.camera_serial,
+            time_ns=r.time_ns,
+            outcome=r.outcome.value,
+            inliers=r.inliers,
+            file=final.absolute(),
+            sequence=seq,
+            reprojection_rms_px=r.reprojection_rms_px,
         )
 
 
-def reindex(engine: Engine, directory: str | Path, *, batch_size: int = 500) -> ReindexReport:
-    """Add to the index every pick of the pick-log files in ``directory`` it does not hold.
+def reindex(
+    engine: Engine,
+    directory: str | Path,
+    *,
+    batch_size: int = 500,
+    now_ns: int | None = None,
+) -> ReindexReport:
+    """Add to the index every pick of the pick-log files in ``directory`` it does not hold, and
+    mark (at ``now_ns``, default the clock) the rows of files under it that are gone.
 
     Idempotent: a pick indexed at the same file and sequence is counted as ``already``; the same
     (camera, pick id) elsewhere is a duplicate (listed, not indexed). Unreadable files are listed
     in ``problems`` and skipped.
     """
     d = Path(directory)
-    return reindex_files(
+    report = reindex_files(
         engine, sorted([*d.glob("*.mcap"), *d.glob("*" + ACTIVE_SUFFIX)]), batch_size=batch_size
     )
+    _follow_files(engine, d, time.time_ns() if now_ns is None else now_ns, report)
+    return report
+
+
+def _present(path: Path) -> bool:
+    """The finished file, or its ``.mcap.active`` name while it is written, is there."""
+    active = path.with_name(path.name.removesuffix(".mcap") + ACTIVE_SUFFIX)
+    return path.exists() or active.exists()
+
+
+def _follow_files(engine: Engine, directory: Path, now_ns: int, report: ReindexReport) -> None:
+    with engine.begin() as conn:
+        files = indexed_files(conn, directory)
+        gone = [f for f, marked in files.items() if not marked and not _present(f)]
+        back = [f for f, marked in files.items() if marked and _present(f)]
+        report.marked_missing = mark_files_removed(conn, gone, now_ns, FileRemoval.MISSING)
+        report.unmarked = unmark_files(conn, back)
 
 
 def reindex_files(engine: Engine, files: Sequence[Path], *, batch_size: int = 500) -> ReindexReport:
@@ -122,17 +161,6 @@ def reindex_files(engine: Engine, files: Sequence[Path], *, batch_size: int = 50
     return report
 
 
-def recent_pick_keys(engine: Engine, limit: int) -> list[tuple[str, str]]:
-    """(camera, pick id) of the ``limit`` latest picks in the index, oldest first."""
-    query = (
-        select(picks.c.camera, picks.c.pick_id, picks.c.time_ns)
-        .order_by(picks.c.time_ns.desc(), picks.c.id.desc())
-        .limit(limit)
-    )
-    with engine.connect() as conn:
-        return [(r.camera, r.pick_id) for r in reversed(conn.execute(query).all())]
-
-
 def _reindex_batch(engine: Engine, batch: Sequence[PickIndexEntry], report: ReindexReport) -> None:
     valid = []
     for e in batch:
@@ -141,11 +169,11 @@ def _reindex_batch(engine: Engine, batch: Sequence[PickIndexEntry], report: Rein
             valid.append(e)
         else:
             report.problems.append(
-                f"{e.path}: pick {e.pick_id!r} (sequence {e.sequence}) not indexed: {problem}"
+                f"{e.file}: pick {e.pick_id!r} (sequence {e.sequence}) not indexed: {problem}"
             )
     if not valid:
         return
-    keys = [(e.camera_serial, e.pick_id) for e in valid]
+    keys = [(e.camera, e.pick_id) for e in valid]
     with engine.connect() as conn:
         found = {
             (r.camera, r.pick_id): (r.file, r.sequence)
@@ -157,20 +185,20 @@ def _reindex_batch(engine: Engine, batch: Sequence[PickIndexEntry], report: Rein
         }
     new: list[PickIndexEntry] = []
     for e in valid:
-        row = index_row(e)
-        where = found.get((e.camera_serial, e.pick_id))
+        row = e.to_row()
+        where = found.get((e.camera, e.pick_id))
         if where == (row["file"], row["sequence"]):
             report.already += 1
         elif where is not None:
-            report.duplicates.append(str(DuplicatePick(e.camera_serial, e.pick_id, row["file"])))
+            report.duplicates.append(str(DuplicatePick(e.camera, e.pick_id, row["file"])))
         else:
-            found[(e.camera_serial, e.pick_id)] = (row["file"], row["sequence"])
+            found[(e.camera, e.pick_id)] = (row["file"], row["sequence"])
             new.append(e)
     if not new:
         return
     try:
         with engine.begin() as conn:
-            conn.execute(insert(picks), [index_row(e) for e in new])
+            conn.execute(insert(picks), [e.to_row() for e in new])
         report.inserted += len(new)
         return
     except DBAPIError as exc:
@@ -181,13 +209,13 @@ def _reindex_batch(engine: Engine, batch: Sequence[PickIndexEntry], report: Rein
     for e in new:  # one row refused: the others still go in
         try:
             with engine.begin() as conn:
-                conn.execute(insert(picks), [index_row(e)])
+                conn.execute(insert(picks), [e.to_row()])
             report.inserted += 1
         except IntegrityError:
-            report.duplicates.append(str(DuplicatePick(e.camera_serial, e.pick_id, str(e.path))))
+            report.duplicates.append(str(DuplicatePick(e.camera, e.pick_id, str(e.file))))
         except DBAPIError as exc:
             if is_transient(exc):
                 raise
-            report.problems.append(f"{e.path}: pick {e.pick_id!r} not indexed: {first_line(exc)}")
+            report.problems.append(f"{e.file}: pick {e.pick_id!r} not indexed: {first_line(exc)}")
         except (ValueError, OverflowError, TypeError) as exc:
-            report.problems.append(f"{e.path}: pick {e.pick_id!r} not indexed: {exc}")
+            report.problems.append(f"{e.file}: pick {e.pick_id!r} not indexed: {exc}")

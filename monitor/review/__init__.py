@@ -8,8 +8,8 @@ an overlay and its record; ``replay`` recomputes its poses under another calibra
 from monitor.review.calibration import hand_eye_version, intrinsics_version, stream_key
 from monitor.review.export import ExportResult, decode_frame, draw_overlay, export_pick
 from monitor.review.lookup import (
-    IndexedPick,
     file_calibration,
+    file_removed_note,
     last_check_before,
     list_picks,
     load_pick,
@@ -21,7 +21,6 @@ from monitor.review.timeline import EventKind, TimelineEvent, timeline
 __all__ = [
     "EventKind",
     "ExportResult",
-    "IndexedPick",
     "Intrinsics",
     "ReplayResult",
     "TimelineEvent",
@@ -29,6 +28,7 @@ __all__ = [
     "draw_overlay",
     "export_pick",
     "file_calibration",
+    "file_removed_note",
     "hand_eye_version",
     "intrinsics_version",
     "last_check_before",

@@ -12,7 +12,7 @@ from __future__ import annotations
 import contextlib
 import json
 import struct
-from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -22,121 +22,24 @@ from mcap.reader import NonSeekingReader
 from sqlalchemy import Engine, Row, select
 
 from monitor.picklog.calibration import CalibrationSet, GraspOffset, RosDistortionModel
-from monitor.picklog.errors import AmbiguousPick, CorruptMcapFile, PickNotFound
+from monitor.picklog.errors import CorruptMcapFile, PickFileRemoved, PickNotFound
+from monitor.picklog.pick_rows import PickIndexEntry, list_picks, lookup_pick
 from monitor.picklog.pickfile import ACTIVE_SUFFIX
 from monitor.picklog.reader import StoredPick, read_picks
 from monitor.review.seek import read_attachment, seek_pick
 from registry.core.frames import FramedTransform
 from registry.db.engine import unavailable
-from registry.db.monitor_tables import checks, picks
+from registry.db.monitor_tables import checks
 from registry.errors import InvalidInput
 
 __all__ = [
-    "IndexedPick",
     "file_calibration",
+    "file_removed_note",
     "last_check_before",
     "list_picks",
     "load_pick",
     "lookup_pick",
 ]
-
-
-@dataclass(frozen=True)
-class IndexedPick:
-    """One row of the pick index. ``time_ns``: capture time, ns UTC; ``file``: finished path."""
-
-    pick_id: str
-    camera: str
-    time_ns: int
-    outcome: str
-    inliers: int | None
-    reprojection_rms_px: float | None
-    file: Path
-    sequence: int
-
-    @classmethod
-    def from_row(cls, r: Any) -> IndexedPick:
-        return cls(
-            r.pick_id,
-            r.camera,
-            int(r.time_ns),
-            r.outcome,
-            r.inliers,
-            r.reprojection_rms_px,
-            Path(r.file),
-            int(r.sequence),
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "pick_id": self.pick_id,
-            "camera": self.camera,
-            "time_ns": self.time_ns,
-            "outcome": self.outcome,
-            "inliers": self.inliers,
-            "reprojection_rms_px": self.reprojection_rms_px,
-            "file": str(self.file),
-            "sequence": self.sequence,
-        }
-
-
-_COLUMNS = (
-    picks.c.pick_id,
-    picks.c.camera,
-    picks.c.time_ns,
-    picks.c.outcome,
-    picks.c.inliers,
-    picks.c.reprojection_rms_px,
-    picks.c.file,
-    picks.c.sequence,
-)
-
-
-def lookup_pick(engine: Engine, pick_id: str, camera: str | None = None) -> IndexedPick:
-    """The index row of ``pick_id`` (on ``camera``).
-
-    Raises :class:`PickNotFound` or :class:`AmbiguousPick` (several cameras, none given)."""
-    query = select(*_COLUMNS).where(picks.c.pick_id == pick_id)
-    if camera is not None:
-        query = query.where(picks.c.camera == camera)
-    with unavailable(engine), engine.connect() as conn:
-        rows = conn.execute(query.limit(10)).all()
-    if not rows:
-        where = "in the pick index" + (f" for camera {camera!r}" if camera else "")
-        raise PickNotFound(pick_id, where + " (a lost index is rebuilt by `review reindex`)")
-    if len(rows) > 1:
-        raise AmbiguousPick(pick_id, sorted(r.camera for r in rows))
-    return IndexedPick.from_row(rows[0])
-
-
-def list_picks(
-    engine: Engine,
-    *,
-    since_ns: int | None = None,
-    until_ns: int | None = None,
-    camera: str | None = None,
-    outcome: str | None = None,
-    max_inliers: int | None = None,
-    limit: int | None = None,
-) -> list[IndexedPick]:
-    """Index rows with capture time in ``[since_ns, until_ns)``, oldest first (a range scan of
-    ``ix_picks_time`` / ``ix_picks_camera_time``)."""
-    query = select(*_COLUMNS)
-    if since_ns is not None:
-        query = query.where(picks.c.time_ns >= since_ns)
-    if until_ns is not None:
-        query = query.where(picks.c.time_ns < until_ns)
-    if camera is not None:
-        query = query.where(picks.c.camera == camera)
-    if outcome is not None:
-        query = query.where(picks.c.outcome == outcome)
-    if max_inliers is not None:
-        query = query.where(picks.c.inliers <= max_inliers)
-    query = query.order_by(picks.c.time_ns, picks.c.camera, picks.c.pick_id)
-    if limit is not None:
-        query = query.limit(limit)
-    with unavailable(engine), engine.connect() as conn:
-        return [IndexedPick.from_row(r) for r in conn.execute(query)]
 
 
 def _existing(path: Path) -> Path:
@@ -149,8 +52,22 @@ def _existing(path: Path) -> Path:
     raise CorruptMcapFile(str(path), "the indexed pick-log file does not exist (moved or deleted?)")
 
 
-def load_pick(entry: IndexedPick) -> StoredPick:
-    """The stored pick at ``entry``: one seek through the chunk index to its capture time."""
+def file_removed_note(entry: PickIndexEntry) -> PickFileRemoved | None:
+    """Why ``entry``'s file is gone (its mark in the index), or ``None`` while it is there."""
+    if entry.file_removed_ns is None or entry.file_removed_by is None:
+        return None
+    when = datetime.fromtimestamp(entry.file_removed_ns / 1e9, UTC)
+    return PickFileRemoved(
+        entry.pick_id, str(entry.file), entry.file_removed_by.value, when.strftime("%Y-%m-%d")
+    )
+
+
+def load_pick(entry: PickIndexEntry) -> StoredPick:
+    """The stored pick at ``entry``: one seek through the chunk index to its capture time.
+    Raises :class:`PickFileRemoved` for a row whose file is marked gone."""
+    removed = file_removed_note(entry)
+    if removed is not None:
+        raise removed
     path = _existing(entry.file)
     try:
         found = seek_pick(path, entry.time_ns, entry.sequence)

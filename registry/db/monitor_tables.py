@@ -68,6 +68,10 @@ picks = Table(
     Column("file", String(512), nullable=False),
     # The MCAP message ``sequence`` shared by the pick's messages in that file (migration 0004).
     Column("sequence", Integer, nullable=False, server_default="0"),
+    # The file is gone (migration 0006): when that was noticed (ns UTC) and by what: "retention"
+    # (the pick log deleted it) or "missing" (`review reindex` found it gone). The row stays.
+    Column("file_removed_ns", BigInteger, nullable=True),
+    Column("file_removed_by", String(16), nullable=True),
     UniqueConstraint("camera", "pick_id", name="uq_picks_camera_pick_id"),
 )
 Index("ix_picks_time", picks.c.time_ns)

@@ -17,7 +17,7 @@ from sqlalchemy import select, text
 
 from monitor.picklog import PickLogger
 from monitor.picklog.index import PickIndex
-from monitor.picklog.logger import PickIndexEntry
+from monitor.picklog.pick_rows import PickIndexEntry
 from registry.db.engine import make_engine
 from registry.db.monitor_tables import picks
 from tests.cli.helpers import calwatch
@@ -29,11 +29,11 @@ T0 = synth.T0_NS
 def entry(i: int, tmp: Path, **over: Any) -> PickIndexEntry:
     base: dict[str, Any] = {
         "pick_id": f"ix-{i:03d}",
-        "camera_serial": "cam0",
+        "camera": "cam0",
         "time_ns": T0 + i,
         "outcome": "success",
         "inliers": 4,
-        "path": tmp / "picks-x.mcap",
+        "file": tmp / "picks-x.mcap",
         "sequence": i + 1,
         "reprojection_rms_px": 0.2,
     }

@@ -14,7 +14,7 @@ from sqlalchemy import func, select
 
 from monitor.picklog import PickLogger, read_picks
 from monitor.picklog.index import PickIndex
-from monitor.picklog.logger import PickIndexEntry
+from monitor.picklog.pick_rows import PickIndexEntry
 from monitor.picklog.reindex import reindex
 from registry.db.engine import make_engine
 from registry.db.monitor_tables import picks

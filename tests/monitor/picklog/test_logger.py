@@ -165,7 +165,9 @@ class _GatedEncoder(FrameEncoder):
         super().__init__(FrameFormat.PNG, EncoderKind.THREAD, 1)
         self.gate = gate
 
-    def submit(self, frame: np.ndarray) -> Future[EncodedFrame]:
+    def submit(
+        self, frame: np.ndarray, fmt: FrameFormat | None = None, scale: float = 1.0
+    ) -> Future[EncodedFrame]:
         gate = self.gate
 
         def run() -> EncodedFrame:
@@ -346,7 +348,7 @@ def test_calibration_change_starts_a_new_file_that_records_it(tmp_path: Path) ->
     assert r1.calibration_versions["hand-eye"] == 2
     assert r2.calibration_versions == {"intrinsics": 4, "hand-eye": 3}
     np.testing.assert_allclose(r2.T_base_obj.matrix, r2.T_cam_obj.matrix, atol=1e-12)
-    assert [(e.pick_id, e.path, e.sequence) for e in entries] == [
+    assert [(e.pick_id, e.file, e.sequence) for e in entries] == [
         ("p000000", f1, 1),
         ("p000001", f2, 1),
     ]
