@@ -78,8 +78,8 @@ class RetentionRunner:
         m.budget_short.set(int(short))
         if short and not self.short:
             log.warning(
-                "pick log: the size budget (%.1f GB) holds %.1f days at the current rate "
-                "(%.2f GB/day), less than the retention age (%s): picks will be deleted by size "
+                "pick log: the size budget (%.3g GB) holds %.1f days at the current rate "
+                "(%.3g GB/day), less than the retention age (%s): picks will be deleted by size "
                 "before that age (raise the budget, or keep fewer frames: [picklog] frame_policy)",
                 (budget or 0) / 1e9,
                 horizon / 86400,

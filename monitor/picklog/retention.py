@@ -90,8 +90,8 @@ def _scan(directory: Path, pattern: str) -> list[_File]:
 
 
 def _rate(files: list[_File], active_bytes: int, now_ns: int) -> float | None:
-    """Bytes per second written since the oldest kept file was finished: every later file and
-    the open one were written in that span (the oldest file's own start is unknown)."""
+    """Bytes per second written since the oldest file was finished: every later file and the
+    open one were written in that span (the oldest file's own start is unknown)."""
     if not files:
         return None
     span_s = (now_ns - files[0].mtime_ns) / 1e9
@@ -114,12 +114,10 @@ def retention_pass(
     if policy.max_total_bytes is not None or policy.disk_fraction or policy.min_free_bytes:
         budget = policy.budget_bytes(total, disk_usage(directory))
     out = RetentionPass(budget_bytes=budget)
-    kept = []
     for f in files:
         too_old = policy.max_age_s is not None and now_ns - f.mtime_ns > policy.max_age_s * 1e9
         too_big = budget is not None and total > budget
         if not (too_old or too_big):
-            kept.append(f)
             continue
         try:
             f.path.unlink()
@@ -127,14 +125,13 @@ def retention_pass(
             continue
         except OSError as exc:
             log.error("pick log retention: cannot delete %s: %s", f.path, exc)
-            kept.append(f)
             continue
         total -= f.size
         out.deleted.append(f.path)
         log.info("pick log retention: deleted %s (%s)", f.path, "age" if too_old else "size budget")
     out.used_bytes = total + active
     out.finished_bytes = total
-    out.rate_bytes_per_s = _rate(kept, active, now_ns)
+    out.rate_bytes_per_s = _rate(files, active, now_ns)  # before deleting: the longest history
     return out
 
 
