@@ -354,7 +354,7 @@ def export(
         raise InvalidInput("--pose-format and --units belong to --format pose")
     _, settings = db_target(obj)
     opts = ExportOptions(
-        names=settings.tf_names(),
+        names=settings.tf_names(camera),
         parent_frame=parent_frame,
         child_frame=child_frame,
         pose_format=pose_format,

@@ -32,6 +32,7 @@ from monitor.review import hand_eye_version as hand_eye_version_of
 from monitor.review import intrinsics_version as intrinsics_version_of
 from registry.db.engine import unavailable
 from registry.errors import InvalidInput, StreamNotFound
+from registry.gates import Grade
 
 __all__ = ["export_cmd", "list_cmd", "reindex_cmd", "replay_cmd", "show_cmd", "timeline_cmd"]
 
@@ -160,6 +161,15 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
         except StreamNotFound:
             active = []
         check = last_check_before(reg.engine, entry.camera, entry.time_ns)
+        unmeasured = {
+            v.key.kind.value: {
+                "version": v.version,
+                "grade": Grade.IMPORTED_UNMEASURED.value,
+                "still_unmeasured": reg.unmeasured_reason(v) is not None,
+            }
+            for v in active
+            if v.artefact.unmeasured is not None
+        }
     active_rows = [
         {
             "kind": v.key.kind.value,
@@ -173,7 +183,7 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
     ]
     if stored is None:
         assert removed is not None
-        _show_removed(entry, removed, active_rows, check, as_json)
+        _show_removed(entry, removed, active_rows, check, unmeasured, as_json)
         return
     rec = stored.record
     by_kind = {a["kind"]: a["version"] for a in active_rows if a["part"] is None}
@@ -191,6 +201,7 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
         "active_calibration": active_rows,
         "versions_differ": mismatch,
         "last_check": check,
+        "unmeasured": unmeasured,
     }
 
     def human() -> str:
@@ -225,6 +236,7 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
             "active then:   "
             + (", ".join(f"{a['kind']} v{a['version']}" for a in active_rows) or "none"),
         ]
+        lines += _unmeasured_lines(unmeasured)
         if mismatch:
             lines.append(
                 "WARNING: versions used differ from the registry's: " + ", ".join(mismatch)
@@ -240,11 +252,26 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
     emit(data, as_json, human)
 
 
+def _unmeasured_lines(unmeasured: dict[str, dict[str, Any]]) -> list[str]:
+    """The warning of a pick made under an imported calibration without measured residuals."""
+    if not unmeasured:
+        return []
+    parts = [
+        f"{kind} v{u['version']}" + ("" if u["still_unmeasured"] else " (measured since)")
+        for kind, u in sorted(unmeasured.items())
+    ]
+    return [
+        f"WARNING: made under an imported, unmeasured calibration ({Grade.IMPORTED_UNMEASURED}): "
+        + ", ".join(parts)
+    ]
+
+
 def _show_removed(
     entry: PickIndexEntry,
     removed: PickFileRemoved,
     active_rows: list[dict[str, Any]],
     check: dict[str, Any] | None,
+    unmeasured: dict[str, dict[str, Any]],
     as_json: bool,
 ) -> None:
     """``review show`` of a pick whose file is gone: what the index knows, then exit 10."""
@@ -254,6 +281,7 @@ def _show_removed(
         "complete": False,
         "active_calibration": active_rows,
         "last_check": check,
+        "unmeasured": unmeasured,
     } | _removed_json(entry)
 
     def human() -> str:
@@ -266,6 +294,7 @@ def _show_removed(
             f"NOTE: {removed}",
             "active then:   "
             + (", ".join(f"{a['kind']} v{a['version']}" for a in active_rows) or "none"),
+            *_unmeasured_lines(unmeasured),
             "last check before: "
             + (
                 "none"

@@ -217,6 +217,7 @@ def run_daemon(
                 metrics_registry,
                 index_sink=index,
                 tf_frames=reg_settings.tf_names().robot_frames(),
+                tf_cam_frames=reg_settings.tf_cam_frames,
                 removal_sink=index.files_removed,
             )
             stack.callback(pick_log.close)  # after the scheduler stopped (LIFO), before cameras

@@ -45,6 +45,12 @@ PICK_LOG_METRICS = (
     "calwatch_picks_dropped_total",
     "calwatch_pick_log_write_errors_total",
     "calwatch_pick_log_queue_depth",
+    "calwatch_pick_frames_kept_total",
+    "calwatch_pick_frames_skipped_total",
+    "calwatch_pick_log_budget_bytes",
+    "calwatch_pick_log_used_bytes",
+    "calwatch_pick_log_budget_horizon_seconds",
+    "calwatch_pick_log_budget_short",
 )
 """Defined by the pick-log module; referenced by ``deploy/prometheus/alerts.yml``."""
 

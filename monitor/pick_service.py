@@ -169,9 +169,11 @@ class PickLogService:
         index_sink: Callable[[PickIndexEntry], None] | None = None,
         tf_frames: Mapping[str, str] | None = None,
         removal_sink: Callable[[list[Path], int], None] | None = None,
+        tf_cam_frames: Mapping[str, str] | None = None,
     ) -> None:
         self.settings = settings
         self.tf_frames = dict(tf_frames or {})
+        self.tf_cam_frames = dict(tf_cam_frames or {})
         self.directory = directory
         self.cameras = tuple(cameras)
         self.registry = registry
@@ -240,7 +242,10 @@ class PickLogService:
         database errors (callers keep the sets they had)."""
         sets = []
         for c in self.cameras:
-            cal = calibration_set(self.registry, c.serial, c.lens, self.tf_frames)
+            names = self.tf_frames
+            if c.serial in self.tf_cam_frames:  # [registry] tf_cam_frames: the camera's TF name
+                names = names | {"cam": self.tf_cam_frames[c.serial]}
+            cal = calibration_set(self.registry, c.serial, c.lens, names)
             if cal is None:
                 log.debug("pick log: camera %s has no active intrinsics + hand-eye", c.serial)
             else:

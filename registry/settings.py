@@ -13,9 +13,9 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Annotated, Any, TypeVar
 
-from pydantic import Field, ValidationError
+from pydantic import Field, ValidationError, model_validator
 from pydantic_settings import (
     BaseSettings,
     PydanticBaseSettingsSource,
@@ -118,10 +118,27 @@ class RegistrySettings(ConfigSection):
     tf_cam_frame: str | None = Field(
         None, pattern=_TF_NAME, description="the cell's TF name of calwatch's cam frame"
     )
+    tf_cam_frames: dict[str, Annotated[str, Field(pattern=_TF_NAME)]] = Field(
+        default_factory=dict,
+        description="per camera serial: its TF name of the cam frame (overrides tf_cam_frame)",
+    )
 
-    def tf_names(self) -> TfNames:
-        """calwatch frame -> the cell's TF name, for every ROS-facing output."""
-        return TfNames(base=self.tf_base_frame, flange=self.tf_flange_frame, cam=self.tf_cam_frame)
+    @model_validator(mode="after")
+    def _distinct_cameras(self) -> RegistrySettings:
+        names = list(self.tf_cam_frames.values())
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(
+                f"tf_cam_frames: {', '.join(dup)} named for several cameras; each camera needs "
+                "its own TF frame"
+            )
+        return self
+
+    def tf_names(self, camera: str | None = None) -> TfNames:
+        """calwatch frame -> the cell's TF name, for every ROS-facing output (``camera``: the
+        camera's own cam frame name from ``tf_cam_frames`` where given)."""
+        cam = self.tf_cam_frames.get(camera or "", self.tf_cam_frame)
+        return TfNames(base=self.tf_base_frame, flange=self.tf_flange_frame, cam=cam)
 
     def gates(self) -> GateThresholds:
         return GateThresholds(**{k: getattr(self, k) for k in GateThresholds.model_fields})

@@ -133,6 +133,29 @@ groups:
             record at all.
           runbook: "README.md#calwatchpickloglosingpicks"
 
+      # Retention by size keeps the log near its budget by design; that is news only when the
+      # budget cannot hold retention_max_age_s at the current rate (picks younger than that age
+      # are about to be deleted by size) or the log is over its budget (retention cannot keep
+      # up: a file it cannot delete, another process filling the disk under the floor).
+      - alert: CalwatchPickLogNearBudget
+        expr: >-
+          (
+            calwatch_pick_log_used_bytes > 0.9 * calwatch_pick_log_budget_bytes
+            and calwatch_pick_log_budget_short == 1
+          )
+          or calwatch_pick_log_used_bytes > 1.05 * calwatch_pick_log_budget_bytes
+        for: 15m
+        labels:
+          severity: warning
+        annotations:
+          summary: "Pick log on {{ $labels.instance }} is within 10 % of its size budget"
+          description: >-
+            The pick log on {{ $labels.instance }} holds {{ $value | humanize1024 }}B, within 10 %
+            of its size budget (calwatch_pick_log_budget_bytes) while the budget holds less than
+            the retention age at the current rate (calwatch_pick_log_budget_short), or over it:
+            retention by size is deleting picks younger than retention_max_age_s.
+          runbook: "README.md#calwatchpicklognearbudget"
+
       - alert: CalwatchDaemonDown
         expr: up{job="calwatch"} == 0
         for: 2m

@@ -331,3 +331,49 @@ tests:
               summary: "No calwatch daemon is being scraped"
               description: "Prometheus has no `up` series for job calwatch at all (scrape config or service discovery lost the target), so nothing about the cell's calibration is being watched."
               runbook: "README.md#calwatchdaemonabsent"
+
+  # Size budget: cell1 sits at 95 % of a 100 GB budget that holds the retention age (normal for
+  # retention by size: silent), then the budget turns short at 30 min (fires 15 min later);
+  # cell2 runs over its budget (110 %) with a budget that holds the age (fires too).
+  - interval: 1m
+    input_series:
+      - series: 'calwatch_pick_log_used_bytes{job="calwatch",instance="cell1:9468"}'
+        values: '95e9+0x90'
+      - series: 'calwatch_pick_log_budget_bytes{job="calwatch",instance="cell1:9468"}'
+        values: '100e9+0x90'
+      - series: 'calwatch_pick_log_budget_short{job="calwatch",instance="cell1:9468"}'
+        values: '0+0x29 1+0x60'
+      - series: 'calwatch_pick_log_used_bytes{job="calwatch",instance="cell2:9468"}'
+        values: '_x50 110e9+0x40'
+      - series: 'calwatch_pick_log_budget_bytes{job="calwatch",instance="cell2:9468"}'
+        values: '_x50 100e9+0x40'
+      - series: 'calwatch_pick_log_budget_short{job="calwatch",instance="cell2:9468"}'
+        values: '_x50 0+0x40'
+    alert_rule_test:
+      - eval_time: 29m
+        alertname: CalwatchPickLogNearBudget
+        exp_alerts: []
+      - eval_time: 44m
+        alertname: CalwatchPickLogNearBudget
+        exp_alerts: []
+      - eval_time: 46m
+        alertname: CalwatchPickLogNearBudget
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468"}
+            exp_annotations:
+              summary: "Pick log on cell1:9468 is within 10 % of its size budget"
+              description: "The pick log on cell1:9468 holds 88.48GiB, within 10 % of its size budget (calwatch_pick_log_budget_bytes) while the budget holds less than the retention age at the current rate (calwatch_pick_log_budget_short), or over it: retention by size is deleting picks younger than retention_max_age_s."
+              runbook: "README.md#calwatchpicklognearbudget"
+      - eval_time: 70m
+        alertname: CalwatchPickLogNearBudget
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468"}
+            exp_annotations:
+              summary: "Pick log on cell1:9468 is within 10 % of its size budget"
+              description: "The pick log on cell1:9468 holds 88.48GiB, within 10 % of its size budget (calwatch_pick_log_budget_bytes) while the budget holds less than the retention age at the current rate (calwatch_pick_log_budget_short), or over it: retention by size is deleting picks younger than retention_max_age_s."
+              runbook: "README.md#calwatchpicklognearbudget"
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell2:9468"}
+            exp_annotations:
+              summary: "Pick log on cell2:9468 is within 10 % of its size budget"
+              description: "The pick log on cell2:9468 holds 102.4GiB, within 10 % of its size budget (calwatch_pick_log_budget_bytes) while the budget holds less than the retention age at the current rate (calwatch_pick_log_budget_short), or over it: retention by size is deleting picks younger than retention_max_age_s."
+              runbook: "README.md#calwatchpicklognearbudget"

@@ -153,7 +153,10 @@ def pick_messages(
     )
     if encoded is not None:
         msgs.append(
-            (Topics.image(serial), image_message(encoded.data, encoded.fmt.value, t, serial))
+            (
+                Topics.image(serial),
+                image_message(encoded.data, encoded.fmt.value, t, serial, cal.tf_frames),
+            )
         )
     return msgs
 

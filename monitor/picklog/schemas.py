@@ -173,8 +173,8 @@ def _pose(T: FramedTransform) -> Pose:
 
 
 def _foxglove_frame(frame: str, serial: str, names: Mapping[str, str] | None = None) -> str:
-    if frame == "cam":
-        return camera_frame_id(serial)
+    if frame == "cam":  # the camera's own TF name where configured, else unique per serial
+        return (names or {}).get("cam") or camera_frame_id(serial)
     return (names or {}).get(frame, frame)
 
 
@@ -214,7 +214,7 @@ def camera_calibration_message(cal: CalibrationSet, time_ns: int) -> bytes:
     w, h = cal.image_size_px
     msg = CameraCalibration(
         timestamp=_stamp(time_ns),
-        frame_id=camera_frame_id(cal.camera_serial),
+        frame_id=_foxglove_frame("cam", cal.camera_serial, cal.tf_frames),
         width=w,
         height=h,
         distortion_model=cal.model.value,
@@ -259,9 +259,15 @@ def image_annotations_message(
     return bytes(ImageAnnotations(points=groups).SerializeToString())
 
 
-def image_message(data: bytes, fmt: str, time_ns: int, serial: str) -> bytes:
-    """An encoded frame as ``foxglove.CompressedImage`` (``fmt`` is ``png`` or ``jpeg``)."""
+def image_message(
+    data: bytes, fmt: str, time_ns: int, serial: str, names: Mapping[str, str] | None = None
+) -> bytes:
+    """An encoded frame as ``foxglove.CompressedImage`` (``fmt`` is ``png`` or ``jpeg``) in the
+    camera's frame (``names["cam"]`` where configured)."""
     msg = CompressedImage(
-        timestamp=_stamp(time_ns), frame_id=camera_frame_id(serial), data=data, format=fmt
+        timestamp=_stamp(time_ns),
+        frame_id=_foxglove_frame("cam", serial, names),
+        data=data,
+        format=fmt,
     )
     return bytes(msg.SerializeToString())

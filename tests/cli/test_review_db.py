@@ -309,3 +309,35 @@ def test_ambiguous_pick_id_needs_camera(sc: Scenario) -> None:
     assert code == 0, err
     code, out, _ = run(sc, "timeline", "--json", "--camera", "other-cam")
     assert [e["kind"] for e in json.loads(out)] == ["pick"]
+
+
+def test_list_and_show_say_a_file_was_removed_by_retention(sc: Scenario) -> None:
+    from monitor.picklog.pick_rows import FileRemoval, mark_files_removed
+    from registry.db.engine import make_engine
+
+    pick = sc.picks[0]
+    code, out, _ = run(sc, "list", "--json")
+    row = next(r for r in json.loads(out) if r["pick_id"] == pick.pick_id)
+    assert row["file_removed"] is None
+    gone = Path(row["file"])
+    gone.unlink()
+    engine = make_engine(sc.url)
+    try:
+        with engine.begin() as conn:
+            when = 1_800_000_000_000_000_000  # 2027-01-15
+            assert mark_files_removed(conn, [gone], when, FileRemoval.RETENTION) >= 1
+    finally:
+        engine.dispose()
+    code, out, _ = run(sc, "list")
+    line = next(ln for ln in out.splitlines() if pick.pick_id in ln)
+    assert line.rstrip().endswith("removed by retention on 2027-01-15")
+    code, out, err = run(sc, "show", pick.pick_id)
+    assert code == 10, err  # answered from the index: done, look at it
+    assert f"pick {pick.pick_id}" in out and "(from the index)" in out
+    assert f"NOTE: pick {pick.pick_id!r}: its file {gone} was removed by retention on 2027-01-15" in out
+    code, out, _ = run(sc, "show", pick.pick_id, "--json")
+    data = json.loads(out)
+    assert code == 10 and data["record"] is None
+    assert data["file_removed"]["by"] == "retention" and data["index"]["outcome"] == pick.outcome
+    code, _, err = run(sc, "export", pick.pick_id, "--out", str(sc.directory / "x"))
+    assert code == 1 and "removed by retention on 2027-01-15" in err

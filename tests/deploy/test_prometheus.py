@@ -32,6 +32,7 @@ REQUIRED = {
     "CalwatchCalibrationStale",
     "CalwatchPickLogDroppingFrames",
     "CalwatchPickLogLosingPicks",
+    "CalwatchPickLogNearBudget",
     "CalwatchDaemonDown",
     "CalwatchDaemonAbsent",
 }
