@@ -12,9 +12,9 @@ from typing import Any
 import click
 
 from cli.context import CliContext
+from cli.exit_codes import ExitCode, exit_with
 from cli.registry_opts import open_registry
 from cli.render import emit, format_ns, json_option, parse_iso_ns, table
-from cli.exit_codes import ExitCode, exit_with
 from monitor.picklog import PickFileRemoved, PickIndexEntry, PickOutcome
 from monitor.picklog.reindex import reindex
 from monitor.review import (

@@ -311,13 +311,11 @@ class PickLogSettings(ConfigSection):
     retention_max_age_s: float | None = Field(
         90 * 24 * 3600.0, gt=0, description="delete finished files older than this (none: keep)"
     )
-    retention_max_total_bytes: Annotated[int, Field(gt=0)] | Literal["auto", "unlimited"] = (
-        Field(
-            "auto",
-            description="size budget of the finished files, bytes; auto: "
-            "retention_disk_fraction of the file system; unlimited: no cap (the free-space "
-            "floor still holds)",
-        )
+    retention_max_total_bytes: Annotated[int, Field(gt=0)] | Literal["auto", "unlimited"] = Field(
+        "auto",
+        description="size budget of the finished files, bytes; auto: "
+        "retention_disk_fraction of the file system; unlimited: no cap (the free-space "
+        "floor still holds)",
     )
     retention_disk_fraction: float = Field(
         0.8,

@@ -7,20 +7,20 @@
 
 from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
 from monitor.picklog.encoder import EncoderKind, FrameEncoder, FrameFormat, encode_frame
-from monitor.picklog.frame_policy import FramePolicy, FramePreset, FrameRule
 from monitor.picklog.errors import (
     AmbiguousPick,
     CorruptMcapFile,
     DuplicatePick,
     InvalidPick,
+    PickFileRemoved,
     PickLogClosed,
     PickLogError,
-    PickFileRemoved,
     PickLogWriteError,
     PickNotFound,
     PickNotWritten,
     RepairRefused,
 )
+from monitor.picklog.frame_policy import FramePolicy, FramePreset, FrameRule
 from monitor.picklog.index import PickIndex
 from monitor.picklog.lock import DirectoryLock, directory_in_use
 from monitor.picklog.logger import LogOutcome, PickLogger

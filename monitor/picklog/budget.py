@@ -71,10 +71,8 @@ class RetentionRunner:
         m.used_bytes.set(done.used_bytes)
         horizon = math.nan if budget is None or not rate else budget / rate
         m.budget_horizon.set(horizon)
-        if max_age is None:  # keeping forever: any finite budget runs out
-            short = budget is not None and bool(rate)
-        else:
-            short = horizon < max_age  # NaN (unknown) compares False: not short
+        # keeping forever: any finite budget runs out; NaN (unknown) compares False: not short
+        short = budget is not None and bool(rate) if max_age is None else horizon < max_age
         m.budget_short.set(int(short))
         if short and not self.short:
             log.warning(

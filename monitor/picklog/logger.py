@@ -40,6 +40,7 @@ import cv2
 from numpy.typing import NDArray
 from prometheus_client import CollectorRegistry
 
+from monitor.picklog.budget import RetentionRunner
 from monitor.picklog.calibration import CalibrationSet
 from monitor.picklog.encoder import EncodedFrame, EncoderKind, FrameEncoder, FrameFormat
 from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError, PickNotWritten
@@ -52,7 +53,6 @@ from monitor.picklog.pick_rows import PickIndexEntry
 from monitor.picklog.pickfile import FileHeader, software_versions
 from monitor.picklog.record import Pick
 from monitor.picklog.repair import repair_leftovers
-from monitor.picklog.budget import RetentionRunner
 from monitor.picklog.retention import DiskUsage, Retention
 from monitor.picklog.writer import PickLogWriter, Rotation
 from registry.errors import InvalidInput

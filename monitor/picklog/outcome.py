@@ -1,4 +1,4 @@
-"""What :meth:`PickLogger.log` did with a pick (the index's row: :mod:`monitor.picklog.pick_rows`)."""
+"""What :meth:`PickLogger.log` did with a pick."""
 
 from __future__ import annotations
 
@@ -15,4 +15,3 @@ class LogOutcome(StrEnum):
     DROPPED = "dropped"  # not queued: the queue is full (counted); retry later
     DUPLICATE = "duplicate"  # not queued: this camera logged this pick id already
     NOT_WRITABLE = "not-writable"  # not queued: the log cannot write (disk full); retry later
-

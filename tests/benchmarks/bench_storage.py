@@ -31,7 +31,7 @@ from monitor.picklog import CalibrationSet, FrameFormat, Pick, PickLogger, PickO
 from monitor.picklog.frame_policy import FramePolicy, FramePreset
 from monitor.sim.cell import ManualClock, VirtualCell
 from monitor.sim.presets import default_cell
-from registry.core.frames import FramedTransform, T_from_R_t
+from registry.core.frames import FramedTransform
 
 DISK_BYTES = 10**12  # 1 TB
 PICKS_PER_DAY = 86_400  # 1 pick/s

@@ -334,7 +334,10 @@ def test_list_and_show_say_a_file_was_removed_by_retention(sc: Scenario) -> None
     code, out, err = run(sc, "show", pick.pick_id)
     assert code == 10, err  # answered from the index: done, look at it
     assert f"pick {pick.pick_id}" in out and "(from the index)" in out
-    assert f"NOTE: pick {pick.pick_id!r}: its file {gone} was removed by retention on 2027-01-15" in out
+    assert (
+        f"NOTE: pick {pick.pick_id!r}: its file {gone} was removed by retention on 2027-01-15"
+        in out
+    )
     code, out, _ = run(sc, "show", pick.pick_id, "--json")
     data = json.loads(out)
     assert code == 10 and data["record"] is None

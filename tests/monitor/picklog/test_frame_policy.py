@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from prometheus_client import CollectorRegistry
 from pydantic import ValidationError
 
 from monitor.config import PickLogSettings
@@ -26,7 +27,6 @@ from monitor.picklog import (
     verify_file,
 )
 from monitor.picklog.frame_policy import CHECK_KIND, FrameSampler
-from prometheus_client import CollectorRegistry
 from registry.errors import InvalidInput
 from tests.monitor.picklog import synth
 from tests.monitor.picklog.test_js_reader import check_against_statistics
@@ -94,9 +94,7 @@ def test_kinds_override_outcomes_and_unknown_counts_as_failed() -> None:
 def test_kept_successes_are_scaled_jpeg_that_foxglove_readers_decode(
     tmp_path: Path, node_reader: Any
 ) -> None:
-    policy = FramePolicy(
-        FramePreset.ALL, success_format=FrameFormat.JPEG, success_scale=0.5
-    )
+    policy = FramePolicy(FramePreset.ALL, success_format=FrameFormat.JPEG, success_scale=0.5)
     _, f, stored = log_picks(tmp_path, policy, [PickOutcome.SUCCESS, PickOutcome.MISS])
     ok, miss = stored["p000000"].record.frame, stored["p000001"].record.frame
     assert (ok.encoding, ok.width_px, ok.height_px) == ("jpeg", synth.W // 2, synth.H // 2)
@@ -117,7 +115,7 @@ def test_kept_successes_are_scaled_jpeg_that_foxglove_readers_decode(
 
 
 def test_config_refuses_dropping_check_frames_and_bad_values() -> None:
-    with pytest.raises(ValidationError, match="fiducial checks' frames .* always kept"):
+    with pytest.raises(ValidationError, match=r"fiducial checks' frames .* always kept"):
         PickLogSettings(frame_kinds={CHECK_KIND: "every-n"})
     with pytest.raises(ValidationError, match="frame_outcomes"):
         PickLogSettings(frame_outcomes={"missed": "skip"})
