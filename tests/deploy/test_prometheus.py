@@ -39,6 +39,10 @@ REQUIRED = {
     "CalwatchDaemonAbsent",
 }
 LOOSENED = {
+    # near the budget is normal for retention by size: only a short budget (or over) is news
+    "CalwatchPickLogNearBudget": (
+        "calwatch_pick_log_used_bytes > 0.9 * calwatch_pick_log_budget_bytes"
+    ),
     "CalwatchDriftWarn": 'calwatch_check_verdict{verdict="warn"} >= 0',
     "CalwatchDriftAlarm": 'calwatch_check_verdict{verdict="alarm"} >= 0',
     "CalwatchCheckFailing": 'calwatch_check_verdict{verdict="failed"} >= 0',

@@ -96,7 +96,7 @@ def ingest(tmp: Path, directory: Path | None = None, **settings: Any) -> Iterato
     sched = MonitorScheduler(MonitorSettings(cameras=(kit.cfg,)), [runner], clock=kit.clock)
     d = directory or tmp / "picks"
     service = PickLogService(
-        PickLogSettings(**({"max_frame_wait_s": None} | settings)),
+        PickLogSettings(**({"max_frame_wait_s": None, "frame_policy": "all"} | settings)),
         d,
         [kit.cfg],
         kit.registry,

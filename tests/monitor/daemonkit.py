@@ -53,6 +53,11 @@ max_request_bytes = 65536
 
 [picklog]
 directory = "{picks}"
+# every frame, lossless: these tests compare what was sent with what was written (the default
+# frame policy is tested in tests/monitor/picklog/test_frame_policy.py)
+frame_policy = "all"
+success_frame_format = "png"
+success_frame_scale = 1.0
 """
 
 
