@@ -27,6 +27,7 @@ from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
 from registry.core.targets import parse_target_spec
 from registry.io.images import list_images
+from registry.registration import check_force_reason
 from registry.report.intrinsics import add_intrinsics_section
 
 __all__ = ["calibrate"]
@@ -142,6 +143,7 @@ def intrinsics(
     as_json: bool,
 ) -> None:
     """Calibrate camera intrinsics from images of a target."""
+    check_force_reason(force, reason)
     spec = parse_target_spec(target_text)
     check_report_path(report_path)
     files = list_images(images)
@@ -160,17 +162,20 @@ def intrinsics(
         )
     out = _intrinsics_json(run)
     cache_report(cache, out, as_json)
-    errors = [d for d in run.diagnostics if d["severity"] == "error"]
     refused = None
-    if do_register and (not errors or force):
-        out["registered"], refused = register_solved(
+    if do_register:
+        registered, refused = register_solved(
             obj,
             intrinsics_artefact(run, camera, lens),
-            reason=reason or f"calibrated from {len(files)} images",
+            run.diagnostics,
+            reason=reason,
+            default_reason=f"calibrated from {len(files)} images",
             no_activate=no_activate,
             force=force,
             dataset_hash=run.dataset_hash,
         )
+        if registered is not None:
+            out["registered"] = registered
     if report_path is not None:  # after registering: the report names the version
         report = start_report(
             f"calwatch intrinsics: camera {camera}, lens {lens}",
@@ -189,7 +194,6 @@ def intrinsics(
         lambda: _intrinsics_text(run),
         kind="intrinsics",
         refused=refused,
-        error_codes=[d["code"] for d in errors],
-        registered_asked=do_register,
+        diagnostics=run.diagnostics,
         force=force,
     )

@@ -38,8 +38,9 @@ from registry.core.detect import CornerRefinement
 from registry.core.handeye import RobotNoise, Setup
 from registry.core.poses import PoseFormat
 from registry.core.targets import parse_target_spec
-from registry.errors import InvalidInput, StreamNotFound
+from registry.errors import InvalidInput
 from registry.io.intrinsics_file import camera_model_from_payload, load_intrinsics_file
+from registry.registration import check_force_reason
 from registry.report.hand_eye import (
     HOLDOUT_HEADER,
     METHOD_HEADER,
@@ -73,10 +74,9 @@ def _registered_intrinsics(
         raise _no_intrinsics(camera, lens)
     key = StreamKey(kind=ArtefactKind.INTRINSICS, camera=camera, lens=lens)
     with open_registry(obj) as reg:
-        try:
-            v = reg.active(key) if which == "active" else reg.get(key, int(which))
-        except StreamNotFound:
-            raise _no_intrinsics(camera, lens) from None
+        if key not in reg.streams(camera=camera, kind=ArtefactKind.INTRINSICS):
+            raise _no_intrinsics(camera, lens)
+        v = reg.active(key) if which == "active" else reg.get(key, int(which))
     if v is None:
         raise InvalidInput(
             f"no active intrinsics for camera {camera} lens {lens} (versions exist, none is "
@@ -241,8 +241,7 @@ def hand_eye(
     """Solve the hand-eye transform X with every OpenCV method, refine it, and diagnose it."""
     if do_register and not (camera and lens):
         raise InvalidInput("--register needs --camera and --lens")
-    if force and not (reason and reason.strip()):
-        raise InvalidInput("--force needs a --reason saying why the diagnostics are overridden")
+    check_force_reason(force, reason)
     if dataset is None:
         _check_file_options(setup, target_text, images, poses_file, pose_format)
     check_report_path(report_path)
@@ -302,19 +301,24 @@ def hand_eye(
         "poses_paired": inputs.pairing.value,
     }
     cache_report(cache, out, as_json)
+    diagnostics = [d.to_dict() for d in r.diagnostics]
     refused = None
-    if do_register and (r.ok or force):
+    if do_register:
         assert camera and lens and intr_version is not None
-        out["registered"], refused = register_solved(
+        registered, refused = register_solved(
             obj,
             hand_eye_artefact(
                 run, camera, lens, robot=robot, cell=cell, intrinsics_version=intr_version
             ),
-            reason=reason or f"solved from {len(inputs.poses)} poses",
+            diagnostics,
+            reason=reason,
+            default_reason=f"solved from {len(inputs.poses)} poses",
             no_activate=no_activate,
             force=force,
             dataset_hash=run.dataset_hash,
         )
+        if registered is not None:
+            out["registered"] = registered
     if report_path is not None:  # after registering: the report names the version
         if intr_version is not None:
             used = f"intrinsics version {intr_version} of {camera}/{lens} (registry)"
@@ -340,7 +344,6 @@ def hand_eye(
         lambda: _text(run),
         kind="hand-eye",
         refused=refused,
-        error_codes=[d.code.value for d in r.errors],
-        registered_asked=do_register,
+        diagnostics=diagnostics,
         force=force,
     )

@@ -14,7 +14,6 @@ from pathlib import Path
 import click
 
 from cli.context import CliContext
-from cli.register_cmd import _default_lineage
 from cli.registry_opts import key_options, make_key, open_registry
 from cli.render import emit, json_option, short_hash
 from registry.core.mount import Setup
@@ -26,6 +25,7 @@ from registry.io.foreign import (
     import_foreign,
 )
 from registry.io.formats import FileFormat
+from registry.registration import default_lineage, register_solution
 
 __all__ = ["import_cmd"]
 
@@ -83,14 +83,17 @@ def import_cmd(
             robot=robot,
             cell=cell,
             setup=Setup(setup) if setup else None,
-            lineage=_default_lineage(reg, key, intrinsics_version, None),
+            lineage=default_lineage(reg, key, intrinsics_version=intrinsics_version),
         )
         artefact = import_foreign(text, str(file), FileFormat(fmt), key, opts)
-        result = reg.register(
+        done = register_solution(
+            reg,
             artefact,
-            reason=reason or f"imported from {file.name} ({fmt})",
+            reason=reason,
+            default_reason=f"imported from {file.name} ({fmt})",
             activate=not no_activate,
         )
+    result = done.stored_or_raise()
     v = result.version
     record = v.artefact.unmeasured
 
@@ -111,3 +114,5 @@ def import_cmd(
             "frame (+x forward), this X is off by that rotation",
             err=True,
         )
+    if done.refusal is not None:
+        raise done.refusal

@@ -16,13 +16,13 @@ from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP
 from cli.registry_opts import key_options, make_key, open_registry
 from cli.render import emit, json_option, short_hash
-from registry.artefacts import ArtefactKind, Lineage, StreamKey
+from registry.artefacts import ArtefactKind, Lineage
 from registry.core.mount import Setup
-from registry.errors import AcceptanceGateFailed, InvalidInput
+from registry.errors import InvalidInput
 from registry.io.files import FORMAT_LIMITS, read_text_bounded
 from registry.io.formats import IMPORT_ONLY, FileFormat
 from registry.io.importer import ImportOptions, import_artefact, residual_fields
-from registry.store import Registry
+from registry.registration import check_force_reason, default_lineage, register_solution
 
 __all__ = ["register"]
 
@@ -59,35 +59,6 @@ def _given_residuals(kind: ArtefactKind, values: dict[str, str | None]) -> dict[
             [v.strip() for v in text.split(",") if v.strip()] if _is_sequence(kind, name) else text
         )
     return out
-
-
-def _default_lineage(
-    reg: Registry, key: StreamKey, intrinsics: int | None, hand_eye: int | None
-) -> Lineage:
-    """Lineage from the options, else the versions active now for the same camera+lens."""
-    if key.kind not in (ArtefactKind.HAND_EYE, ArtefactKind.FIDUCIAL_REFERENCE):
-        if intrinsics or hand_eye:
-            raise InvalidInput(f"{key.kind} artefacts have no lineage options")
-        return Lineage()
-    needed = [("intrinsics", ArtefactKind.INTRINSICS, intrinsics)]
-    if key.kind is ArtefactKind.FIDUCIAL_REFERENCE:
-        needed.append(("hand-eye", ArtefactKind.HAND_EYE, hand_eye))
-    elif hand_eye:
-        raise InvalidInput("a hand-eye's lineage is its intrinsics version only")
-    found: dict[str, int] = {}
-    for label, kind, option in needed:
-        given = option
-        if given is None:
-            other = StreamKey(kind=kind, camera=key.camera, lens=key.lens)
-            active = reg.active(other) if other in reg.streams(camera=key.camera) else None
-            if active is None:
-                raise InvalidInput(
-                    f"no active {label} for camera {key.camera} lens {key.lens}: register it "
-                    f"first or pass --{label}-version"
-                )
-            given = active.version
-        found[label] = given
-    return Lineage(intrinsics_version=found["intrinsics"], hand_eye_version=found.get("hand-eye"))
 
 
 @click.command(epilog=EXIT_CODES_HELP)
@@ -152,12 +123,18 @@ def register(
 ) -> None:
     """Register FILE as the next version of a stream (and activate it unless gates fail)."""
     key = make_key(kind, camera, lens, part, gripper)
+    check_force_reason(force, reason)
     file_format = FileFormat(fmt)
     text = read_text_bounded(file, FORMAT_LIMITS[file_format], f"{file_format} file")
     with open_registry(obj, create_default=True) as reg:
         lineage = Lineage()
         if file_format is not FileFormat.CALWATCH_JSON:
-            lineage = _default_lineage(reg, key, intrinsics_version, hand_eye_version)
+            lineage = default_lineage(
+                reg,
+                key,
+                intrinsics_version=intrinsics_version,
+                hand_eye_version=hand_eye_version,
+            )
         elif intrinsics_version or hand_eye_version:
             lineage = Lineage(
                 intrinsics_version=intrinsics_version, hand_eye_version=hand_eye_version
@@ -173,15 +150,17 @@ def register(
             lineage=lineage,
         )
         imported = import_artefact(text, str(file), file_format, key, opts)
-        result = reg.register(
+        done = register_solution(
+            reg,
             imported.artefact,
             reason=reason,
-            activate=not no_activate,
             force=force,
+            activate=not no_activate,
             dataset_hash=dataset_hash or imported.dataset_hash,
             software=imported.software,
             opencv=imported.opencv,
         )
+    result = done.stored_or_raise()
     v = result.version
     event = result.event
 
@@ -196,10 +175,5 @@ def register(
         )
 
     emit(result, as_json, human)
-    if not result.report.passed and not no_activate and not force:
-        raise AcceptanceGateFailed(
-            str(key),
-            v.version,
-            list(result.report.failures),
-            "stored as rejected, not activated (activate --force --reason TEXT to use it)",
-        )
+    if done.refusal is not None:
+        raise done.refusal

@@ -29,7 +29,7 @@ from monitor.review import (
 from monitor.review import hand_eye_version as hand_eye_version_of
 from monitor.review import intrinsics_version as intrinsics_version_of
 from registry.db.engine import unavailable
-from registry.errors import InvalidInput, StreamNotFound
+from registry.errors import InvalidInput
 
 __all__ = ["export_cmd", "list_cmd", "reindex_cmd", "replay_cmd", "show_cmd", "timeline_cmd"]
 
@@ -134,10 +134,7 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
     with open_registry(ctx) as reg:
         entry = lookup_pick(reg.engine, pick_id, camera)
         stored = load_pick(entry)
-        try:
-            active = reg.active_set_at(entry.camera, entry.time_ns)
-        except StreamNotFound:
-            active = []
+        active = reg.active_set_at(entry.camera, entry.time_ns, missing_ok=True)
         check = last_check_before(reg.engine, entry.camera, entry.time_ns)
     rec = stored.record
     active_rows = [

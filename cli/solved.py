@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -16,9 +16,10 @@ from registry.artefacts import Artefact
 from registry.core.corner_space import CornerSpace
 from registry.core.detect import CornerRefinement
 from registry.detection_cache import DetectionCache
-from registry.errors import AcceptanceGateFailed, CalibrationRefused, InvalidInput
+from registry.errors import CalibrationRefused, CalwatchError, InvalidInput
 from registry.gates import GateThresholds
 from registry.provenance import opencv_version, software_version
+from registry.registration import error_codes, register_solution, screen_solution
 from registry.report.html import HtmlReport
 from registry.report.provenance import ReportProvenance, add_provenance
 from registry.settings import load_registry_settings, resolve_data_dir
@@ -189,39 +190,41 @@ def start_report(
 def register_solved(
     obj: CliContext,
     artefact: Artefact,
+    diagnostics: Sequence[Mapping[str, str]],
     *,
-    reason: str,
+    reason: str | None,
+    default_reason: str,
     no_activate: bool,
     force: bool,
     dataset_hash: str,
-) -> tuple[dict[str, Any], AcceptanceGateFailed | None]:
-    """Register ``artefact``; returns what to print and, when an acceptance gate stored it as
-    rejected, the error to raise after the output is shown (the user needs to see why)."""
+) -> tuple[dict[str, Any] | None, CalwatchError | None]:
+    """Register ``artefact`` under the policy (:func:`registry.registration.register_solution`);
+    returns what to print (``None``: nothing stored) and the refusal to raise after the output
+    is shown (the user needs to see why). A refused solution does not open the registry."""
+    if (refused := screen_solution(diagnostics, force=force, reason=reason)) is not None:
+        return None, refused
     with open_registry(obj, create_default=True) as reg:
-        result = reg.register(
+        done = register_solution(
+            reg,
             artefact,
+            diagnostics,
             reason=reason,
-            activate=not no_activate,
             force=force,
+            default_reason=default_reason,
+            activate=not no_activate,
             dataset_hash=dataset_hash,
         )
-    v = result.version
+    if done.stored is None:
+        return None, done.refusal
+    v = done.stored.version
     shown = {
         "version": v.version,
         "content_hash": v.content_hash,
         "status": v.status.value,
-        "activated": result.activated,
-        "gate_failures": list(result.report.failures),
+        "activated": done.stored.activated,
+        "gate_failures": list(done.stored.report.failures),
     }
-    refused = None
-    if not result.report.passed and not no_activate and not force:
-        refused = AcceptanceGateFailed(
-            str(artefact.key),
-            v.version,
-            list(result.report.failures),
-            "stored as rejected, not activated (activate --force --reason TEXT to use it)",
-        )
-    return shown, refused
+    return shown, done.refusal
 
 
 def finish(
@@ -230,13 +233,12 @@ def finish(
     summary: Callable[[], str],
     *,
     kind: str,
-    refused: AcceptanceGateFailed | None,
-    error_codes: list[str],
-    registered_asked: bool,
+    refused: CalwatchError | None,
+    diagnostics: Sequence[Mapping[str, str]],
     force: bool,
 ) -> None:
     """Print the result (then what was registered and the report path), and only then raise:
-    a gate that stored the version as rejected, or error diagnostics without ``--force``."""
+    the registration's refusal, or (not registering) error diagnostics without ``--force``."""
 
     def human() -> str:
         text = summary()
@@ -253,7 +255,5 @@ def finish(
     emit(out, as_json, human)
     if refused is not None:
         raise refused
-    if error_codes and not force:
-        raise CalibrationRefused(
-            error_codes, "nothing registered" if registered_asked else "not trustworthy"
-        )
+    if (codes := error_codes(diagnostics)) and not force:
+        raise CalibrationRefused(codes, "not trustworthy")

@@ -25,7 +25,6 @@ from registry.core.drift import CalibrationSet
 from registry.core.fiducial_check import Intrinsics
 from registry.core.fiducial_measurement import FiducialMeasurement
 from registry.core.frames import FramedTransform
-from registry.errors import StreamNotFound
 from registry.store import Registry
 
 __all__ = ["CalibrationSnapshot", "load_snapshot", "reference_measurement"]
@@ -80,10 +79,7 @@ def reference_measurement(version: ArtefactVersion) -> FiducialMeasurement:
 def _active(
     registry: Registry, kind: ArtefactKind, camera: str, lens: str
 ) -> ArtefactVersion | None:
-    try:
-        return registry.active(StreamKey(kind=kind, camera=camera, lens=lens))
-    except StreamNotFound:
-        return None
+    return registry.active(StreamKey(kind=kind, camera=camera, lens=lens), missing_ok=True)
 
 
 def load_snapshot(registry: Registry, camera: str, lens: str, now_ns: int) -> CalibrationSnapshot:

@@ -36,6 +36,7 @@ from registry.core.fiducial_check import base_from_camera, measure_in_base
 from registry.core.fiducial_measurement import FiducialMeasurement
 from registry.errors import InvalidInput, RegistryRefused
 from registry.history import RegisterResult
+from registry.registration import register_solution
 from registry.store import Registry
 
 __all__ = ["Commissioned", "NotCalibrated", "commission", "predicted_floor"]
@@ -117,7 +118,7 @@ def commission(
             intrinsics_version=snap.intrinsics_version, hand_eye_version=snap.hand_eye_version
         ),
     )
-    result = registry.register(artefact, reason=reason)
+    result = register_solution(registry, artefact, reason=reason).accepted()
     floor = predicted_floor(cfg, m)
     warnings = threshold_warnings(cfg.thresholds(), floor)
     for w in warnings:

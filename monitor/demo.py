@@ -28,7 +28,7 @@ import sys
 import time
 import urllib.error
 import urllib.request
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,7 +50,13 @@ from monitor.sim.dataset import (
     generate_intrinsics_dataset,
 )
 from monitor.sim.robot import Rig
-from registry.artefacts import ArtefactKind, HandEyePayload, IntrinsicsPayload, StreamKey
+from registry.artefacts import (
+    Artefact,
+    ArtefactKind,
+    HandEyePayload,
+    IntrinsicsPayload,
+    StreamKey,
+)
 from registry.calibrate.hand_eye import hand_eye_artefact, inputs_from_files, run_hand_eye
 from registry.calibrate.intrinsics import intrinsics_artefact, run_intrinsics
 from registry.core.frames import FramedTransform, T_from_R_t
@@ -61,15 +67,17 @@ from registry.core.rotations import R_from_rotvec
 from registry.core.targets import parse_target_spec
 from registry.db.engine import make_engine
 from registry.db.migrate import upgrade
+from registry.history import RegisterResult
 from registry.io.images import list_images
 from registry.io.intrinsics_file import camera_model_from_payload
+from registry.registration import register_solution
 from registry.report.hand_eye import add_hand_eye_section
 from registry.report.html import HtmlReport
 from registry.report.intrinsics import add_intrinsics_section
 from registry.report.provenance import add_provenance, provenance_of_version
 from registry.store import Registry
 
-__all__ = ["DemoSummary", "run_demo"]
+__all__ = ["DemoSummary", "register_step", "run_demo"]
 
 log = logging.getLogger(__name__)
 
@@ -214,6 +222,22 @@ class _Daemon:
         return code
 
 
+def register_step(
+    reg: Registry,
+    artefact: Artefact,
+    diagnostics: Sequence[Mapping[str, str]],
+    *,
+    reason: str,
+    dataset_hash: str,
+) -> RegisterResult:
+    """Register one of the demo's solutions under the registration policy, as ``calibrate
+    --register`` does: error diagnostics or a failed gate stop the demo (raised), never a
+    calibration the monitor would then trust."""
+    return register_solution(
+        reg, artefact, diagnostics, reason=reason, dataset_hash=dataset_hash
+    ).accepted()
+
+
 def _calibrate(
     reg: Registry,
     work: Path,
@@ -231,8 +255,10 @@ def _calibrate(
         generate_intrinsics_dataset(d, info, spec, 15, seed)
         run = run_intrinsics(list_images(d), spec)
         sol = run.solution
-        res = reg.register(
+        res = register_step(
+            reg,
             intrinsics_artefact(run, SERIAL, LENS),
+            run.diagnostics,
             reason="demo: calibrated",
             dataset_hash=run.dataset_hash,
         )
@@ -263,7 +289,8 @@ def _calibrate(
     )
     run_he = run_hand_eye(inputs, robot_noise=RobotNoise(0.05, 0.01))
     r = run_he.result
-    res = reg.register(
+    res = register_step(
+        reg,
         hand_eye_artefact(
             run_he,
             SERIAL,
@@ -272,6 +299,7 @@ def _calibrate(
             cell="demo-cell",
             intrinsics_version=active.version,
         ),
+        [d.to_dict() for d in r.diagnostics],
         reason=f"demo: hand-eye ({tag})",
         dataset_hash=run_he.dataset_hash,
     )

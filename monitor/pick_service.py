@@ -42,7 +42,6 @@ from registry.artefacts import (
 )
 from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
-from registry.errors import StreamNotFound
 from registry.store import Registry
 
 __all__ = [
@@ -99,10 +98,7 @@ def calibration_set(
     every pick file records with the set."""
     found = {}
     for kind in (ArtefactKind.INTRINSICS, ArtefactKind.HAND_EYE):
-        try:
-            v = registry.active(StreamKey(kind=kind, camera=serial, lens=lens))
-        except StreamNotFound:
-            v = None
+        v = registry.active(StreamKey(kind=kind, camera=serial, lens=lens), missing_ok=True)
         if v is None:
             return None
         found[kind] = v

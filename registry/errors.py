@@ -20,6 +20,8 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   │   ├── MissingResiduals                 an artefact without the residuals of its kind
     │   │   └── HandEyeFrameMismatch             transform frames that do not fit the setup
     │   ├── InvalidArtefactFile                  malformed/truncated YAML/JSON (names file+problem)
+    │   ├── ForceWithoutReason                   --force without a non-empty --reason
+    │   ├── NoActiveParent                       lineage default with no active parent version
     │   └── OutputRefused                        an output path that cannot be written (why)
     ├── ArtefactNotFound (LookupError)           nothing stored under that name
     │   ├── StreamNotFound                       no stream (kind, camera, lens, part, gripper)
@@ -59,6 +61,7 @@ __all__ = [
     "CorruptVersion",
     "DatabaseNotFound",
     "DatabaseUnavailable",
+    "ForceWithoutReason",
     "FrameMismatch",
     "HandEyeFrameMismatch",
     "InvalidArtefact",
@@ -68,6 +71,7 @@ __all__ = [
     "InvalidTargetSpec",
     "InvalidTransform",
     "MissingResiduals",
+    "NoActiveParent",
     "NothingToRollBack",
     "OutputRefused",
     "RegistryRefused",
@@ -179,6 +183,31 @@ class OutputRefused(InvalidInput):
         self.path = path
         self.problem = problem
         super().__init__(f"cannot write {path}: {problem}; nothing was written")
+
+
+class ForceWithoutReason(InvalidInput):
+    """``--force`` asked for without a non-empty ``--reason``: refused before anything is
+    stored (a forced registration records why, verbatim, in the audit trail)."""
+
+    def __init__(self) -> None:
+        super().__init__(
+            "--force needs a --reason saying why the error diagnostics or failed acceptance "
+            "gates are overridden (it is recorded in the audit trail): nothing was registered"
+        )
+
+
+class NoActiveParent(InvalidInput):
+    """A lineage default asked for where the parent stream (the intrinsics of a hand-eye, ...)
+    has no active version."""
+
+    def __init__(self, parent: str, camera: str, lens: str) -> None:
+        self.parent = parent
+        self.camera = camera
+        self.lens = lens
+        super().__init__(
+            f"no active {parent} for camera {camera} lens {lens}: register it first or pass "
+            f"--{parent}-version"
+        )
 
 
 class ArtefactNotFound(CalwatchError, LookupError):

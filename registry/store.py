@@ -34,6 +34,7 @@ from registry.db.tables import events, streams, versions
 from registry.errors import (
     AcceptanceGateFailed,
     AlreadyActive,
+    ForceWithoutReason,
     InvalidInput,
     NothingToRollBack,
     StreamNotFound,
@@ -123,11 +124,13 @@ class Registry:
 
         Residuals are mandatory (:class:`~registry.errors.MissingResiduals`). A version that
         fails a gate is stored with status rejected and not activated, unless ``force`` (which
-        needs a ``reason``). Lineage versions must exist.
+        needs a ``reason``). Lineage versions must exist. Commands and services register
+        through :func:`registry.registration.register_solution`, which applies the policy
+        (diagnostics, reasons, lineage defaults) first.
         """
         report = evaluate_gates(artefact, self.gates)
         if force and not (reason and reason.strip()):
-            raise InvalidInput("--force needs a --reason saying why the gate is overridden")
+            raise ForceWithoutReason
         key = artefact.key
         body = canonical_json(artefact.model_dump(mode="json"))
         with self._write() as conn:
@@ -278,23 +281,34 @@ class Registry:
                 q.check_hash(key, row.version, row.content_hash, row.body)
             return q.event_rows(conn, sid, key)
 
-    def active(self, key: StreamKey) -> ArtefactVersion | None:
-        return self.active_at(key, None)
+    def active(self, key: StreamKey, *, missing_ok: bool = False) -> ArtefactVersion | None:
+        """The version active now (``None`` when none is); an unknown stream raises
+        :class:`StreamNotFound`, or gives ``None`` with ``missing_ok``."""
+        return self.active_at(key, None, missing_ok=missing_ok)
 
-    def active_at(self, key: StreamKey, t_ns: int | None) -> ArtefactVersion | None:
-        """The version active at ``t_ns`` (int ns UTC; ``None`` = now), from the events."""
+    def active_at(
+        self, key: StreamKey, t_ns: int | None, *, missing_ok: bool = False
+    ) -> ArtefactVersion | None:
+        """The version active at ``t_ns`` (int ns UTC; ``None`` = now), from the events; an
+        unknown stream raises :class:`StreamNotFound`, or gives ``None`` with ``missing_ok``."""
         with self._read() as conn:
             row = q.active_row(conn, key, t_ns)
             if row is None:
-                q.stream_id(conn, key)  # StreamNotFound, or nothing was active then
+                if not missing_ok:
+                    q.stream_id(conn, key)  # StreamNotFound, or nothing was active then
                 return None
             return q.version_from_row(row, row.active_now, key)
 
-    def active_set_at(self, camera: str, t_ns: int | None = None) -> list[ArtefactVersion]:
+    def active_set_at(
+        self, camera: str, t_ns: int | None = None, *, missing_ok: bool = False
+    ) -> list[ArtefactVersion]:
         """Every stream of ``camera`` with the version active at ``t_ns`` (streams without one
-        are left out). Raises :class:`StreamNotFound` for an unknown camera."""
+        are left out). An unknown camera raises :class:`StreamNotFound`, or gives ``[]`` with
+        ``missing_ok``."""
         found = [k for k in self.streams(camera=camera)]
         if not found:
+            if missing_ok:
+                return []
             raise StreamNotFound(f"camera {camera}")
         out = [self.active_at(k, t_ns) for k in found]
         return [v for v in out if v is not None]

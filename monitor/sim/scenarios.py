@@ -30,6 +30,7 @@ from registry.core.camera import CameraModel, DistortionFamily
 from registry.core.distortion import DistortionModel
 from registry.core.mount import Setup
 from registry.errors import InvalidInput
+from registry.registration import register_solution
 from registry.store import Registry
 
 __all__ = ["SCENARIOS", "Scenario", "make_scenario", "parse_sim_uri", "register_truth"]
@@ -106,7 +107,9 @@ def register_truth(
         ),
         residuals=IntrinsicsResiduals(rms_px=0.1, views_used=20, coverage=0.8),
     )
-    v_i = registry.register(intr, reason="virtual cell ground truth", author=author)
+    v_i = register_solution(
+        registry, intr, reason="virtual cell ground truth", author=author
+    ).accepted()
     setup = Setup.EYE_IN_HAND if cell.rig.setup is Setup.EYE_IN_HAND else Setup.EYE_TO_HAND
     he = Artefact(
         key=StreamKey(kind=ArtefactKind.HAND_EYE, camera=serial, lens=lens),
@@ -126,5 +129,7 @@ def register_truth(
         ),
         lineage=Lineage(intrinsics_version=v_i.version.version),
     )
-    v_h = registry.register(he, reason="virtual cell ground truth", author=author)
+    v_h = register_solution(
+        registry, he, reason="virtual cell ground truth", author=author
+    ).accepted()
     return v_i.version.version, v_h.version.version
