@@ -299,6 +299,37 @@ def test_register_without_registered_intrinsics_writes_nothing(
     assert snapshot(migrated_url) == before
 
 
+def test_hand_eye_force_needs_a_reason_and_error_diagnostics_block(
+    sim_sets: Path, migrated_url: str, tmp_path: Path
+) -> None:
+    db = ["--db", migrated_url]
+    intr = calwatch(*db, "calibrate", "intrinsics", "--camera", "SIM", "--lens", "L",
+                    "--target", CHARUCO, "--images", str(sim_sets / "intr"), "--register",
+                    "--workers", "2")  # fmt: skip
+    assert intr.code == 0, intr.err
+    he = sim_sets / "he"
+    rows = tmp_path / "poses.csv"  # mm declared as m: units-mismatch, an error diagnostic
+    rows.write_text("\n".join((he / "poses.csv").read_text().splitlines()[1:]) + "\n")
+    base = [*db, "calibrate", "hand-eye", "--camera", "SIM", "--lens", "L", "--setup",
+            "eye-in-hand", "--target", CHARUCO, "--images", str(he), "--poses", str(rows),
+            "--pose-format", "kuka", "--units", "m", "--register", "--workers", "2"]  # fmt: skip
+    before = snapshot(migrated_url)
+    r = calwatch(*base, "--force")
+    assert r.code == 1 and "--force needs a --reason" in r.err
+    r = calwatch(*base)
+    assert r.code == 11 and "error diagnostics (" in r.err and "nothing registered" in r.err
+    assert snapshot(migrated_url) == before
+    why = "units checked against the controller by hand"
+    r = calwatch(*base, "--force", "--reason", why)
+    assert r.code == 0, r.err
+    key = StreamKey(kind=ArtefactKind.HAND_EYE, camera="SIM", lens="L")
+    with Registry.open(migrated_url) as reg:
+        (event,) = reg.history(key)
+        assert event.reason == why
+        v = reg.get(key, 1)
+        assert v.provenance.reason == why and v.artefact.lineage.intrinsics_version == 1
+
+
 def _solve_cli(he: Path, poses: Path, fmt: str, units: str, *extra: str) -> Any:
     """calibrate hand-eye on the generated set ``he`` with its true intrinsics.json."""
     return calwatch(

@@ -117,3 +117,48 @@ def test_bad_spec_and_missing_images_name_the_problem(tmp_path: Path) -> None:
         str(tmp_path),
     )
     assert r.code == 1 and "no images found" in r.err
+
+
+def _wrong_target(db_url: str, shared_data: Path, *extra: str) -> tuple[int, str]:
+    """``calibrate intrinsics --register`` of a fit with error diagnostics (a 7x5 sub-pattern
+    of the 9x6 board: reprojection-high)."""
+    r = calwatch(
+        "--db",
+        db_url,
+        "calibrate",
+        "intrinsics",
+        "--camera",
+        "C1",
+        "--lens",
+        "L1",
+        "--target",
+        "chessboard:7x5:0.025",
+        "--images",
+        str(shared_data / CHESS / "left0*.jpg"),
+        "--register",
+        "--workers",
+        "1",
+        *extra,
+    )
+    return r.code, r.err
+
+
+def test_force_without_a_reason_is_refused_and_with_one_it_is_recorded(
+    shared_data: Path, migrated_url: str
+) -> None:
+    """Issue 13: --force without --reason exited 0, activated the failed fit and recorded
+    "calibrated from 8 images" as the reason."""
+    before = snapshot(migrated_url)
+    for reason in ([], ["--reason", " "]):
+        code, err = _wrong_target(migrated_url, shared_data, "--force", *reason)
+        assert code == 1 and "--force needs a --reason" in err, err
+        assert snapshot(migrated_url) == before
+    why = "bench test of the refusal path"
+    code, err = _wrong_target(migrated_url, shared_data, "--force", "--reason", why)
+    assert code == 0, err
+    key = StreamKey(kind=ArtefactKind.INTRINSICS, camera="C1", lens="L1")
+    with Registry.open(migrated_url) as reg:
+        (event,) = reg.history(key)
+        assert event.reason == why and event.forced  # past the failed gate, with its reason
+        v = reg.active(key)
+        assert v is not None and v.provenance.reason == why

@@ -111,6 +111,28 @@ def test_unmeasured_flag_stays_after_a_commissioning_through_another_version(
     assert status["intrinsics"]["unmeasured"] is None
 
 
+def test_import_registers_through_the_policy_lineage_and_reason(
+    migrated_url: str, tmp_path: Path
+) -> None:
+    db = ["--db", migrated_url]
+    calib = tmp_path / "my_eih_calib.calib"
+    calib.write_text(EASY_HANDEYE2_EIH)
+    he = [*db, "import", "hand-eye", *KEY, *HE, "--format", "easy-handeye", str(calib)]
+    r = calwatch(*he)  # a hand-eye descends from the active intrinsics: there are none
+    assert r.code == 1 and "no active intrinsics for camera" in r.err
+    assert "--intrinsics-version" in r.err
+    assert snapshot(migrated_url) == (0, 0, 0)
+    (tmp_path / "camera.yaml").write_text(CAMERA_INFO)
+    ok(*db, "import", "intrinsics", *KEY, "--format", "camera-info", str(tmp_path / "camera.yaml"))
+    ok(*he)
+    ok(*he, "--reason", "from the integrator's laptop")
+    with Registry.open(migrated_url) as reg:
+        first, second = reg.versions(f.key("hand-eye"))
+    assert first.provenance.reason == "imported from my_eih_calib.calib (easy-handeye)"
+    assert second.provenance.reason == "from the integrator's laptop"
+    assert first.artefact.lineage.intrinsics_version == 1
+
+
 def test_register_still_refuses_a_camera_info_without_residuals(
     migrated_url: str, tmp_path: Path
 ) -> None:

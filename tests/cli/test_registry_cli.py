@@ -210,6 +210,22 @@ def test_gate_failure_is_stored_rejected_and_exits_11(migrated_url: str, tmp_pat
     assert json.loads(ok(*db, "list", "--json"))[0]["status"] == "active"
 
 
+def test_register_force_activates_past_a_gate_with_the_reason_verbatim(
+    migrated_url: str, tmp_path: Path
+) -> None:
+    db = ["--db", migrated_url]
+    key = ["--camera", f.CAMERA, "--lens", f.LENS]
+    src = tmp_path / "bad.json"
+    src.write_text(dump_artefact(f.intrinsics(rms_px=0.9)))
+    r = calwatch(*db, "register", "intrinsics", *key, str(src), "--force", "--reason", "")
+    assert r.code == 1 and "--force needs a --reason" in r.err
+    assert snapshot(migrated_url) == (0, 0, 0)
+    why = " the only board we had; recalibrate on Monday "
+    ok(*db, "register", "intrinsics", *key, str(src), "--force", "--reason", why)
+    (event,) = json.loads(ok(*db, "history", "intrinsics", *key, "--json"))
+    assert event["reason"] == why and event["forced"] and event["to_version"] == 1
+
+
 def _transform_json(tmp_path: Path, matrix: object) -> str:
     doc = json.loads(dump_artefact(f.hand_eye()))
     doc["artefact"]["payload"]["transform"]["matrix"] = matrix
