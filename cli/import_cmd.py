@@ -14,8 +14,9 @@ from pathlib import Path
 import click
 
 from cli.context import CliContext
-from cli.registry_opts import key_options, make_key, open_registry
+from cli.registry_opts import key_options, open_registry
 from cli.render import emit, json_option, short_hash
+from registry.artefacts import StreamKey
 from registry.core.mount import Setup
 from registry.io.files import FORMAT_LIMITS, read_text_bounded
 from registry.io.foreign import (
@@ -58,11 +59,7 @@ _FORMATS = sorted({f.value for formats in FOREIGN_FORMATS.values() for f in form
 def import_cmd(
     obj: CliContext,
     /,
-    kind: str,
-    camera: str,
-    lens: str,
-    part: str | None,
-    gripper: str | None,
+    key: StreamKey,
     file: Path,
     fmt: str,
     setup: str | None,
@@ -74,7 +71,6 @@ def import_cmd(
     as_json: bool,
 ) -> None:
     """Import FILE made by another tool as the next version, unmeasured."""
-    key = make_key(kind, camera, lens, part, gripper)
     file_format = FileFormat(fmt)
     check_foreign_format(key.kind, file_format)
     text = read_text_bounded(file, FORMAT_LIMITS[file_format], f"{fmt} file")

@@ -14,9 +14,9 @@ import click
 
 from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP
-from cli.registry_opts import key_options, make_key, open_registry
+from cli.registry_opts import key_options, open_registry
 from cli.render import emit, json_option, short_hash
-from registry.artefacts import ArtefactKind, Lineage
+from registry.artefacts import ArtefactKind, Lineage, StreamKey
 from registry.core.mount import Setup
 from registry.errors import InvalidInput
 from registry.io.files import FORMAT_LIMITS, read_text_bounded
@@ -99,11 +99,7 @@ def _given_residuals(kind: ArtefactKind, values: dict[str, str | None]) -> dict[
 def register(
     obj: CliContext,
     /,
-    kind: str,
-    camera: str,
-    lens: str,
-    part: str | None,
-    gripper: str | None,
+    key: StreamKey,
     file: Path,
     fmt: str,
     setup: str | None,
@@ -122,7 +118,6 @@ def register(
     **residuals: str | None,
 ) -> None:
     """Register FILE as the next version of a stream (and activate it unless gates fail)."""
-    key = make_key(kind, camera, lens, part, gripper)
     check_force_reason(force, reason)
     file_format = FileFormat(fmt)
     text = read_text_bounded(file, FORMAT_LIMITS[file_format], f"{file_format} file")

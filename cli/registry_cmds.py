@@ -6,12 +6,13 @@ import click
 
 from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP, ExitCode, exit_with
-from cli.registry_opts import db_target, key_options, make_key, open_registry, parse_kind
+from cli.registry_opts import db_target, key_options, open_registry, parse_kind
 from cli.render import emit, format_ns, json_option, parse_iso_ns, short_hash, table
 from registry.artefacts import (
     ArtefactVersion,
     HandEyePayload,
     IntrinsicsPayload,
+    StreamKey,
 )
 from registry.diff import WORKING_DISTANCE_M, IntrinsicsDiff, TransformDiff, diff_versions
 from registry.errors import InvalidInput
@@ -127,16 +128,11 @@ def _describe(v: ArtefactVersion, stale: str | None) -> str:
 @click.pass_obj
 def show(
     obj: CliContext,
-    kind: str,
-    camera: str,
-    lens: str,
-    part: str | None,
-    gripper: str | None,
+    key: StreamKey,
     number: int | None,
     as_json: bool,
 ) -> None:
     """Show one version in full."""
-    key = make_key(kind, camera, lens, part, gripper)
     with open_registry(obj) as reg:
         v = reg.get(key, number)
         stale = reg.stale_reason(v) if v.status.value == "active" else None
@@ -167,15 +163,10 @@ def _event_row(e: Event) -> list[object]:
 @click.pass_obj
 def history(
     obj: CliContext,
-    kind: str,
-    camera: str,
-    lens: str,
-    part: str | None,
-    gripper: str | None,
+    key: StreamKey,
     as_json: bool,
 ) -> None:
     """Every event of a stream: register, activate, rollback (who, when, from, to, why)."""
-    key = make_key(kind, camera, lens, part, gripper)
     with open_registry(obj) as reg:
         events = reg.history(key)
     headers = ["at", "action", "ver", "from", "to", "forced", "author", "reason"]
@@ -191,18 +182,13 @@ def history(
 @click.pass_obj
 def activate(
     obj: CliContext,
-    kind: str,
-    camera: str,
-    lens: str,
-    part: str | None,
-    gripper: str | None,
+    key: StreamKey,
     number: int,
     reason: str,
     force: bool,
     as_json: bool,
 ) -> None:
     """Make a version the active one (an event)."""
-    key = make_key(kind, camera, lens, part, gripper)
     with open_registry(obj) as reg:
         e = reg.activate(key, number, reason=reason, force=force)
     emit(e, as_json, lambda: f"{key}: active {e.from_version} -> {e.to_version}")
@@ -218,17 +204,12 @@ def activate(
 @click.pass_obj
 def rollback(
     obj: CliContext,
-    kind: str,
-    camera: str,
-    lens: str,
-    part: str | None,
-    gripper: str | None,
+    key: StreamKey,
     to: int | None,
     reason: str,
     as_json: bool,
 ) -> None:
     """Go back to the previously active version (or --to N); itself an event."""
-    key = make_key(kind, camera, lens, part, gripper)
     with open_registry(obj) as reg:
         e = reg.rollback(key, to=to, reason=reason)
     emit(e, as_json, lambda: f"{key}: rolled back {e.from_version} -> {e.to_version}")
@@ -280,18 +261,13 @@ def _diff_text(d: IntrinsicsDiff | TransformDiff) -> str:
 @click.pass_obj
 def diff(
     obj: CliContext,
-    kind: str,
-    camera: str,
-    lens: str,
-    part: str | None,
-    gripper: str | None,
+    key: StreamKey,
     a: int,
     b: int,
     working_distance_m: float,
     as_json: bool,
 ) -> None:
     """What changes from version A to version B (ΔK, Δdist, pixels; ΔX in mm and deg)."""
-    key = make_key(kind, camera, lens, part, gripper)
     with open_registry(obj) as reg:
         va, vb = reg.get(key, a), reg.get(key, b)
     d = diff_versions(va, vb, working_distance_m)
@@ -334,11 +310,7 @@ def diff(
 @click.pass_obj
 def export(
     obj: CliContext,
-    kind: str,
-    camera: str,
-    lens: str,
-    part: str | None,
-    gripper: str | None,
+    key: StreamKey,
     number: int | None,
     fmt: str,
     output: str | None,
@@ -348,7 +320,6 @@ def export(
     units: str | None,
 ) -> None:
     """Export a version as a file (stdout without -o)."""
-    key = make_key(kind, camera, lens, part, gripper)
     file_format = FileFormat(fmt)
     if file_format is not FileFormat.POSE and (pose_format or units):
         raise InvalidInput("--pose-format and --units belong to --format pose")

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import click
 from pydantic import ValidationError
@@ -16,7 +17,7 @@ from registry.errors import InvalidInput
 from registry.settings import DbTarget, RegistrySettings
 from registry.store import Registry
 
-__all__ = ["db_target", "key_options", "make_key", "open_registry", "parse_kind", "sqlite_path"]
+__all__ = ["db_target", "key_options", "open_registry", "parse_kind", "sqlite_path"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -30,7 +31,7 @@ def parse_kind(text: str) -> ArtefactKind:
         raise InvalidInput(f"unknown kind {text!r}: expected one of {KINDS}") from None
 
 
-def make_key(
+def _make_key(
     kind: str, camera: str, lens: str, part: str | None = None, gripper: str | None = None
 ) -> StreamKey:
     try:
@@ -42,7 +43,22 @@ def make_key(
 
 
 def key_options(fn: F) -> F:
-    """KIND argument plus --camera, --lens, --part, --gripper."""
+    """KIND argument plus --camera, --lens, --part, --gripper, handed to the command as one
+    validated ``key: StreamKey`` (a bad kind or name is refused with :class:`InvalidInput`)."""
+
+    @functools.wraps(fn)
+    def with_key(
+        *args: Any,
+        kind: str,
+        camera: str,
+        lens: str,
+        part: str | None,
+        gripper: str | None,
+        **kwargs: Any,
+    ) -> Any:
+        return fn(*args, key=_make_key(kind, camera, lens, part, gripper), **kwargs)
+
+    command: Any = with_key
     for opt in reversed(
         [
             click.argument("kind", metavar="KIND"),
@@ -52,8 +68,8 @@ def key_options(fn: F) -> F:
             click.option("--gripper", default=None, help="Gripper (grasp streams, optional)."),
         ]
     ):
-        fn = opt(fn)
-    return fn
+        command = opt(command)
+    return cast("F", command)
 
 
 def db_target(ctx: CliContext) -> tuple[DbTarget, RegistrySettings]:
