@@ -211,7 +211,7 @@ def run_daemon(
             stack.callback(index.close)  # after the logger drained into it (LIFO)
             pick_log = PickLogService(
                 picklog,
-                pick_directory(picklog, reg_settings.data_dir, env),
+                pick_directory(picklog, reg_settings, env),
                 monitor.cameras,
                 registry,
                 metrics_registry,

@@ -28,6 +28,7 @@ from registry.settings import (
     RegistrySettings,
     load_registry_settings,
     load_section,
+    resolve_data_dir,
     resolve_db,
 )
 from registry.store import Registry
@@ -137,14 +138,11 @@ def diagnose(
     if reg is None:
         return found
     found.append(_database(db_url, reg, env))
-    data = env.get("CALWATCH_DATA_DIR") or reg.data_dir
-    if not data:
-        data = Path(env.get("XDG_DATA_HOME") or Path.home() / ".local" / "share") / "calwatch"
-    found.append(_writable("data directory", Path(data).expanduser()))
+    found.append(_writable("data directory", resolve_data_dir(reg, env)))
     try:
         picklog = load_section(PickLogSettings, config_path)
     except CalwatchError:
         return found
     if picklog.enabled:
-        found.append(_writable("pick log", pick_directory(picklog, reg.data_dir, env)))
+        found.append(_writable("pick log", pick_directory(picklog, reg, env)))
     return found

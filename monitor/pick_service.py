@@ -42,6 +42,7 @@ from registry.artefacts import (
 )
 from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
+from registry.settings import RegistrySettings, resolve_data_dir
 from registry.store import Registry
 
 __all__ = [
@@ -67,17 +68,13 @@ class PickLogUnavailable(PickLogError, RuntimeError):
 
 
 def pick_directory(
-    settings: PickLogSettings, data_dir: Path | None, env: Mapping[str, str]
+    settings: PickLogSettings, registry: RegistrySettings, env: Mapping[str, str]
 ) -> Path:
     """``[picklog] directory``, else ``<data_dir>/picks`` with data_dir as the registry resolves
-    it (``CALWATCH_DATA_DIR``, ``[registry] data_dir``, ``$XDG_DATA_HOME/calwatch``)."""
+    it (:func:`registry.settings.resolve_data_dir`)."""
     if settings.directory is not None:
         return settings.directory.expanduser()
-    base: str | Path | None = env.get("CALWATCH_DATA_DIR") or data_dir
-    if not base:
-        xdg = env.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-        base = Path(xdg) / "calwatch"
-    return Path(base).expanduser() / "picks"
+    return resolve_data_dir(registry, env) / "picks"
 
 
 def _model(m: DistortionModel) -> RosDistortionModel:

@@ -24,6 +24,7 @@ from monitor.sim.scenarios import register_truth
 from registry.artefacts import Artefact, ArtefactKind, GraspPayload, GraspResiduals, StreamKey
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.errors import InvalidInput
+from registry.settings import RegistrySettings
 from registry.store import Registry
 from tests.cli.helpers import calwatch
 from tests.monitor.cellkit import camera_config, migrated_sqlite
@@ -141,12 +142,12 @@ def test_each_part_is_logged_through_its_registered_grasp_offset(tmp_path: Path)
 
 
 def test_directory_defaults_to_data_dir(tmp_path: Path) -> None:
-    s = PickLogSettings()
-    assert pick_directory(s, None, {"CALWATCH_DATA_DIR": str(tmp_path)}) == tmp_path / "picks"
-    assert pick_directory(s, tmp_path / "d", {}) == tmp_path / "d" / "picks"
-    assert pick_directory(s, None, {"XDG_DATA_HOME": "/x"}) == Path("/x/calwatch/picks")
+    s, none, d = PickLogSettings(), RegistrySettings(), RegistrySettings(data_dir=tmp_path / "d")
+    assert pick_directory(s, none, {"CALWATCH_DATA_DIR": str(tmp_path)}) == tmp_path / "picks"
+    assert pick_directory(s, d, {}) == tmp_path / "d" / "picks"
+    assert pick_directory(s, none, {"XDG_DATA_HOME": "/x"}) == Path("/x/calwatch/picks")
     explicit = PickLogSettings(directory=tmp_path / "mine")
-    assert pick_directory(explicit, None, {"CALWATCH_DATA_DIR": "/y"}) == tmp_path / "mine"
+    assert pick_directory(explicit, none, {"CALWATCH_DATA_DIR": "/y"}) == tmp_path / "mine"
 
 
 @pytest.mark.parametrize(
