@@ -30,6 +30,7 @@ from monitor.review import hand_eye_version as hand_eye_version_of
 from monitor.review import intrinsics_version as intrinsics_version_of
 from registry.db.engine import unavailable
 from registry.errors import InvalidInput
+from registry.grasp_selection import select_grasp
 
 __all__ = ["export_cmd", "list_cmd", "reindex_cmd", "replay_cmd", "show_cmd", "timeline_cmd"]
 
@@ -149,10 +150,14 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
         for v in active
     ]
     by_kind = {a["kind"]: a["version"] for a in active_rows if a["part"] is None}
-    grasps = {(a["part"], a["gripper"]): a["version"] for a in active_rows if a["kind"] == "grasp"}
-    part_grasp = grasps.get((rec.part, rec.gripper), grasps.get((rec.part, None)))
-    if rec.part is not None and part_grasp is not None:
-        by_kind["grasp"] = part_grasp  # the offset of the part this pick was of
+    grasp = select_grasp(
+        (v for v in active if v.key.kind.value == "grasp"),
+        rec.part,
+        rec.gripper,
+        lambda v: (v.key.part, v.key.gripper),
+    )
+    if grasp is not None:
+        by_kind["grasp"] = grasp.version  # the offset of the part this pick was of
     mismatch = sorted(
         k for k, v in rec.calibration_versions.items() if k in by_kind and by_kind[k] != v
     )

@@ -52,6 +52,7 @@ from monitor.scheduler import MonitorScheduler
 from monitor.shifts import longest_gap_s
 from monitor.systemd import Notifier, watchdog_interval_s
 from registry.core.drift import threshold_warnings
+from registry.db.engine import redact_url
 from registry.errors import CalwatchError, DatabaseUnavailable, InvalidInput
 from registry.provenance import opencv_version, software_version
 from registry.settings import load_registry_settings, resolve_db
@@ -103,12 +104,6 @@ def _is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
-
-
-def _safe_url(url: str) -> str:
-    from sqlalchemy.engine import make_url  # noqa: PLC0415 (only for the error message)
-
-    return make_url(url).render_as_string(hide_password=True)
 
 
 def _problem(exc: Exception) -> str:
@@ -176,7 +171,7 @@ def run_daemon(
     try:
         registry = Registry.open(target.url, gates=reg_settings.gates())
     except DB_ERRORS as exc:
-        raise DatabaseUnreachable(_safe_url(target.url), _problem(exc)) from exc
+        raise DatabaseUnreachable(redact_url(target.url), _problem(exc)) from exc
     notifier = Notifier(env)
     with ExitStack() as stack:
         stack.callback(registry.close)
@@ -229,7 +224,7 @@ def run_daemon(
             for r in runners:
                 _restore(r, metrics, interval_s)
         except DB_ERRORS as exc:
-            raise DatabaseUnreachable(_safe_url(target.url), _problem(exc)) from exc
+            raise DatabaseUnreachable(redact_url(target.url), _problem(exc)) from exc
         return _serve(state, daemon, port, notifier, env)
     return 0  # pragma: no cover  (ExitStack does not swallow)
 

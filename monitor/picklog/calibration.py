@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from registry.core.frames import FramedTransform
 from registry.core.mount import Setup
 from registry.errors import InvalidInput
+from registry.grasp_selection import select_grasp
 
 __all__ = ["CalibrationSet", "GraspOffset", "RosDistortionModel"]
 
@@ -154,14 +155,7 @@ class CalibrationSet:
         """The grasp offset of a pick of ``part`` with ``gripper``: the one registered for that
         part and gripper, else for the part with no gripper named; ``None`` when there is none
         (or no part is named: then :attr:`T_obj_grasp` applies)."""
-        fallback = None
-        for g in self.grasps if part is not None else ():  # on every log(): no allocation
-            if g.part == part:
-                if g.gripper == gripper:
-                    return g
-                if g.gripper is None:
-                    fallback = g
-        return fallback
+        return select_grasp(self.grasps, part, gripper, _part_gripper)
 
     @property
     def setup(self) -> Setup:
@@ -196,3 +190,7 @@ class CalibrationSet:
             "extra": dict(self.extra),
             "tf_frames": dict(self.tf_frames),
         }
+
+
+def _part_gripper(g: GraspOffset) -> tuple[str | None, str | None]:
+    return g.part, g.gripper
