@@ -66,27 +66,11 @@ def test_a_wrong_target_is_refused_and_registers_nothing(
     shared_data: Path, migrated_url: str
 ) -> None:
     before = snapshot(migrated_url)
-    r = calwatch(
-        "--db",
-        migrated_url,
-        "calibrate",
-        "intrinsics",
-        "--camera",
-        "C1",
-        "--lens",
-        "L1",
-        "--target",
-        "chessboard:7x5:0.025",
-        "--images",
-        str(shared_data / CHESS / "left0*.jpg"),
-        "--register",
-        "--workers",
-        "1",
-    )
+    code, err = _wrong_target(migrated_url, shared_data)
     # A 7x5 sub-pattern is found inside the 9x6 board in a few views, at random offsets: the fit
     # is nonsense and must be refused, not registered (exit 11: a verdict against).
-    assert r.code == 11
-    assert "error diagnostics (reprojection-high): nothing registered" in r.err
+    assert code == 11
+    assert "error diagnostics (reprojection-high): nothing registered" in err
     assert snapshot(migrated_url) == before
 
 
