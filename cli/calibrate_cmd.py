@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import click
+import numpy as np
 
 from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP
@@ -27,6 +28,7 @@ from registry.core.detect import CornerRefinement
 from registry.core.distortion import DistortionModel
 from registry.core.targets import parse_target_spec
 from registry.io.images import list_images
+from registry.registration import check_force_reason
 from registry.report.intrinsics import add_intrinsics_section
 
 __all__ = ["calibrate"]
@@ -58,6 +60,7 @@ def _intrinsics_json(run: IntrinsicsRun) -> dict[str, Any]:
         "distortion": sol.distortion.tolist(),
         "image_size": list(sol.image_size),
         "K_std_px": {k: float(v) for k, v in zip(("fx", "fy", "cx", "cy"), sol.K_std, strict=True)},
+        "covariance": None if sol.covariance is None else sol.covariance.tolist(),
         "residuals": {
             "rms_px": sol.rms_px,
             "per_view_px": sol.per_view_rms_px,
@@ -86,6 +89,14 @@ def _intrinsics_text(run: IntrinsicsRun) -> str:
         f"  RMS reprojection {sol.rms_px:.4f} px ({sol.quality.value}), "
         f"coverage {sol.coverage:.0%}",
     ]
+    if sol.covariance is not None and len(sol.covariance) > 4:
+        C = sol.covariance
+        sd = np.sqrt(np.maximum(np.diag(C), 1e-300))
+        rho = C / np.outer(sd, sd)
+        lines.append(
+            f"  correlations (full covariance stored): fx-fy {rho[0, 1]:+.2f}, "
+            f"fx-k1 {rho[0, 4]:+.2f}, fy-k1 {rho[1, 4]:+.2f}"
+        )
     if sol.without_rejection is not None:
         lines.append(f"  without rejection: RMS {sol.without_rejection.rms_px:.4f} px")
     if run.diagnostics:
@@ -142,6 +153,7 @@ def intrinsics(
     as_json: bool,
 ) -> None:
     """Calibrate camera intrinsics from images of a target."""
+    check_force_reason(force, reason)
     spec = parse_target_spec(target_text)
     check_report_path(report_path)
     files = list_images(images)
@@ -160,17 +172,20 @@ def intrinsics(
         )
     out = _intrinsics_json(run)
     cache_report(cache, out, as_json)
-    errors = [d for d in run.diagnostics if d["severity"] == "error"]
     refused = None
-    if do_register and (not errors or force):
-        out["registered"], refused = register_solved(
+    if do_register:
+        registered, refused = register_solved(
             obj,
             intrinsics_artefact(run, camera, lens),
-            reason=reason or f"calibrated from {len(files)} images",
+            run.diagnostics,
+            reason=reason,
+            default_reason=f"calibrated from {len(files)} images",
             no_activate=no_activate,
             force=force,
             dataset_hash=run.dataset_hash,
         )
+        if registered is not None:
+            out["registered"] = registered
     if report_path is not None:  # after registering: the report names the version
         report = start_report(
             f"calwatch intrinsics: camera {camera}, lens {lens}",
@@ -189,7 +204,6 @@ def intrinsics(
         lambda: _intrinsics_text(run),
         kind="intrinsics",
         refused=refused,
-        error_codes=[d["code"] for d in errors],
-        registered_asked=do_register,
+        diagnostics=run.diagnostics,
         force=force,
     )

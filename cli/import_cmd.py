@@ -14,9 +14,9 @@ from pathlib import Path
 import click
 
 from cli.context import CliContext
-from cli.register_cmd import _default_lineage
-from cli.registry_opts import key_options, make_key, open_registry
+from cli.registry_opts import key_options, open_registry
 from cli.render import emit, json_option, short_hash
+from registry.artefacts import StreamKey
 from registry.core.mount import Setup
 from registry.io.files import FORMAT_LIMITS, read_text_bounded
 from registry.io.foreign import (
@@ -26,6 +26,7 @@ from registry.io.foreign import (
     import_foreign,
 )
 from registry.io.formats import FileFormat
+from registry.registration import default_lineage, register_solution
 
 __all__ = ["import_cmd"]
 
@@ -58,11 +59,7 @@ _FORMATS = sorted({f.value for formats in FOREIGN_FORMATS.values() for f in form
 def import_cmd(
     obj: CliContext,
     /,
-    kind: str,
-    camera: str,
-    lens: str,
-    part: str | None,
-    gripper: str | None,
+    key: StreamKey,
     file: Path,
     fmt: str,
     setup: str | None,
@@ -74,7 +71,6 @@ def import_cmd(
     as_json: bool,
 ) -> None:
     """Import FILE made by another tool as the next version, unmeasured."""
-    key = make_key(kind, camera, lens, part, gripper)
     file_format = FileFormat(fmt)
     check_foreign_format(key.kind, file_format)
     text = read_text_bounded(file, FORMAT_LIMITS[file_format], f"{fmt} file")
@@ -83,14 +79,17 @@ def import_cmd(
             robot=robot,
             cell=cell,
             setup=Setup(setup) if setup else None,
-            lineage=_default_lineage(reg, key, intrinsics_version, None),
+            lineage=default_lineage(reg, key, intrinsics_version=intrinsics_version),
         )
         artefact = import_foreign(text, str(file), FileFormat(fmt), key, opts)
-        result = reg.register(
+        done = register_solution(
+            reg,
             artefact,
-            reason=reason or f"imported from {file.name} ({fmt})",
+            reason=reason,
+            default_reason=f"imported from {file.name} ({fmt})",
             activate=not no_activate,
         )
+    result = done.stored_or_raise()
     v = result.version
     record = v.artefact.unmeasured
 
@@ -111,3 +110,5 @@ def import_cmd(
             "frame (+x forward), this X is off by that rotation",
             err=True,
         )
+    if done.refusal is not None:
+        raise done.refusal

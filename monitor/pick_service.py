@@ -28,10 +28,10 @@ from monitor.config import CameraConfig, PickLogSettings
 from monitor.picklog.calibration import CalibrationSet, GraspOffset, RosDistortionModel
 from monitor.picklog.encoder import FrameFormat
 from monitor.picklog.errors import InvalidPick, PickLogError
-from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
+from monitor.picklog.logger import LogOutcome, PickLogger
+from monitor.picklog.pick_rows import PickIndexEntry, recent_pick_keys
 from monitor.picklog.record import Pick, PickOutcome
-from monitor.picklog.reindex import recent_pick_keys, reindex_files
-from monitor.picklog.retention import Retention
+from monitor.picklog.reindex import reindex_files
 from monitor.picklog.writer import Rotation
 from registry.artefacts import (
     ArtefactKind,
@@ -42,7 +42,7 @@ from registry.artefacts import (
 )
 from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
-from registry.errors import StreamNotFound
+from registry.settings import RegistrySettings, resolve_data_dir
 from registry.store import Registry
 
 __all__ = [
@@ -68,17 +68,13 @@ class PickLogUnavailable(PickLogError, RuntimeError):
 
 
 def pick_directory(
-    settings: PickLogSettings, data_dir: Path | None, env: Mapping[str, str]
+    settings: PickLogSettings, registry: RegistrySettings, env: Mapping[str, str]
 ) -> Path:
     """``[picklog] directory``, else ``<data_dir>/picks`` with data_dir as the registry resolves
-    it (``CALWATCH_DATA_DIR``, ``[registry] data_dir``, ``$XDG_DATA_HOME/calwatch``)."""
+    it (:func:`registry.settings.resolve_data_dir`)."""
     if settings.directory is not None:
         return settings.directory.expanduser()
-    base: str | Path | None = env.get("CALWATCH_DATA_DIR") or data_dir
-    if not base:
-        xdg = env.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-        base = Path(xdg) / "calwatch"
-    return Path(base).expanduser() / "picks"
+    return resolve_data_dir(registry, env) / "picks"
 
 
 def _model(m: DistortionModel) -> RosDistortionModel:
@@ -99,10 +95,7 @@ def calibration_set(
     every pick file records with the set."""
     found = {}
     for kind in (ArtefactKind.INTRINSICS, ArtefactKind.HAND_EYE):
-        try:
-            v = registry.active(StreamKey(kind=kind, camera=serial, lens=lens))
-        except StreamNotFound:
-            v = None
+        v = registry.active(StreamKey(kind=kind, camera=serial, lens=lens), missing_ok=True)
         if v is None:
             return None
         found[kind] = v
@@ -168,15 +161,19 @@ class PickLogService:
         clock: Callable[[], int] = time.time_ns,
         index_sink: Callable[[PickIndexEntry], None] | None = None,
         tf_frames: Mapping[str, str] | None = None,
+        removal_sink: Callable[[list[Path], int], None] | None = None,
+        tf_cam_frames: Mapping[str, str] | None = None,
     ) -> None:
         self.settings = settings
         self.tf_frames = dict(tf_frames or {})
+        self.tf_cam_frames = dict(tf_cam_frames or {})
         self.directory = directory
         self.cameras = tuple(cameras)
         self.registry = registry
         self.metrics_registry = metrics_registry
         self.clock = clock
         self.index_sink = index_sink
+        self.removal_sink = removal_sink
         self.logger: PickLogger | None = None
         self.error: str | None = None
         self._keys: set[tuple[str, tuple[tuple[str, int], ...], tuple[Any, ...]]] = set()
@@ -186,7 +183,6 @@ class PickLogService:
 
     def _open(self, sets: list[CalibrationSet]) -> PickLogger:
         s = self.settings
-        retention = Retention(s.retention_max_age_s, s.retention_max_total_bytes)
         logger = PickLogger(
             self.directory,
             sets,
@@ -199,9 +195,11 @@ class PickLogService:
             max_frame_wait_s=s.max_frame_wait_s,
             rotation=Rotation(s.rotation_max_bytes, s.rotation_max_duration_s),
             fsync_interval_s=s.fsync_interval_s,
-            retention=retention,
+            retention=s.retention(),
             clock=self.clock,
             index_sink=self.index_sink,
+            frame_policy=s.frames(),
+            removal_sink=self.removal_sink,
         )
         for r in logger.repaired:
             log.warning("pick log: repaired a file left by an unclean stop: %s", r)
@@ -237,7 +235,10 @@ class PickLogService:
         database errors (callers keep the sets they had)."""
         sets = []
         for c in self.cameras:
-            cal = calibration_set(self.registry, c.serial, c.lens, self.tf_frames)
+            names = self.tf_frames
+            if c.serial in self.tf_cam_frames:  # [registry] tf_cam_frames: the camera's TF name
+                names = names | {"cam": self.tf_cam_frames[c.serial]}
+            cal = calibration_set(self.registry, c.serial, c.lens, names)
             if cal is None:
                 log.debug("pick log: camera %s has no active intrinsics + hand-eye", c.serial)
             else:

@@ -8,15 +8,18 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from pydantic import (
     BaseModel,
     Discriminator,
     Field,
+    SerializerFunctionWrapHandler,
     Tag,
+    model_serializer,
     model_validator,
 )
 
-from registry.model_base import FROZEN, TOKEN, ArtefactKind, Count, GraspSource, NonNeg
+from registry.model_base import FROZEN, TOKEN, ArtefactKind, Count, GraspSource, NonNeg, omit_none
 
 __all__ = [
     "AnyResiduals",
@@ -41,6 +44,42 @@ class IntrinsicsResiduals(BaseModel):
     coverage: Annotated[float, Field(ge=0.0, le=1.0)] = Field(
         description="fraction of the image covered by detected points, 0..1"
     )
+    covariance: tuple[tuple[float, ...], ...] | None = Field(
+        None,
+        description="covariance of (fx, fy, cx, cy, distortion...) as calibrated, row-major "
+        "(px^2 for K, unitless for the coefficients); absent when not computed",
+    )
+
+    @model_validator(mode="after")
+    def _covariance_shape(self) -> IntrinsicsResiduals:
+        if self.covariance is not None:
+            C = np.array(self.covariance, dtype=np.float64)
+            n = len(C)
+            if (
+                C.shape != (n, n)
+                or n < 4
+                or not np.allclose(C, C.T, rtol=1e-9, atol=0.0)
+                or np.any(np.diag(C) < 0)
+            ):
+                raise ValueError(
+                    f"intrinsics covariance must be a symmetric (4 + n) x (4 + n) matrix with a "
+                    f"non-negative diagonal, got shape {C.shape}"
+                )
+        return self
+
+    @model_serializer(mode="wrap")
+    def _omit_absent(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return omit_none(handler(self), ("covariance",))
+
+
+_HAND_EYE_ADDED = (
+    "x_sigma_bound_mm",
+    "x_sigma_bound_deg",
+    "x_sigma_intrinsics_mm",
+    "x_sigma_intrinsics_deg",
+    "intrinsics_covariance",
+)
+"""Hand-eye residual fields added after artefacts were registered: left out when absent."""
 
 
 class HandEyeResiduals(BaseModel):
@@ -70,6 +109,29 @@ class HandEyeResiduals(BaseModel):
         None,
         description="predicted 1-sigma of X's rotation, largest axis, deg (refined X only)",
     )
+    x_sigma_bound_mm: NonNeg | None = Field(
+        None,
+        description="x_sigma_mm without the intrinsics' share (robot + corner noise), mm",
+    )
+    x_sigma_bound_deg: NonNeg | None = Field(
+        None,
+        description="x_sigma_deg without the intrinsics' share (robot + corner noise), deg",
+    )
+    x_sigma_intrinsics_mm: NonNeg | None = Field(
+        None, description="the intrinsics' share of X's translation 1-sigma, largest axis, mm"
+    )
+    x_sigma_intrinsics_deg: NonNeg | None = Field(
+        None, description="the intrinsics' share of X's rotation 1-sigma, largest axis, deg"
+    )
+    intrinsics_covariance: Literal["stored", "stated", "derived"] | None = Field(
+        None,
+        description="where the intrinsics' covariance came from: stored with the intrinsics, "
+        "stated, or derived from the hand-eye views (none stored)",
+    )
+
+    @model_serializer(mode="wrap")
+    def _omit_absent(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return omit_none(handler(self), _HAND_EYE_ADDED)
 
 
 class GraspResiduals(BaseModel):

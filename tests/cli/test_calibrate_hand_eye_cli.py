@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from registry.artefacts import ArtefactKind, StreamKey
+from registry.artefacts import ArtefactKind, HandEyeResiduals, StreamKey
 from registry.core.frames import FramedTransform
 from registry.core.poses import PoseFormat, Units, pose_from_T
 from registry.store import Registry
@@ -170,6 +170,17 @@ def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
         assert out["selected"]["method"] == "refined"
         assert res.x_sigma_mm == max(out["refinement"]["x_sigma_mm"]) > 0  # type: ignore[union-attr]
         assert res.x_sigma_deg == max(out["refinement"]["x_sigma_deg"]) > 0  # type: ignore[union-attr]
+        # calwatch calibrated the intrinsics: their stored covariance is in X's sigma, and the
+        # split (bound without intrinsics, intrinsics share) is recorded with the artefact.
+        assert isinstance(res, HandEyeResiduals)
+        assert out["refinement"]["intrinsics_source"] == res.intrinsics_covariance == "stored"
+        assert res.x_sigma_bound_mm == max(out["refinement"]["x_sigma_data_mm"])
+        assert res.x_sigma_intrinsics_mm == max(out["refinement"]["x_sigma_intrinsics_mm"]) > 0
+        assert res.x_sigma_bound_mm is not None and res.x_sigma_bound_mm <= res.x_sigma_mm  # type: ignore[operator]
+    intr_cov = json.loads(intr.out)["covariance"]
+    assert len(intr_cov) == 9 and intr_cov[0][0] > 0
+    html = (tmp_path / "he.html").read_text()
+    assert "bound without intrinsics" in html and "intrinsics covariance stored" in html
     b = calwatch(
         "--db",
         migrated_url,
@@ -297,6 +308,37 @@ def test_register_without_registered_intrinsics_writes_nothing(
     )
     assert r.code == 1 and "--register needs registered intrinsics (lineage)" in r.err
     assert snapshot(migrated_url) == before
+
+
+def test_hand_eye_force_needs_a_reason_and_error_diagnostics_block(
+    sim_sets: Path, migrated_url: str, tmp_path: Path
+) -> None:
+    db = ["--db", migrated_url]
+    intr = calwatch(*db, "calibrate", "intrinsics", "--camera", "SIM", "--lens", "L",
+                    "--target", CHARUCO, "--images", str(sim_sets / "intr"), "--register",
+                    "--workers", "2")  # fmt: skip
+    assert intr.code == 0, intr.err
+    he = sim_sets / "he"
+    rows = tmp_path / "poses.csv"  # mm declared as m: units-mismatch, an error diagnostic
+    rows.write_text("\n".join((he / "poses.csv").read_text().splitlines()[1:]) + "\n")
+    base = [*db, "calibrate", "hand-eye", "--camera", "SIM", "--lens", "L", "--setup",
+            "eye-in-hand", "--target", CHARUCO, "--images", str(he), "--poses", str(rows),
+            "--pose-format", "kuka", "--units", "m", "--register", "--workers", "2"]  # fmt: skip
+    before = snapshot(migrated_url)
+    r = calwatch(*base, "--force")
+    assert r.code == 1 and "--force needs a --reason" in r.err
+    r = calwatch(*base)
+    assert r.code == 11 and "error diagnostics (" in r.err and "nothing registered" in r.err
+    assert snapshot(migrated_url) == before
+    why = "units checked against the controller by hand"
+    r = calwatch(*base, "--force", "--reason", why)
+    assert r.code == 0, r.err
+    key = StreamKey(kind=ArtefactKind.HAND_EYE, camera="SIM", lens="L")
+    with Registry.open(migrated_url) as reg:
+        (event,) = reg.history(key)
+        assert event.reason == why
+        v = reg.get(key, 1)
+        assert v.provenance.reason == why and v.artefact.lineage.intrinsics_version == 1
 
 
 def _solve_cli(he: Path, poses: Path, fmt: str, units: str, *extra: str) -> Any:
