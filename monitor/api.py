@@ -134,7 +134,7 @@ def make_app(state: DaemonState) -> Any:
     def limit(path: str) -> BodyLimit:
         if path == "/v1/picks":
             sizes = [
-                r.snapshot.intrinsics.image_size_wh
+                r.snapshot.intrinsics.image_size
                 for r in state.runners
                 if r.snapshot is not None and r.snapshot.intrinsics is not None
             ]

@@ -1,31 +1,36 @@
-"""The calibration a check goes through, loaded from the registry: the active set and the
-fiducial reference valid for it.
+"""The calibration of one camera, loaded from the registry: the active intrinsics, hand-eye and
+grasp offsets, and the fiducial reference valid for them.
 
-A :class:`CalibrationSnapshot` is what one camera's checks use. The daemon keeps the last one it
-loaded, so checks go on with it while the database is unreachable.
+A :class:`CalibrationSnapshot` is what one camera's checks use and what its pick log is built
+from (:func:`monitor.pick_service.pick_calibration`): the daemon loads it once per camera
+(:func:`load_snapshot`, one loader) and keeps the last one, so checks and picks go on with it
+while the database is unreachable, and both follow an activation together.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from monitor.picklog.calibration import GraspOffset
 from registry.artefacts import (
     ArtefactKind,
     ArtefactVersion,
     FiducialReferencePayload,
     FiducialReferenceResiduals,
+    GraspPayload,
     HandEyePayload,
     IntrinsicsPayload,
     StreamKey,
 )
-from registry.core.drift import CalibrationSet
-from registry.core.fiducial_check import Intrinsics
+from registry.core.camera import CameraModel
+from registry.core.drift import CalibrationVersions
 from registry.core.fiducial_measurement import FiducialMeasurement
 from registry.core.frames import FramedTransform
 from registry.errors import StreamNotFound
+from registry.io.intrinsics_file import camera_model_from_payload
 from registry.store import Registry
 
 __all__ = ["CalibrationSnapshot", "load_snapshot", "reference_measurement"]
@@ -34,25 +39,29 @@ __all__ = ["CalibrationSnapshot", "load_snapshot", "reference_measurement"]
 @dataclass(frozen=True)
 class CalibrationSnapshot:
     """The active intrinsics and hand-eye of a camera+lens and the active fiducial reference
-    (each with its version, ``None`` when the stream has no active version)."""
+    (each with its version, ``None`` when the stream has no active version); the active grasp
+    offset of every part (and gripper) registered for them; ``unmeasured``: artefact kind ->
+    the import record of an active intrinsics or hand-eye imported unmeasured."""
 
     camera: str
     lens: str
-    intrinsics: Intrinsics | None = None
+    intrinsics: CameraModel | None = None
     intrinsics_version: int | None = None
     hand_eye: FramedTransform | None = None
     hand_eye_version: int | None = None
     reference: FiducialMeasurement | None = None
     reference_version: int | None = None
-    reference_set: CalibrationSet | None = None
+    reference_set: CalibrationVersions | None = None
     reference_check_pose: FramedTransform | None = None
     loaded_ns: int = 0
+    grasps: tuple[GraspOffset, ...] = ()
+    unmeasured: dict[str, str] = field(default_factory=dict)
 
     @property
-    def active_set(self) -> CalibrationSet | None:
+    def active_set(self) -> CalibrationVersions | None:
         if self.intrinsics_version is None or self.hand_eye_version is None:
             return None
-        return CalibrationSet(f"v{self.intrinsics_version}", f"v{self.hand_eye_version}")
+        return CalibrationVersions(f"v{self.intrinsics_version}", f"v{self.hand_eye_version}")
 
 
 def reference_measurement(version: ArtefactVersion) -> FiducialMeasurement:
@@ -95,12 +104,7 @@ def load_snapshot(registry: Registry, camera: str, lens: str, now_ns: int) -> Ca
     if vi is not None:
         p = vi.artefact.payload
         assert isinstance(p, IntrinsicsPayload)
-        intr = Intrinsics(
-            p.K_array,
-            np.array(p.distortion),
-            (p.image_width_px, p.image_height_px),
-            p.distortion_model,
-        )
+        intr = camera_model_from_payload(p)
     he = None
     if vh is not None:
         ph = vh.artefact.payload
@@ -110,7 +114,7 @@ def load_snapshot(registry: Registry, camera: str, lens: str, now_ns: int) -> Ca
     if vr is not None:
         ref = reference_measurement(vr)
         lin = vr.artefact.lineage
-        ref_set = CalibrationSet(f"v{lin.intrinsics_version}", f"v{lin.hand_eye_version}")
+        ref_set = CalibrationVersions(f"v{lin.intrinsics_version}", f"v{lin.hand_eye_version}")
         pr = vr.artefact.payload
         assert isinstance(pr, FiducialReferencePayload)
         check_pose = pr.check_pose
@@ -126,4 +130,24 @@ def load_snapshot(registry: Registry, camera: str, lens: str, now_ns: int) -> Ca
         ref_set,
         check_pose,
         now_ns,
+        _grasps(registry, camera, lens),
+        {
+            v.key.kind.value: reason
+            for v in (vi, vh)
+            if v is not None and (reason := registry.unmeasured_reason(v))
+        },
     )
+
+
+def _grasps(registry: Registry, camera: str, lens: str) -> tuple[GraspOffset, ...]:
+    out = []
+    for key in registry.streams(camera=camera, kind=ArtefactKind.GRASP):
+        if key.lens != lens or key.part is None:
+            continue
+        v = registry.active(key)
+        if v is None:
+            continue
+        payload = v.artefact.payload
+        assert isinstance(payload, GraspPayload)
+        out.append(GraspOffset(key.part, payload.transform, v.version, key.gripper))
+    return tuple(out)

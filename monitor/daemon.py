@@ -223,9 +223,7 @@ def run_daemon(
             for r in runners:
                 r.frame_sink = pick_log.log_check
         try:
-            if state.pick_log is not None:
-                state.pick_log.refresh()  # an unwritable directory: one-line error, exit 1
-            state.refresh_calibrations()
+            state.refresh_calibrations(starting=True)  # an unwritable pick log: exit 1
             for r in runners:
                 _restore(r, metrics, interval_s)
         except DB_ERRORS as exc:

@@ -71,10 +71,13 @@ class DaemonState:
         self.db_up.set(0 if self.db_error else 1)
         return self.db_error is None
 
-    def refresh_calibrations(self) -> None:
-        """Reload every camera's calibration and re-export ``calwatch_calibration_info``."""
+    def refresh_calibrations(self, *, starting: bool = False) -> None:
+        """Reload every camera's calibration snapshot (one load per camera), hand the same
+        snapshots to the pick log, and re-export ``calwatch_calibration_info``. ``starting``:
+        a pick log that cannot write raises (the daemon exits 1) instead of being reported."""
         for r in self.runners:
             r.refresh()
+        self._update_pick_log(starting)
         infos = []
         try:
             for r in self.runners:
@@ -96,14 +99,18 @@ class DaemonState:
         except LookupError:  # a camera without any stream yet
             pass
         self.metrics.set_calibrations(infos)
-        if self.pick_log is not None:
-            try:
-                self.pick_log.refresh()
-            except DB_ERRORS as exc:
-                log.warning("pick log calibration not refreshed: %s", exc)
-            except PickLogError as exc:  # e.g. the directory became unwritable: keep serving
-                log.error("pick log not started: %s", exc)
-                self.pick_log.error = str(exc)
+
+    def _update_pick_log(self, starting: bool) -> None:
+        if self.pick_log is None:
+            return
+        snapshots = [r.snapshot for r in self.runners if r.snapshot is not None]
+        try:
+            self.pick_log.update(snapshots)
+        except PickLogError as exc:  # e.g. the directory became unwritable: keep serving
+            if starting:
+                raise
+            log.error("pick log not started: %s", exc)
+            self.pick_log.error = str(exc)
 
     def health(self) -> dict[str, Any]:
         db_ok = self.probe_db()

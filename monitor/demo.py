@@ -29,19 +29,20 @@ import time
 import urllib.error
 import urllib.request
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from prometheus_client import CollectorRegistry
 
+from monitor.calibration import load_snapshot
 from monitor.capture import open_camera
 from monitor.commission import commission
 from monitor.config import MonitorSettings, load_section
 from monitor.demo_picks import log_demo_picks
 from monitor.interrupts import signals_ignored, stop_signals_interrupt
-from monitor.picklog.calibration import CalibrationSet
+from monitor.pick_service import pick_calibration
 from monitor.picklog.index import PickIndex
 from monitor.sim.cell import Fault, FaultKind
 from monitor.sim.dataset import (
@@ -50,7 +51,7 @@ from monitor.sim.dataset import (
     generate_intrinsics_dataset,
 )
 from monitor.sim.robot import Rig
-from registry.artefacts import ArtefactKind, HandEyePayload, IntrinsicsPayload, StreamKey
+from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
 from registry.calibrate.hand_eye import hand_eye_artefact, inputs_from_files, run_hand_eye
 from registry.calibrate.intrinsics import intrinsics_artefact, run_intrinsics
 from registry.core.frames import FramedTransform, T_from_R_t
@@ -393,26 +394,19 @@ def _nudge_fault() -> Fault:
 
 def _log_picks(reg: Registry, work: Path, cell: Any, say: Callable[[str], None]) -> Path:
     """Log a few simulated picks to MCAP through the pick logger (in this process), located
-    through the registry's active intrinsics and hand-eye."""
-    intr = reg.active(StreamKey(kind=ArtefactKind.INTRINSICS, camera=SERIAL, lens=LENS))
-    he = reg.active(StreamKey(kind=ArtefactKind.HAND_EYE, camera=SERIAL, lens=LENS))
-    assert intr is not None and he is not None
-    ip, hp = intr.artefact.payload, he.artefact.payload
-    assert isinstance(ip, IntrinsicsPayload) and isinstance(hp, HandEyePayload)
-    cal = CalibrationSet(
-        camera_serial=SERIAL,
-        K=np.asarray(ip.K),
-        distortion=np.asarray(ip.distortion),
-        image_size_px=(ip.image_width_px, ip.image_height_px),
-        hand_eye=hp.transform,
-        versions={"intrinsics": intr.version, "hand-eye": he.version},
+    through the registry's active intrinsics and hand-eye (the snapshot the daemon loads)."""
+    snap = load_snapshot(reg, SERIAL, LENS, time.time_ns())
+    base = pick_calibration(snap)
+    assert base is not None, "the demo registered intrinsics and hand-eye before its picks"
+    cal = replace(
+        base,
         T_obj_grasp=FramedTransform("obj", "grasp", T_from_R_t(np.eye(3), [0.0, 0.0, 0.01])),
-        lens=LENS,
     )
     d = work / "picks"
     with PickIndex(reg.engine, registry=CollectorRegistry()) as index:  # `calwatch review list`
         n = log_demo_picks(d, cell, cal, index_sink=index)
     say(
-        f"   logged {n} simulated picks to {d} (intrinsics v{intr.version}, hand-eye v{he.version})"
+        f"   logged {n} simulated picks to {d} (intrinsics v{snap.intrinsics_version}, "
+        f"hand-eye v{snap.hand_eye_version})"
     )
     return d

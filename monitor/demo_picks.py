@@ -8,15 +8,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 from prometheus_client import CollectorRegistry
 
-from monitor.picklog.calibration import CalibrationSet
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.logger import PickIndexEntry, PickLogger
 from monitor.picklog.record import Pick, PickOutcome
 from monitor.sim.cell import VirtualCell
-from registry.core.frames import FramedTransform, T_from_R_t
+from registry.errors import InvalidInput
 
 __all__ = ["log_demo_picks"]
 
@@ -26,7 +25,7 @@ PICKS = 6
 def log_demo_picks(
     directory: Path,
     cell: VirtualCell,
-    cal: CalibrationSet,
+    cal: PickCalibration,
     n: int = PICKS,
     index_sink: Callable[[PickIndexEntry], None] | None = None,
 ) -> int:
@@ -35,7 +34,6 @@ def log_demo_picks(
     finished when this returns; ``index_sink`` (a :class:`~monitor.picklog.PickIndex`) gets
     each written pick."""
     serial = cal.camera_serial
-    K, dist = np.asarray(cal.K), np.asarray(cal.distortion)
     rng = np.random.default_rng(3)
     logged = 0
     with PickLogger(
@@ -51,14 +49,11 @@ def log_demo_picks(
             t = time.time_ns()
             uv = cell.keypoints_px(obj, t) + rng.normal(0, 0.2, (len(obj.keypoints_obj), 2))
             # The vision app's view: the true image, located through the registered calibration.
-            ok, rvec, tvec = cv2.solvePnP(obj.keypoints_obj, uv, K, dist, flags=cv2.SOLVEPNP_IPPE)
-            if not ok:
+            try:
+                pnp = cal.camera.solve_pnp(obj.keypoints_obj, uv)
+            except InvalidInput:
                 continue
-            T_cam_obj = FramedTransform(
-                "cam", "obj", T_from_R_t(cv2.Rodrigues(rvec)[0], np.asarray(tvec).reshape(3))
-            )
-            proj, _ = cv2.projectPoints(obj.keypoints_obj, rvec, tvec, K, dist)
-            rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - uv) ** 2, axis=1))))
+            T_cam_obj, rms = pnp.T, pnp.rms_px
             logger.log(
                 Pick(
                     pick_id=f"demo-{i:04d}",

@@ -1,9 +1,10 @@
 """The daemon's pick log: one :class:`~monitor.picklog.PickLogger` over the configured cameras.
 
-Built from ``[picklog]`` and the active calibration set of each configured camera (intrinsics
-K/distortion/size and hand-eye X from the registry, with their versions). A camera without an
+Built from ``[picklog]`` and the calibration snapshot of each configured camera (the one its
+checks loaded, :func:`monitor.calibration.load_snapshot`: intrinsics, hand-eye X and grasps, with
+their versions). A camera without an
 active intrinsics or hand-eye version is not logged (its picks get :class:`PickLogUnavailable`);
-the logger starts once one camera has both. :meth:`PickLogService.refresh` follows activations
+the logger starts once one camera has both. :meth:`PickLogService.update` follows activations
 and rollbacks (``PickLogger.set_calibrations``: the next pick starts a new file). Every fiducial
 check's frames are logged too, as picks of kind ``fiducial-check``
 (:meth:`PickLogService.log_check`): the observed object is the fiducial (``obj`` = ``fid``).
@@ -19,13 +20,13 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from prometheus_client import CollectorRegistry
 from sqlalchemy.exc import SQLAlchemyError
 
+from monitor.calibration import CalibrationSnapshot
 from monitor.checks import CheckCapture
 from monitor.config import CameraConfig, PickLogSettings
-from monitor.picklog.calibration import CalibrationSet, GraspOffset, RosDistortionModel
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.encoder import FrameFormat
 from monitor.picklog.errors import InvalidPick, PickLogError
 from monitor.picklog.logger import LogOutcome, PickIndexEntry, PickLogger
@@ -35,21 +36,15 @@ from monitor.picklog.retention import Retention
 from monitor.picklog.writer import Rotation
 from registry.artefacts import (
     ArtefactKind,
-    GraspPayload,
-    HandEyePayload,
-    IntrinsicsPayload,
-    StreamKey,
 )
-from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
-from registry.errors import StreamNotFound
 from registry.store import Registry
 
 __all__ = [
     "CHECK_KIND",
     "PickLogService",
     "PickLogUnavailable",
-    "calibration_set",
+    "pick_calibration",
     "pick_directory",
 ]
 
@@ -81,71 +76,38 @@ def pick_directory(
     return Path(base).expanduser() / "picks"
 
 
-def _model(m: DistortionModel) -> RosDistortionModel:
-    if m is DistortionModel.FISHEYE:
-        return RosDistortionModel.FISHEYE
-    if m is DistortionModel.RADTAN5:
-        return RosDistortionModel.PLUMB_BOB
-    return RosDistortionModel.RATIONAL_POLYNOMIAL
-
-
-def calibration_set(
-    registry: Registry, serial: str, lens: str, tf_frames: Mapping[str, str] | None = None
-) -> CalibrationSet | None:
-    """The active intrinsics and hand-eye of ``serial`` + ``lens`` as the pick log's set, with
-    the active grasp offset of every part (and gripper) registered for them, or ``None`` when
-    intrinsics or hand-eye has no active version (raises on database errors). An active version
-    imported unmeasured is flagged in ``extra`` (``unmeasured.<kind>``: the import record), which
-    every pick file records with the set."""
-    found = {}
-    for kind in (ArtefactKind.INTRINSICS, ArtefactKind.HAND_EYE):
-        try:
-            v = registry.active(StreamKey(kind=kind, camera=serial, lens=lens))
-        except StreamNotFound:
-            v = None
-        if v is None:
-            return None
-        found[kind] = v
-    vi, vh = found[ArtefactKind.INTRINSICS], found[ArtefactKind.HAND_EYE]
-    pi, ph = vi.artefact.payload, vh.artefact.payload
-    assert isinstance(pi, IntrinsicsPayload) and isinstance(ph, HandEyePayload)
-    return CalibrationSet(
-        camera_serial=serial,
-        K=pi.K_array,
-        distortion=np.array(pi.distortion, dtype=np.float64),
-        image_size_px=(pi.image_width_px, pi.image_height_px),
-        hand_eye=ph.transform,
+def pick_calibration(
+    snapshot: CalibrationSnapshot, tf_frames: Mapping[str, str] | None = None
+) -> PickCalibration | None:
+    """The pick log's calibration of the camera of ``snapshot`` (the one loaded for its checks,
+    :func:`monitor.calibration.load_snapshot`): its active intrinsics and hand-eye with their
+    versions and the active grasp offset of every part; ``None`` when intrinsics or hand-eye has
+    no active version. An active version imported unmeasured is flagged in ``extra``
+    (``unmeasured.<kind>``: the import record), which every pick file records with the set."""
+    s = snapshot
+    if (
+        s.intrinsics is None
+        or s.hand_eye is None
+        or s.intrinsics_version is None
+        or s.hand_eye_version is None
+    ):
+        return None
+    return PickCalibration(
+        camera_serial=s.camera,
+        camera=s.intrinsics,
+        hand_eye=s.hand_eye,
         versions={
-            ArtefactKind.INTRINSICS.value: vi.version,
-            ArtefactKind.HAND_EYE.value: vh.version,
+            ArtefactKind.INTRINSICS.value: s.intrinsics_version,
+            ArtefactKind.HAND_EYE.value: s.hand_eye_version,
         },
-        model=_model(pi.distortion_model),
-        lens=lens,
-        grasps=_grasps(registry, serial, lens),
-        extra={
-            f"unmeasured.{kind.value}": reason
-            for kind, v in found.items()
-            if (reason := registry.unmeasured_reason(v))
-        },
+        lens=s.lens,
+        grasps=s.grasps,
+        extra={f"unmeasured.{kind}": reason for kind, reason in s.unmeasured.items()},
         tf_frames=dict(tf_frames or {}),
     )
 
 
-def _grasps(registry: Registry, serial: str, lens: str) -> tuple[GraspOffset, ...]:
-    out = []
-    for key in registry.streams(camera=serial, kind=ArtefactKind.GRASP):
-        if key.lens != lens or key.part is None:
-            continue
-        v = registry.active(key)
-        if v is None:
-            continue
-        payload = v.artefact.payload
-        assert isinstance(payload, GraspPayload)
-        out.append(GraspOffset(key.part, payload.transform, v.version, key.gripper))
-    return tuple(out)
-
-
-def _key(cal: CalibrationSet) -> tuple[str, tuple[tuple[str, int], ...], tuple[Any, ...]]:
+def _key(cal: PickCalibration) -> tuple[str, tuple[tuple[str, int], ...], tuple[Any, ...]]:
     """What makes a calibration set new (a new file that records it)."""
     grasps = tuple(sorted((g.part, g.gripper or "", g.version) for g in cal.grasps))
     return cal.camera_serial, tuple(sorted(cal.versions.items())), grasps
@@ -180,11 +142,11 @@ class PickLogService:
         self.logger: PickLogger | None = None
         self.error: str | None = None
         self._keys: set[tuple[str, tuple[tuple[str, int], ...], tuple[Any, ...]]] = set()
-        self._sets: dict[str, CalibrationSet] = {}
+        self._sets: dict[str, PickCalibration] = {}
         self._lock = threading.Lock()
         self._closed = False
 
-    def _open(self, sets: list[CalibrationSet]) -> PickLogger:
+    def _open(self, sets: list[PickCalibration]) -> PickLogger:
         s = self.settings
         retention = Retention(s.retention_max_age_s, s.retention_max_total_bytes)
         logger = PickLogger(
@@ -231,15 +193,19 @@ class PickLogService:
                 str(exc).splitlines()[0],
             )
 
-    def refresh(self) -> None:
-        """Reload the calibration sets; start the logger or switch its calibration when they
-        changed. Raises PickLogWriteError when the directory cannot be written (start-up) and
-        database errors (callers keep the sets they had)."""
+    def update(self, snapshots: Sequence[CalibrationSnapshot]) -> None:
+        """Follow the cameras' calibration snapshots (the ones their checks loaded: one loader,
+        one cache); start the logger or switch its calibration when they changed. Cameras not
+        configured for the log are ignored. Raises PickLogWriteError when the directory cannot
+        be written (start-up)."""
+        configured = {(c.serial, c.lens) for c in self.cameras}
         sets = []
-        for c in self.cameras:
-            cal = calibration_set(self.registry, c.serial, c.lens, self.tf_frames)
+        for snap in snapshots:
+            if (snap.camera, snap.lens) not in configured:
+                continue
+            cal = pick_calibration(snap, self.tf_frames)
             if cal is None:
-                log.debug("pick log: camera %s has no active intrinsics + hand-eye", c.serial)
+                log.debug("pick log: camera %s has no active intrinsics + hand-eye", snap.camera)
             else:
                 sets.append(cal)
         keys = {_key(c) for c in sets}

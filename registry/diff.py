@@ -9,19 +9,14 @@ displacement of a point on the optical axis at the working distance (mm).
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict
 
-from registry.artefacts import (
-    ArtefactVersion,
-    DistortionModel,
-    HandEyePayload,
-    IntrinsicsPayload,
-)
+from registry.artefacts import ArtefactVersion, HandEyePayload, IntrinsicsPayload
 from registry.core.frames import FramedTransform
 from registry.errors import InvalidInput
+from registry.io.intrinsics_file import camera_model_from_payload
 
 __all__ = [
     "WORKING_DISTANCE_M",
@@ -38,8 +33,6 @@ WORKING_DISTANCE_M = 0.5
 
 GRID = (33, 25)
 """Grid points across x and y (includes the image border) for the pixel displacement."""
-
-_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 
 
 class IntrinsicsDiff(BaseModel):
@@ -76,29 +69,6 @@ def _grid(width: int, height: int) -> NDArray[np.float64]:
     return np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
 
 
-def _rays(p: IntrinsicsPayload, uv: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Normalised image coordinates (N, 2) of distorted pixels ``uv`` (N, 2) under ``p``."""
-    src = uv.reshape(-1, 1, 2)
-    D = np.array(p.distortion, dtype=np.float64)
-    if p.distortion_model is DistortionModel.FISHEYE:
-        out = cv2.fisheye.undistortPoints(src, p.K_array, D, criteria=_CRITERIA)
-    else:
-        out = cv2.undistortPoints(src, p.K_array, D, criteria=_CRITERIA)
-    return np.asarray(out, dtype=np.float64).reshape(-1, 2)
-
-
-def _project(p: IntrinsicsPayload, xy: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Pixels (N, 2) of normalised coordinates ``xy`` (N, 2) under ``p``."""
-    P = np.hstack([xy, np.ones((len(xy), 1))]).reshape(-1, 1, 3)
-    D = np.array(p.distortion, dtype=np.float64)
-    zero = np.zeros(3)
-    if p.distortion_model is DistortionModel.FISHEYE:
-        uv, _ = cv2.fisheye.projectPoints(P, zero, zero, p.K_array, D)
-    else:
-        uv, _ = cv2.projectPoints(P, zero, zero, p.K_array, D)
-    return np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-
-
 def pixel_displacement(a: IntrinsicsPayload, b: IntrinsicsPayload) -> NDArray[np.float64]:
     """Per grid point displacement (N,) in px of the pixel a ray lands on, A -> B."""
     if (a.image_width_px, a.image_height_px) != (b.image_width_px, b.image_height_px):
@@ -107,7 +77,9 @@ def pixel_displacement(a: IntrinsicsPayload, b: IntrinsicsPayload) -> NDArray[np
             f"({a.image_width_px}x{a.image_height_px} vs {b.image_width_px}x{b.image_height_px})"
         )
     uv = _grid(a.image_width_px, a.image_height_px)
-    moved = _project(b, _rays(a, uv))
+    moved = camera_model_from_payload(b).distort_normalized(
+        camera_model_from_payload(a).undistort_points(uv)
+    )
     return np.asarray(np.linalg.norm(moved - uv, axis=1), dtype=np.float64)
 
 

@@ -5,7 +5,7 @@
 ``PickIndex`` (the logger's ``index_sink``) and ``reindex`` keep the registry DB's pick index.
 """
 
-from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.encoder import EncoderKind, FrameEncoder, FrameFormat, encode_frame
 from monitor.picklog.errors import (
     AmbiguousPick,
@@ -35,7 +35,6 @@ from monitor.picklog.writer import PickLogWriter, Rotation
 
 __all__ = [
     "AmbiguousPick",
-    "CalibrationSet",
     "CorruptMcapFile",
     "DirectoryLock",
     "DropReason",
@@ -48,6 +47,7 @@ __all__ = [
     "InvalidPick",
     "LogOutcome",
     "Pick",
+    "PickCalibration",
     "PickFile",
     "PickIndex",
     "PickIndexEntry",
@@ -65,7 +65,6 @@ __all__ = [
     "RepairRefused",
     "RepairReport",
     "Retention",
-    "RosDistortionModel",
     "Rotation",
     "StoredPick",
     "Topics",

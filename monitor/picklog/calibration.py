@@ -1,9 +1,11 @@
-"""The calibration set the pick logger computes base-frame poses through.
+"""The calibration a camera's picks are logged through: :class:`PickCalibration`.
 
-A plain frozen dataclass that the caller fills from the registry (the active intrinsics, hand-eye
-and grasp artefacts of one camera) and hands to the logger. The hand-eye transform says the setup
-by its frames: ``T_base_cam`` is eye-to-hand, ``T_flange_cam`` is eye-in-hand (then every pick
-must carry the robot pose ``T_base_flange`` at capture).
+A plain frozen dataclass that the caller fills from the registry (the active intrinsics, as the
+one :class:`~registry.core.camera.CameraModel`, hand-eye and grasp artefacts of one camera) and
+hands to the logger. The distortion model is written under its Foxglove name
+(:mod:`registry.io.ros_distortion`), as ``foxglove.CameraCalibration`` names it. The hand-eye
+transform says the setup by its frames: ``T_base_cam`` is eye-to-hand, ``T_flange_cam`` is
+eye-in-hand (then every pick must carry the robot pose ``T_base_flange`` at capture).
 
 Grasp offsets: ``grasps`` holds one registered offset per part (and gripper), chosen by the
 pick's ``part``/``gripper``; ``T_obj_grasp`` is the offset of picks that name no part, and of
@@ -14,32 +16,17 @@ directly). A pick of a part that has no offset of its own gets none, never anoth
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import StrEnum
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform
 from registry.core.mount import Setup
 from registry.errors import InvalidInput
+from registry.io.ros_distortion import RosNaming, distortion_from_ros, ros_distortion_name
 
-__all__ = ["CalibrationSet", "GraspOffset", "RosDistortionModel"]
-
-
-class RosDistortionModel(StrEnum):
-    """OpenCV distortion models, named as ROS ``camera_info`` / Foxglove name them."""
-
-    PLUMB_BOB = "plumb_bob"  # radial-tangential k1 k2 p1 p2 k3
-    RATIONAL_POLYNOMIAL = "rational_polynomial"  # 8, 12 or 14 coefficients
-    FISHEYE = "kannala_brandt"  # OpenCV fisheye k1..k4 (Foxglove's name)
-
-
-_N_COEFFS = {
-    RosDistortionModel.PLUMB_BOB: (4, 5),
-    RosDistortionModel.RATIONAL_POLYNOMIAL: (8, 12, 14),
-    RosDistortionModel.FISHEYE: (4,),
-}
+__all__ = ["GraspOffset", "PickCalibration", "camera_from_record"]
 
 
 @dataclass(frozen=True)
@@ -81,11 +68,10 @@ class GraspOffset:
 
 
 @dataclass(frozen=True, eq=False)
-class CalibrationSet:
+class PickCalibration:
     """Intrinsics, hand-eye X and grasp offset of one camera, with their registry versions.
 
-    - ``K``: (3, 3) camera matrix, pixels. ``distortion``: (n,) coefficients of ``model``.
-    - ``image_size_px``: (width, height).
+    - ``camera``: the intrinsics (K, distortion model and coefficients, image size).
     - ``hand_eye``: X, ``T_base_cam`` (eye-to-hand) or ``T_flange_cam`` (eye-in-hand), metres.
     - ``T_obj_grasp``: the grasp frame in the object frame (users' "T_grasp_obj") of picks that
       name no part, or ``None``.
@@ -97,12 +83,9 @@ class CalibrationSet:
     """
 
     camera_serial: str
-    K: NDArray[np.float64]
-    distortion: NDArray[np.float64]
-    image_size_px: tuple[int, int]
+    camera: CameraModel
     hand_eye: FramedTransform
     versions: dict[str, int]
-    model: RosDistortionModel = RosDistortionModel.PLUMB_BOB
     T_obj_grasp: FramedTransform | None = None
     lens: str = ""
     extra: dict[str, str] = field(default_factory=dict)
@@ -110,21 +93,11 @@ class CalibrationSet:
     tf_frames: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        K = np.array(self.K, dtype=np.float64)
-        if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
+        if not isinstance(self.camera, CameraModel):
             raise InvalidInput(
-                f"camera {self.camera_serial}: K must be a finite (3, 3) camera matrix with "
-                f"positive focal lengths, got shape {K.shape}"
+                f"camera {self.camera_serial}: intrinsics must be a CameraModel, "
+                f"got {type(self.camera).__name__}"
             )
-        D = np.array(self.distortion, dtype=np.float64).reshape(-1)
-        if D.size not in _N_COEFFS[self.model]:
-            raise InvalidInput(
-                f"camera {self.camera_serial}: {self.model.value} takes "
-                f"{' or '.join(map(str, _N_COEFFS[self.model]))} coefficients, got {D.size}"
-            )
-        w, h = self.image_size_px
-        if w <= 0 or h <= 0:
-            raise InvalidInput(f"camera {self.camera_serial}: image size {w}x{h} is not positive")
         if (self.hand_eye.parent, self.hand_eye.child) not in (("base", "cam"), ("flange", "cam")):
             raise InvalidInput(
                 f"camera {self.camera_serial}: hand-eye must be T_base_cam (eye-to-hand) or "
@@ -134,11 +107,6 @@ class CalibrationSet:
             (self.T_obj_grasp.parent, self.T_obj_grasp.child) != ("obj", "grasp")
         ):
             raise InvalidInput(f"grasp offset must be T_obj_grasp, got {self.T_obj_grasp.name}")
-        K.setflags(write=False)
-        D.setflags(write=False)
-        object.__setattr__(self, "K", K)
-        object.__setattr__(self, "distortion", D)
-        object.__setattr__(self, "image_size_px", (int(w), int(h)))
         object.__setattr__(self, "versions", dict(self.versions))
         seen = set()
         for g in self.grasps:
@@ -164,6 +132,17 @@ class CalibrationSet:
         return fallback
 
     @property
+    def image_size_px(self) -> tuple[int, int]:
+        """(width, height) the camera is calibrated for, px."""
+        return self.camera.image_size
+
+    @property
+    def ros_distortion_model(self) -> str:
+        """The distortion model's Foxglove name (``plumb_bob``, ``rational_polynomial``,
+        ``kannala_brandt``)."""
+        return ros_distortion_name(self.camera.model, RosNaming.FOXGLOVE)
+
+    @property
     def setup(self) -> Setup:
         if self.hand_eye.parent == "base":
             return Setup.EYE_TO_HAND
@@ -185,9 +164,9 @@ class CalibrationSet:
             "camera_serial": self.camera_serial,
             "lens": self.lens,
             "setup": self.setup.value,
-            "K": self.K.tolist(),
-            "distortion_model": self.model.value,
-            "distortion": self.distortion.tolist(),
+            "K": self.camera.K.tolist(),
+            "distortion_model": self.ros_distortion_model,
+            "distortion": self.camera.dist.tolist(),
             "image_size_px": list(self.image_size_px),
             "hand_eye": self.hand_eye.to_dict(),
             "T_obj_grasp": None if self.T_obj_grasp is None else self.T_obj_grasp.to_dict(),
@@ -196,3 +175,12 @@ class CalibrationSet:
             "extra": dict(self.extra),
             "tf_frames": dict(self.tf_frames),
         }
+
+
+def camera_from_record(d: dict[str, Any]) -> CameraModel:
+    """The intrinsics of a recorded :meth:`PickCalibration.to_dict` (``K``, ``distortion``,
+    ``distortion_model`` by its Foxglove name, ``image_size_px``); raises InvalidInput."""
+    D = np.array(d["distortion"], dtype=np.float64).reshape(-1)
+    model = distortion_from_ros(str(d["distortion_model"]), RosNaming.FOXGLOVE, D.size)
+    size = d["image_size_px"]
+    return CameraModel(np.array(d["K"], dtype=np.float64), D, (int(size[0]), int(size[1])), model)

@@ -39,7 +39,7 @@ import cv2
 from numpy.typing import NDArray
 from prometheus_client import CollectorRegistry
 
-from monitor.picklog.calibration import CalibrationSet
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.encoder import EncodedFrame, EncoderKind, FrameEncoder, FrameFormat
 from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError, PickNotWritten
 from monitor.picklog.lock import DirectoryLock
@@ -72,7 +72,7 @@ class _Item:
 class PickLogger:
     """Log picks to MCAP files in ``directory``; a context manager that drains and finishes.
 
-    ``calibrations``: one :class:`CalibrationSet` per camera (by serial). ``registry``: the
+    ``calibrations``: one :class:`PickCalibration` per camera (by serial). ``registry``: the
     Prometheus registry to export metrics on. ``clock``: ns since the Unix epoch. ``index_sink``
     receives a :class:`PickIndexEntry` for each written pick (from the writer thread).
     Raises :class:`PickLogWriteError` at once when ``directory`` cannot be written or another
@@ -88,7 +88,7 @@ class PickLogger:
     def __init__(
         self,
         directory: str | Path,
-        calibrations: Iterable[CalibrationSet],
+        calibrations: Iterable[PickCalibration],
         *,
         registry: CollectorRegistry,
         cell: str = "cell",
@@ -160,8 +160,8 @@ class PickLogger:
         self._thread.start()
 
     @staticmethod
-    def _check_cals(calibrations: Iterable[CalibrationSet]) -> dict[str, CalibrationSet]:
-        cals: dict[str, CalibrationSet] = {}
+    def _check_cals(calibrations: Iterable[PickCalibration]) -> dict[str, PickCalibration]:
+        cals: dict[str, PickCalibration] = {}
         for cal in calibrations:
             if cal.camera_serial in cals:
                 raise InvalidInput(f"two calibration sets for camera {cal.camera_serial!r}")
@@ -277,7 +277,7 @@ class PickLogger:
         self._cond.notify()
         return LogOutcome.FRAME_DROPPED if drop else LogOutcome.QUEUED
 
-    def set_calibrations(self, calibrations: Iterable[CalibrationSet]) -> None:
+    def set_calibrations(self, calibrations: Iterable[PickCalibration]) -> None:
         """A calibration changed (activation, rollback): picks logged from now on use it, and the
         next pick starts a new file whose header records it."""
         cals = self._check_cals(calibrations)

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
-from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.encoder import EncodedFrame
 from monitor.picklog.errors import InvalidPick
 from monitor.picklog.record import FrameInfo, Pick, PickRecord
@@ -34,7 +33,7 @@ class ResolvedPick:
     """A pick with the calibration set it is logged through and the poses computed from it."""
 
     pick: Pick
-    cal: CalibrationSet
+    cal: PickCalibration
     T_base_cam: FramedTransform
     T_base_obj: FramedTransform
     T_base_grasp: FramedTransform | None
@@ -53,7 +52,7 @@ class ResolvedPick:
         return out
 
 
-def resolve_pick(pick: Pick, cal: CalibrationSet) -> ResolvedPick:
+def resolve_pick(pick: Pick, cal: PickCalibration) -> ResolvedPick:
     """Base-frame poses of ``pick`` through ``cal``; :class:`InvalidPick` when impossible."""
     try:
         T_base_cam = cal.T_base_cam(pick.T_base_flange)
@@ -149,15 +148,9 @@ def pick_messages(
     return msgs
 
 
-def _reproject(pick: Pick, cal: CalibrationSet) -> list[tuple[float, float]]:
+def _reproject(pick: Pick, cal: PickCalibration) -> list[tuple[float, float]]:
     """Model points projected under the recorded pose and intrinsics, pixels (N, 2)."""
     if pick.P_obj is None or len(pick.P_obj) == 0:
         return []
-    rvec, _ = cv2.Rodrigues(pick.T_cam_obj.R)
-    tvec = pick.T_cam_obj.t.reshape(3, 1).copy()  # cv2.fisheye refuses a strided view
-    P = pick.P_obj.reshape(-1, 1, 3)
-    if cal.model is RosDistortionModel.FISHEYE:
-        uv, _ = cv2.fisheye.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
-    else:
-        uv, _ = cv2.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
-    return [(float(u), float(v)) for u, v in uv.reshape(-1, 2)]
+    uv = cal.camera.project_pose(pick.P_obj.reshape(-1, 3), pick.T_cam_obj)
+    return [(float(u), float(v)) for u, v in uv]

@@ -27,7 +27,7 @@ import mcap
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from monitor.picklog.calibration import CalibrationSet
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.schemas import Channels, Topics, camera_calibration_message, register_channels
 
 __all__ = [
@@ -85,7 +85,7 @@ class FileHeader:
     """What every file repeats at its start so that it stands alone."""
 
     cell: str
-    calibrations: Mapping[str, CalibrationSet]
+    calibrations: Mapping[str, PickCalibration]
     software: dict[str, str] = field(default_factory=software_versions)
 
 

@@ -137,7 +137,7 @@ class Pick:
     - ``T_base_flange``: the robot pose at image capture; required for an eye-in-hand camera.
     - ``time_ns``: capture time, integer ns since the Unix epoch (UTC).
     - ``part`` / ``gripper``: what is picked, with what: selects the registered grasp offset
-      (:meth:`CalibrationSet.grasp_for`); ``None``: the calibration set's default offset.
+      (:meth:`PickCalibration.grasp_for`); ``None``: the calibration set's default offset.
     """
 
     pick_id: str

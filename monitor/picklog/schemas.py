@@ -35,7 +35,7 @@ from mcap.writer import Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 from numpy.typing import NDArray
 
-from monitor.picklog.calibration import CalibrationSet
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.palette import Palette
 from monitor.picklog.record import PickRecord
 from registry.core.frames import FramedTransform
@@ -182,7 +182,7 @@ def pose_in_frame_message(
     T: FramedTransform, time_ns: int, serial: str, names: Mapping[str, str] | None = None
 ) -> bytes:
     """``T_parent_child`` as a ``foxglove.PoseInFrame`` in the parent's Foxglove frame
-    (``names``: calwatch frame -> the cell's TF name, ``CalibrationSet.tf_frames``)."""
+    (``names``: calwatch frame -> the cell's TF name, ``PickCalibration.tf_frames``)."""
     msg = PoseInFrame(
         timestamp=_stamp(time_ns),
         frame_id=_foxglove_frame(T.parent, serial, names),
@@ -207,9 +207,9 @@ def frame_transform_message(
     return bytes(msg.SerializeToString())
 
 
-def camera_calibration_message(cal: CalibrationSet, time_ns: int) -> bytes:
+def camera_calibration_message(cal: PickCalibration, time_ns: int) -> bytes:
     """The intrinsics as ``foxglove.CameraCalibration`` (R = I, P = [K | 0])."""
-    K = cal.K
+    K = cal.camera.K
     P = [*K[0], 0.0, *K[1], 0.0, *K[2], 0.0]
     w, h = cal.image_size_px
     msg = CameraCalibration(
@@ -217,8 +217,8 @@ def camera_calibration_message(cal: CalibrationSet, time_ns: int) -> bytes:
         frame_id=camera_frame_id(cal.camera_serial),
         width=w,
         height=h,
-        distortion_model=cal.model.value,
-        D=[float(v) for v in cal.distortion],
+        distortion_model=cal.ros_distortion_model,
+        D=[float(v) for v in cal.camera.dist],
         K=[float(v) for v in K.reshape(-1)],
         R=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
         P=[float(v) for v in P],

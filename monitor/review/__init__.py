@@ -15,14 +15,13 @@ from monitor.review.lookup import (
     load_pick,
     lookup_pick,
 )
-from monitor.review.replay import Intrinsics, ReplayResult, replay_pick, solve_pnp
+from monitor.review.replay import ReplayResult, replay_pick, solve_pnp
 from monitor.review.timeline import EventKind, TimelineEvent, timeline
 
 __all__ = [
     "EventKind",
     "ExportResult",
     "IndexedPick",
-    "Intrinsics",
     "ReplayResult",
     "TimelineEvent",
     "decode_frame",

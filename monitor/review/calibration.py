@@ -6,12 +6,11 @@ without it falls back to the camera's only stream of that kind.
 
 from __future__ import annotations
 
-import numpy as np
-
-from monitor.review.replay import Intrinsics
 from registry.artefacts import ArtefactKind, HandEyePayload, IntrinsicsPayload, StreamKey
+from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform
 from registry.errors import InvalidInput, StreamNotFound
+from registry.io.intrinsics_file import camera_model_from_payload
 from registry.store import Registry
 
 __all__ = ["hand_eye_version", "intrinsics_version", "stream_key"]
@@ -38,13 +37,9 @@ def hand_eye_version(registry: Registry, camera: str, lens: str, version: int) -
     return payload.transform
 
 
-def intrinsics_version(registry: Registry, camera: str, lens: str, version: int) -> Intrinsics:
-    """K (3, 3) px and distortion of intrinsics ``version``."""
+def intrinsics_version(registry: Registry, camera: str, lens: str, version: int) -> CameraModel:
+    """The camera model (K, distortion model and coefficients, size) of intrinsics ``version``."""
     v = registry.get(stream_key(registry, ArtefactKind.INTRINSICS, camera, lens), version)
     payload = v.artefact.payload
     assert isinstance(payload, IntrinsicsPayload)
-    return Intrinsics(
-        payload.K_array,
-        np.array(payload.distortion, dtype=np.float64),
-        payload.distortion_model.is_fisheye,
-    )
+    return camera_model_from_payload(payload)

@@ -25,7 +25,7 @@ from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from google.protobuf.message import DecodeError
 from numpy.typing import NDArray
 
-from monitor.picklog.calibration import CalibrationSet, RosDistortionModel
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.errors import CorruptMcapFile
 from monitor.picklog.palette import LEGEND, Palette, bgr
 from monitor.picklog.reader import StoredPick
@@ -71,17 +71,10 @@ def decode_frame(stored: StoredPick) -> NDArray[np.uint8] | None:
     return np.asarray(img)
 
 
-def project(P_obj: NDArray[np.float64], record: PickRecord, cal: CalibrationSet) -> NDArray[Any]:
+def project(P_obj: NDArray[np.float64], record: PickRecord, cal: PickCalibration) -> NDArray[Any]:
     """Points ``P_obj`` (N, 3) m in the object frame to pixels (N, 2) under the recorded pose
     and intrinsics."""
-    rvec, _ = cv2.Rodrigues(record.T_cam_obj.R)
-    tvec = record.T_cam_obj.t.reshape(3, 1).copy()  # cv2.fisheye refuses a strided view
-    P = np.ascontiguousarray(P_obj, dtype=np.float64).reshape(-1, 1, 3)
-    if cal.model is RosDistortionModel.FISHEYE:
-        uv, _ = cv2.fisheye.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
-    else:
-        uv, _ = cv2.projectPoints(P, rvec, tvec, cal.K, cal.distortion)
-    return np.asarray(uv).reshape(-1, 2)
+    return cal.camera.project_pose(np.asarray(P_obj, np.float64).reshape(-1, 3), record.T_cam_obj)
 
 
 def _pt(uv: NDArray[Any]) -> tuple[int, int]:
@@ -89,7 +82,7 @@ def _pt(uv: NDArray[Any]) -> tuple[int, int]:
 
 
 def draw_overlay(
-    frame: NDArray[Any] | None, record: PickRecord, cal: CalibrationSet
+    frame: NDArray[Any] | None, record: PickRecord, cal: PickCalibration
 ) -> NDArray[np.uint8]:
     """The overlay image (H + legend, W, 3) BGR uint8 (see the module docstring)."""
     if frame is None:
@@ -154,7 +147,7 @@ def _png(path: Path, img: NDArray[Any]) -> None:
         os.fsync(f.fileno())
 
 
-def export_pick(stored: StoredPick, cal: CalibrationSet, out: str | Path) -> ExportResult:
+def export_pick(stored: StoredPick, cal: PickCalibration, out: str | Path) -> ExportResult:
     """Write ``frame.png`` (when stored), ``overlay.png`` and ``record.json`` into the new
     directory ``out``: built in a sibling temporary directory and renamed into place, so ``out``
     is either complete or absent. ``out`` must not exist (or be an empty directory)."""

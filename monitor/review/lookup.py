@@ -16,12 +16,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 from sqlalchemy import Engine, Row, select
 
-from monitor.picklog.calibration import CalibrationSet, GraspOffset, RosDistortionModel
+from monitor.picklog.calibration import GraspOffset, PickCalibration, camera_from_record
 from monitor.picklog.errors import AmbiguousPick, CorruptMcapFile, PickNotFound
 from monitor.picklog.pickfile import ACTIVE_SUFFIX
 from monitor.picklog.reader import StoredPick, read_picks
@@ -29,7 +28,6 @@ from monitor.review.seek import read_attachment, seek_pick
 from registry.core.frames import FramedTransform
 from registry.db.engine import unavailable
 from registry.db.monitor_tables import checks, picks
-from registry.errors import InvalidInput
 
 __all__ = [
     "IndexedPick",
@@ -173,14 +171,7 @@ def load_pick(entry: IndexedPick) -> StoredPick:
     )
 
 
-def _model(name: str) -> RosDistortionModel:
-    try:
-        return RosDistortionModel(name)
-    except ValueError:
-        raise InvalidInput(f"unknown distortion model {name!r} in the pick-log file") from None
-
-
-def file_calibration(path: Path, camera: str) -> CalibrationSet:
+def file_calibration(path: Path, camera: str) -> PickCalibration:
     """The calibration set of ``camera`` recorded at the start of the pick-log file ``path``."""
     path = _existing(path)
     name = f"calibration/{camera}.json"
@@ -199,14 +190,11 @@ def file_calibration(path: Path, camera: str) -> CalibrationSet:
     try:
         d = json.loads(data)
         grasp = d.get("T_obj_grasp")
-        return CalibrationSet(
+        return PickCalibration(
             camera_serial=d["camera_serial"],
-            K=np.array(d["K"], dtype=np.float64),
-            distortion=np.array(d["distortion"], dtype=np.float64),
-            image_size_px=(int(d["image_size_px"][0]), int(d["image_size_px"][1])),
+            camera=camera_from_record(d),
             hand_eye=FramedTransform.from_dict(d["hand_eye"]),
             versions={str(k): int(v) for k, v in d["versions"].items()},
-            model=_model(d["distortion_model"]),
             T_obj_grasp=None if grasp is None else FramedTransform.from_dict(grasp),
             lens=str(d.get("lens", "")),
             grasps=tuple(GraspOffset.from_dict(g) for g in d.get("grasps", [])),

@@ -18,24 +18,15 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from monitor.picklog.record import PickRecord
+from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform
 from registry.errors import InvalidInput
 
-__all__ = ["Intrinsics", "ReplayResult", "replay_pick", "solve_pnp"]
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    """``K`` (3, 3) px, OpenCV ``distortion`` (n,), ``fisheye`` for cv2.fisheye's model."""
-
-    K: NDArray[np.float64]
-    distortion: NDArray[np.float64]
-    fisheye: bool = False
+__all__ = ["ReplayResult", "replay_pick", "solve_pnp"]
 
 
 @dataclass(frozen=True)
@@ -71,39 +62,25 @@ class ReplayResult:
 def solve_pnp(
     uv_px: NDArray[np.float64],
     P_obj: NDArray[np.float64],
-    intr: Intrinsics,
+    camera: CameraModel,
     guess: FramedTransform,
 ) -> tuple[FramedTransform, float]:
     """``T_cam_obj`` from keypoints ``uv_px`` (N, 2) px and model points ``P_obj`` (N, 3) m under
-    ``intr``, iterated (Levenberg-Marquardt) from ``guess``; and the reprojection RMS, px."""
+    ``camera`` (:meth:`CameraModel.solve_pnp`, Levenberg-Marquardt in the image from ``guess``);
+    and the reprojection RMS, px."""
     if len(uv_px) < 4:
         raise InvalidInput(f"re-solving the pose needs >= 4 keypoints, the pick has {len(uv_px)}")
-    P = np.ascontiguousarray(P_obj, dtype=np.float64).reshape(-1, 1, 3)
-    uv: NDArray[Any] = np.ascontiguousarray(uv_px, dtype=np.float64).reshape(-1, 1, 2)
-    K: NDArray[Any] = intr.K
-    D: NDArray[Any] = intr.distortion
-    if intr.fisheye:
-        uv = np.asarray(cv2.fisheye.undistortPoints(uv, intr.K, intr.distortion))  # normalized
-        K, D = np.eye(3), np.zeros(5)
-    rvec0, _ = cv2.Rodrigues(guess.R)
-    tvec0 = guess.t.reshape(3, 1).copy()
-    ok, rvec, tvec = cv2.solvePnP(
-        P, uv, K, D, rvec=rvec0, tvec=tvec0, useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE
-    )
-    if not ok:
-        raise InvalidInput("PnP found no pose for the recorded keypoints under these intrinsics")
-    R, _ = cv2.Rodrigues(rvec)
-    T = FramedTransform.from_R_t("cam", "obj", R, tvec.ravel())
-    if intr.fisheye:
-        proj, _ = cv2.fisheye.projectPoints(P, rvec, tvec, intr.K, intr.distortion)
-    else:
-        proj, _ = cv2.projectPoints(P, rvec, tvec, intr.K, intr.distortion)
-    err = proj.reshape(-1, 2) - np.asarray(uv_px).reshape(-1, 2)
-    return T, float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+    try:
+        pnp = camera.solve_pnp(P_obj, uv_px, guess)
+    except InvalidInput as exc:
+        raise InvalidInput(
+            f"PnP found no pose for the recorded keypoints under these intrinsics ({exc})"
+        ) from exc
+    return pnp.T, pnp.rms_px
 
 
 def replay_pick(
-    record: PickRecord, *, X: FramedTransform | None = None, intrinsics: Intrinsics | None = None
+    record: PickRecord, *, X: FramedTransform | None = None, intrinsics: CameraModel | None = None
 ) -> ReplayResult:
     """The pick of ``record`` under hand-eye ``X`` (``T_base_cam`` or ``T_flange_cam``; ``None``:
     the recorded one) and ``intrinsics`` (``None``: keep the recorded ``T_cam_obj``)."""

@@ -38,7 +38,7 @@ from monitor.sim.robot import (
     sample_poses,
 )
 from monitor.sim.textures import make_texture
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
 from registry.core.poses import PoseFormat, Units
 from registry.core.targets import TargetSpec
 from registry.errors import InvalidInput
@@ -99,7 +99,7 @@ def dataset_settings() -> RenderSettings:
 def _camera_json(info: CameraInfo) -> dict[str, Any]:
     cam = info.intrinsics
     d = cam.to_dict()
-    model = "fisheye" if cam.model is DistortionFamily.FISHEYE else f"radtan{len(cam.dist)}"
+    model = "fisheye" if cam.is_fisheye else f"radtan{len(cam.dist)}"
     return {
         "serial": info.serial,
         "lens": info.lens,

@@ -26,8 +26,6 @@ from registry.artefacts import (
     Lineage,
     StreamKey,
 )
-from registry.core.camera import CameraModel, DistortionFamily
-from registry.core.distortion import DistortionModel
 from registry.core.mount import Setup
 from registry.errors import InvalidInput
 from registry.store import Registry
@@ -82,12 +80,6 @@ def make_scenario(uri_rest: str, *, serial: str, fiducial: str, clock: Clock) ->
     return cell
 
 
-def _stored_model(cam: CameraModel) -> DistortionModel:
-    if cam.model is DistortionFamily.FISHEYE:
-        return DistortionModel.FISHEYE
-    return DistortionModel(f"radtan{len(cam.dist)}")
-
-
 def register_truth(
     registry: Registry, cell: VirtualCell, lens: str, *, author: str = "virtual-cell"
 ) -> tuple[int, int]:
@@ -99,7 +91,7 @@ def register_truth(
         key=StreamKey(kind=ArtefactKind.INTRINSICS, camera=serial, lens=lens),
         payload=IntrinsicsPayload(
             K=tuple(tuple(float(x) for x in row) for row in cam.K),
-            distortion_model=_stored_model(cam),
+            distortion_model=cam.model,
             distortion=tuple(float(x) for x in cam.dist),
             image_width_px=cam.image_size[0],
             image_height_px=cam.image_size[1],

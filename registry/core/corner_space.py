@@ -33,7 +33,7 @@ def intrinsics_digest(camera: CameraModel) -> str:
     blob = json.dumps(
         [
             camera.K.tolist(),
-            camera.model.value,
+            camera.model.family,  # "radtan" or "fisheye": the digest predates the exact model
             camera.dist.tolist(),
             list(camera.image_size),
         ]

@@ -56,7 +56,7 @@ from registry.errors import InvalidInput
 __all__ = [
     "MAX_FRAMES_PER_CHECK",
     "MIN_FRAMES_PER_CHECK",
-    "CalibrationSet",
+    "CalibrationVersions",
     "CheckOutcome",
     "Drift",
     "DriftThresholds",
@@ -163,7 +163,7 @@ class DriftThresholds(BaseModel):
 
 
 @dataclass(frozen=True)
-class CalibrationSet:
+class CalibrationVersions:
     """The calibration versions a fiducial measurement goes through (ids or content hashes)."""
 
     intrinsics: str
@@ -423,7 +423,7 @@ def uncommissioned_check(detail: str) -> CheckOutcome:
 
 
 def commissioning_problem(
-    reference_set: CalibrationSet | None, active_set: CalibrationSet
+    reference_set: CalibrationVersions | None, active_set: CalibrationVersions
 ) -> str | None:
     """Why the reference is not valid for ``active_set`` (``None`` when it is).
 

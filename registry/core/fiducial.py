@@ -24,8 +24,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform, T_from_R_t, rotation_angle
-from registry.core.lens_projection import pnp_inputs, project, refine_pose
 from registry.errors import CalibrationError, CalwatchError, InvalidInput
 
 __all__ = [
@@ -251,13 +251,9 @@ class FramePose:
         return float(np.sqrt(np.mean(np.sum(self.residuals_px**2, axis=1))))
 
 
-def reproject(
-    T_cam_fid: FramedTransform, P_fid: Array, K: Array, dist: Array, *, fisheye: bool = False
-) -> Array:
-    """Pixels (M, 2) of ``P_fid`` (M, 3), m, seen through ``T_cam_fid`` and ``K``, ``dist``
-    (``fisheye``: the 4 coefficients are ``cv2.fisheye``'s, not radtan's)."""
-    rvec = np.asarray(cv2.Rodrigues(T_cam_fid.R)[0], np.float64)
-    return project(P_fid, rvec, T_cam_fid.t.reshape(3, 1), K, dist, fisheye=fisheye)
+def reproject(T_cam_fid: FramedTransform, P_fid: Array, camera: CameraModel) -> Array:
+    """Pixels (M, 2) of ``P_fid`` (M, 3), m, seen through ``T_cam_fid`` and ``camera``."""
+    return camera.project_pose(P_fid, T_cam_fid)
 
 
 def _framed(rvec: NDArray[np.float64], tvec: NDArray[np.float64]) -> FramedTransform:
@@ -266,11 +262,11 @@ def _framed(rvec: NDArray[np.float64], tvec: NDArray[np.float64]) -> FramedTrans
 
 
 def _refine(
-    P: Array, uv: Array, K: Array, dist: Array, rvec: Array, tvec: Array, fisheye: bool
+    P: Array, uv: Array, camera: CameraModel, rvec: Array, tvec: Array
 ) -> tuple[FramedTransform, Array]:
-    r, t = refine_pose(P, uv, K, dist, rvec, tvec, fisheye=fisheye)
+    r, t = camera.refine_pose(P, uv, rvec, tvec)
     T = _framed(r, t)
-    return T, uv - reproject(T, P, K, dist, fisheye=fisheye)
+    return T, uv - reproject(T, P, camera)
 
 
 def _check_points(P_fid: Array, uv: Array, minimum: int) -> tuple[Array, Array]:
@@ -287,44 +283,28 @@ def _check_points(P_fid: Array, uv: Array, minimum: int) -> tuple[Array, Array]:
     return P, q
 
 
-def _camera(K: Array, dist: Array, fisheye: bool) -> tuple[Array, Array]:
-    Km = np.asarray(K, dtype=np.float64)
-    if Km.shape != (3, 3) or not np.all(np.isfinite(Km)) or Km[0, 0] <= 0 or Km[1, 1] <= 0:
-        raise InvalidInput(f"camera matrix K {Km.shape}: expected a finite (3, 3) with fx, fy > 0")
-    d = np.asarray(dist, dtype=np.float64).reshape(-1)
-    if fisheye and d.size != 4:
-        raise InvalidInput(f"{d.size} fisheye distortion coefficients: expected 4 (k1..k4)")
-    if d.size not in (0, 4, 5, 8, 12, 14):
-        raise InvalidInput(f"{d.size} distortion coefficients: expected 0, 4, 5, 8, 12 or 14")
-    return Km, d
-
-
 def estimate_marker_pose(
     uv: Array,
     side_m: float,
-    K: Array,
-    dist: Array,
+    camera: CameraModel,
     prior: FramedTransform | None = None,
-    *,
-    fisheye: bool = False,
 ) -> FramePose:
     """``T_cam_fid`` of a square marker from its corners ``uv`` (4, 2) px (OpenCV order).
 
     IPPE-square gives both planar solutions; each is refined with Levenberg-Marquardt in the
     image. Without a ``prior`` (``T_cam_fid``) the better-fitting one wins; with one, the
     solution closest in rotation to the prior among those that fit (see
-    :data:`AMBIGUITY_RMS_FACTOR`). ``fisheye``: ``dist`` is ``cv2.fisheye``'s ``k1..k4``.
+    :data:`AMBIGUITY_RMS_FACTOR`).
     """
-    Km, d = _camera(K, dist, fisheye)
     P, q = _check_points(marker_object_points(side_m), uv, 4)
     if prior is not None and (prior.parent, prior.child) != ("cam", "fid"):
         raise InvalidInput(f"prior must be T_cam_fid, got {prior.name}")
-    q0, K0, d0 = pnp_inputs(q, Km, d, fisheye=fisheye)
+    q0, K0, d0 = camera.pnp_inputs(q)
     n, rvecs, tvecs, _ = cv2.solvePnPGeneric(P, q0, K0, d0, flags=cv2.SOLVEPNP_IPPE_SQUARE)
     if n == 0:
         raise PoseNotFound("IPPE-square returned no solution for the marker corners")
     sols = [
-        _refine(P, q, Km, d, np.asarray(r, np.float64), np.asarray(t, np.float64), fisheye)
+        _refine(P, q, camera, np.asarray(r, np.float64), np.asarray(t, np.float64))
         for r, t in zip(rvecs, tvecs, strict=True)
     ]
     sols = [s for s in sols if s[0].t[2] > 0]  # the marker must be in front of the camera
@@ -353,30 +333,25 @@ def estimate_marker_pose(
 def estimate_board_pose(
     P_fid: Array,
     uv: Array,
-    K: Array,
-    dist: Array,
+    camera: CameraModel,
     prior: FramedTransform | None = None,
-    *,
-    fisheye: bool = False,
 ) -> FramePose:
     """``T_cam_fid`` of a board fiducial from matched points: ``P_fid`` (M, 3) m, ``uv`` (M, 2) px.
 
     SQPnP (global, no initial guess) or the ``prior`` as the start, then LM refinement; M >= 4
-    (ArUco grid corners, ChArUco corners as given by ``board.matchImagePoints``). ``fisheye``:
-    ``dist`` is ``cv2.fisheye``'s ``k1..k4``.
+    (ArUco grid corners, ChArUco corners as given by ``board.matchImagePoints``).
     """
-    Km, d = _camera(K, dist, fisheye)
     P, q = _check_points(P_fid, uv, 4)
     if prior is not None:
         r0 = np.asarray(cv2.Rodrigues(prior.R)[0], np.float64)
         t0 = prior.t.reshape(3, 1).copy()
     else:
-        q0, K0, d0 = pnp_inputs(q, Km, d, fisheye=fisheye)
+        q0, K0, d0 = camera.pnp_inputs(q)
         ok, r_sq, t_sq = cv2.solvePnP(P, q0, K0, d0, flags=cv2.SOLVEPNP_SQPNP)
         if not ok:
             raise PoseNotFound("SQPnP found no pose for the board points")
         r0, t0 = np.asarray(r_sq, np.float64), np.asarray(t_sq, np.float64)
-    T, res = _refine(P, q, Km, d, r0, t0, fisheye)
+    T, res = _refine(P, q, camera, r0, t0)
     if T.t[2] <= 0:
         raise PoseNotFound("the board pose puts the fiducial behind the camera")
     return FramePose(T, P, q, res, float("inf"))

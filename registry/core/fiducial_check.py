@@ -16,9 +16,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from registry.core.distortion import DistortionModel
+from registry.core.camera import CameraModel
 from registry.core.drift import (
-    CalibrationSet,
+    CalibrationVersions,
     CheckOutcome,
     DriftThresholds,
     FailureReason,
@@ -42,33 +42,9 @@ from registry.core.fiducial_measurement import (
 from registry.core.frames import FramedTransform
 from registry.errors import CalibrationError, CalwatchError, InvalidInput
 
-__all__ = ["Intrinsics", "base_from_camera", "check_fiducial", "failure_for", "measure_in_base"]
+__all__ = ["base_from_camera", "check_fiducial", "failure_for", "measure_in_base"]
 
 Array = NDArray[np.float64]
-
-
-class Intrinsics:
-    """What the check needs of an intrinsics artefact: ``K`` (3, 3), ``dist`` (k,),
-    ``image_size_wh`` (w, h) px and the exact distortion ``model`` the coefficients belong to
-    (four coefficients are fisheye ``k1..k4`` or radtan ``k1, k2, p1, p2``: only the model says).
-
-    Raises :class:`InvalidInput` when ``dist`` does not have the model's coefficient count.
-    """
-
-    __slots__ = ("K", "dist", "image_size_wh", "model")
-
-    def __init__(
-        self, K: Array, dist: Array, image_size_wh: tuple[int, int], model: DistortionModel
-    ) -> None:
-        self.K = np.asarray(K, dtype=np.float64)
-        self.dist = np.asarray(dist, dtype=np.float64).reshape(-1)
-        self.image_size_wh = (int(image_size_wh[0]), int(image_size_wh[1]))
-        self.model = DistortionModel(model)
-        if self.dist.size != self.model.n_coefficients:
-            raise InvalidInput(
-                f"{self.dist.size} distortion coefficients for model {self.model.value}: "
-                f"expected {self.model.n_coefficients}"
-            )
 
 
 def base_from_camera(
@@ -88,22 +64,14 @@ def base_from_camera(
 def measure_in_base(
     frames: Sequence[NDArray[np.uint8]],
     fiducial: MarkerFiducial,
-    intrinsics: Intrinsics,
+    camera: CameraModel,
     T_base_cam: FramedTransform,
     prior_base: FramedTransform | None = None,
 ) -> FiducialMeasurement:
     """``T_base_fid`` with its covariance from ``frames``; ``prior_base`` (``T_base_fid``, the
     reference) resolves the IPPE ambiguity. Raises the fiducial errors."""
     prior = None if prior_base is None else T_base_cam.inverse() @ prior_base
-    m = measure_marker(
-        frames,
-        fiducial,
-        intrinsics.K,
-        intrinsics.dist,
-        intrinsics.image_size_wh,
-        prior,
-        fisheye=intrinsics.model.is_fisheye,
-    )
+    m = measure_marker(frames, fiducial, camera, prior)
     return to_base_frame(m, T_base_cam)
 
 
@@ -124,11 +92,11 @@ def failure_for(exc: CalwatchError) -> CheckOutcome:
 def check_fiducial(
     frames: Sequence[NDArray[np.uint8]],
     fiducial: MarkerFiducial,
-    intrinsics: Intrinsics | None,
+    intrinsics: CameraModel | None,
     hand_eye: FramedTransform | None,
     reference: FiducialMeasurement | None,
-    reference_set: CalibrationSet | None,
-    active_set: CalibrationSet | None,
+    reference_set: CalibrationVersions | None,
+    active_set: CalibrationVersions | None,
     thresholds: DriftThresholds,
     T_base_flange: FramedTransform | None = None,
 ) -> tuple[CheckOutcome, FiducialMeasurement | None]:

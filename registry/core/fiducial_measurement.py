@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
+from registry.core.camera import CameraModel
 from registry.core.fiducial import (
     FiducialNotFound,
     FramePose,
@@ -45,7 +46,6 @@ from registry.core.fiducial import (
     roi_around,
 )
 from registry.core.frames import FramedTransform, T_from_R_t, rotation_angle
-from registry.core.lens_projection import point_jacobian
 from registry.errors import CalibrationError, InvalidInput
 
 __all__ = [
@@ -134,18 +134,16 @@ def geometric_median(X: Array, iterations: int = 100, tol: float = 1e-12) -> Arr
     return y
 
 
-def pose_jacobian(
-    T_cam_fid: FramedTransform, P_fid: Array, K: Array, dist: Array, *, fisheye: bool = False
-) -> Array:
+def pose_jacobian(T_cam_fid: FramedTransform, P_fid: Array, camera: CameraModel) -> Array:
     """Jacobian (2M, 6) of the projections of ``P_fid`` (M, 3) w.r.t. ``(dtheta, dt)`` in ``cam``.
 
-    ``d uv / d p_cam`` (lens distortion included, ``fisheye`` for ``cv2.fisheye``'s model) comes
+    ``d uv / d p_cam`` (lens distortion included, :meth:`CameraModel.point_jacobian`) comes
     from OpenCV's derivative with respect to ``tvec`` at the camera-frame points;
     ``d p / d(dtheta, dt) = [-[R P]x, I]``.
     """
     RP = P_fid @ T_cam_fid.R.T
     P_cam = RP + T_cam_fid.t
-    duv_dp = point_jacobian(P_cam, K, dist, fisheye=fisheye)
+    duv_dp = camera.point_jacobian(P_cam)
     out = np.empty((P_fid.shape[0], 2, 6))
     for j in range(P_fid.shape[0]):
         x, y, z = RP[j]
@@ -160,31 +158,26 @@ def _delta(T: FramedTransform, centre_R: Array, centre_t: Array) -> Array:
     return np.concatenate([dtheta, T.t - centre_t])
 
 
-def _info(frame: FramePose, K: Array, dist: Array, fisheye: bool) -> Array:
-    J = pose_jacobian(frame.T_cam_fid, frame.P_fid, K, dist, fisheye=fisheye)
+def _info(frame: FramePose, camera: CameraModel) -> Array:
+    J = pose_jacobian(frame.T_cam_fid, frame.P_fid, camera)
     return J.T @ J
 
 
 def combine_frame_poses(
     frames: Sequence[FramePose],
-    K: Array,
-    dist: Array,
+    camera: CameraModel,
     *,
     anisotropic: bool | None = None,
-    fisheye: bool = False,
 ) -> FiducialMeasurement:
     """Robust mean ``T_cam_fid`` of per-frame poses of one static fiducial, with its covariance.
 
-    ``K`` (3, 3), ``dist`` (k,): the intrinsics the poses were solved with (``fisheye``: ``dist``
-    is ``cv2.fisheye``'s ``k1..k4``). Raises
+    ``camera``: the intrinsics the poses were solved with. Raises
     :class:`FiducialUnstable` when fewer than a majority of frames are inliers.
     """
     if not frames:
         raise InvalidInput("no frames to combine: expected at least one fiducial pose")
     n = len(frames)
-    Km = np.asarray(K, dtype=np.float64)
-    d = np.asarray(dist, dtype=np.float64).reshape(-1)
-    infos = [_info(f, Km, d, fisheye) for f in frames]  # J^T J per frame (6, 6), px^2 per unit
+    infos = [_info(f, camera) for f in frames]  # J^T J per frame (6, 6), px^2 per unit
     for info in infos:
         if np.linalg.cond(info) > 1e12:
             raise CalibrationError("fiducial pose is not observable from the detected points")
@@ -252,7 +245,7 @@ def combine_frame_poses(
         var_rt = np.full(2, float(np.sum(E**2)) / dof)
     cov = np.zeros((6, 6))
     for k, f in enumerate(used):
-        J = pose_jacobian(f.T_cam_fid, f.P_fid, Km, d, fisheye=fisheye).reshape(m, 2, 6)
+        J = pose_jacobian(f.T_cam_fid, f.P_fid, camera).reshape(m, 2, 6)
         A_inv = np.linalg.inv(np.einsum("mki,mkj->ij", J, J))
         if square:
             S = np.einsum("mak,a,mal->mkl", D[k], var_rt, D[k])  # per-corner (2, 2) covariance
@@ -329,23 +322,20 @@ def _roi_for(uv: Array, image_size_wh: tuple[int, int]) -> tuple[int, int, int, 
 def measure_marker(
     frames: Sequence[NDArray[np.uint8]],
     fiducial: MarkerFiducial,
-    K: Array,
-    dist: Array,
-    image_size_wh: tuple[int, int],
+    camera: CameraModel,
     prior: FramedTransform | None = None,
-    *,
-    fisheye: bool = False,
 ) -> FiducialMeasurement:
     """Detect, solve and combine a single-marker fiducial in grey ``frames`` (each (H, W) uint8).
 
     Every frame is validated first (:class:`~registry.core.fiducial.CorruptFrame`,
-    :class:`~registry.core.fiducial.FrameSizeMismatch` against ``image_size_wh`` (w, h) px).
+    :class:`~registry.core.fiducial.FrameSizeMismatch` against ``camera.image_size`` (w, h) px).
     Frames where the marker is not found are skipped while a majority still has it; otherwise
     :class:`~registry.core.fiducial.FiducialNotFound` is raised. ``prior``: ``T_cam_fid`` used to
     resolve the IPPE ambiguity (the reference mapped into the camera). The marker is searched
     in a window around where the prior (or else the first frame) puts it, then in the whole
-    frame if it is not there. ``fisheye``: ``dist`` is ``cv2.fisheye``'s ``k1..k4``, not radtan.
+    frame if it is not there.
     """
+    image_size_wh = camera.image_size
     if not frames:
         raise InvalidInput("no frames: expected at least one frame per check")
     for image in frames:
@@ -356,7 +346,7 @@ def measure_marker(
         # Search where the reference puts the fiducial (a nudge moves it by a few pixels; a
         # bigger move falls back to the whole frame), with a margin of half a marker side.
         roi = _roi_for(
-            reproject(prior, marker_object_points(fiducial.side_m), K, dist, fisheye=fisheye),
+            reproject(prior, marker_object_points(fiducial.side_m), camera),
             image_size_wh,
         )
     poses: list[FramePose] = []
@@ -367,9 +357,9 @@ def measure_marker(
         except FiducialNotFound as exc:
             missing = exc
             continue
-        poses.append(estimate_marker_pose(uv, fiducial.side_m, K, dist, prior, fisheye=fisheye))
+        poses.append(estimate_marker_pose(uv, fiducial.side_m, camera, prior))
         if roi is None:  # no reference: search the later frames where the first one found it
             roi = _roi_for(uv, image_size_wh)
     if missing is not None and 2 * len(poses) <= len(frames):
         raise missing
-    return combine_frame_poses(poses, K, dist, fisheye=fisheye)
+    return combine_frame_poses(poses, camera)

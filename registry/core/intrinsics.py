@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from registry.core.camera import CameraModel
 from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.errors import CalibrationError, InvalidInput
@@ -169,31 +170,20 @@ def _calibrate(
     return np.asarray(K, np.float64), np.asarray(D, np.float64).reshape(-1), poses, std
 
 
-def _project(
-    P: NDArray[np.float64],
-    T: NDArray[np.float64],
-    K: NDArray[np.float64],
-    D: NDArray[np.float64],
-    model: DistortionModel,
-) -> NDArray[np.float64]:
-    rvec = cv2.Rodrigues(T[:3, :3])[0]
-    tvec = np.ascontiguousarray(T[:3, 3]).reshape(3, 1)
-    if model is DistortionModel.FISHEYE:
-        uv, _ = cv2.fisheye.projectPoints(P.reshape(-1, 1, 3), rvec, tvec, K, D)
-    else:
-        uv, _ = cv2.projectPoints(P.reshape(-1, 1, 3), rvec, tvec, K, D)
-    return np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-
-
 def _solve_once(
     views: Sequence[ViewPoints], size: tuple[int, int], model: DistortionModel, fix_aspect: bool
 ) -> IntrinsicsSolution:
     K, D, poses, std = _calibrate(views, size, model, fix_aspect)
+    try:
+        camera = CameraModel(K, D, size, model)
+    except InvalidInput as exc:
+        raise CalibrationError(f"OpenCV calibration returned an invalid camera: {exc}") from exc
     per_view: dict[str, float] = {}
     residuals: dict[str, NDArray[np.float64]] = {}
     sq_sum, n_sum = 0.0, 0
     for v, T in zip(views, poses, strict=True):
-        r = _project(v.object_points, T, K, D, model) - v.image_points
+        rvec = cv2.Rodrigues(np.ascontiguousarray(T[:3, :3]))[0]
+        r = camera.project_posed(v.object_points, rvec, T[:3, 3]) - v.image_points
         residuals[v.name] = r
         sq = float(np.sum(r**2))
         per_view[v.name] = float(np.sqrt(sq / len(r)))

@@ -1,7 +1,8 @@
 """ROS ``camera_info`` YAML in the layout of ``camera_calibration_parsers``.
 
-Distortion models: ``plumb_bob`` = radtan5, ``rational_polynomial`` = radtan8, ``equidistant``
-= fisheye (4). radtan12/14 have no ROS name and are refused on export. Floats are written in
+Distortion models (named by :mod:`registry.io.ros_distortion`): ``plumb_bob`` = radtan5,
+``rational_polynomial`` = radtan8, ``equidistant`` = fisheye (4). radtan12/14 have no ROS name
+and are refused on export. Floats are written in
 shortest round-trip form, so export then import gives back the identical K and D (bit for bit).
 The projection matrix written is ``[K | 0]`` (monocular, unrectified); on import R and P are
 checked for shape and otherwise ignored.
@@ -17,18 +18,12 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from registry.artefacts import DistortionModel, IntrinsicsPayload, describe_validation_error
+from registry.artefacts import IntrinsicsPayload, describe_validation_error
 from registry.errors import InvalidArtefactFile, InvalidInput
 from registry.io.formats import float_text
+from registry.io.ros_distortion import RosNaming, distortion_from_ros, ros_distortion_name
 
-__all__ = ["ROS_MODELS", "CameraInfo", "read_camera_info", "write_camera_info"]
-
-ROS_MODELS: dict[str, DistortionModel] = {
-    "plumb_bob": DistortionModel.RADTAN5,
-    "rational_polynomial": DistortionModel.RADTAN8,
-    "equidistant": DistortionModel.FISHEYE,
-}
-_ROS_NAMES = {model: name for name, model in ROS_MODELS.items()}
+__all__ = ["CameraInfo", "read_camera_info", "write_camera_info"]
 
 
 class _Loader(yaml.SafeLoader):
@@ -92,12 +87,10 @@ def read_camera_info(text: str, source: str) -> CameraInfo:
     for field in ("image_width", "image_height", "distortion_model"):
         if field not in data:
             raise InvalidArtefactFile(source, f"missing {field}")
-    model_name = data["distortion_model"]
-    if model_name not in ROS_MODELS:
-        raise InvalidArtefactFile(
-            source,
-            f"distortion_model {model_name!r} is not one of {', '.join(ROS_MODELS)}",
-        )
+    try:  # the name first (then the matrices): one name per model in camera_info
+        model = distortion_from_ros(str(data["distortion_model"]), RosNaming.CAMERA_INFO, 0)
+    except InvalidInput as exc:
+        raise InvalidArtefactFile(source, str(exc)) from exc
     K = _matrix(data, "camera_matrix", (3, 3), source)
     D = _matrix(data, "distortion_coefficients", None, source)
     _matrix(data, "rectification_matrix", (3, 3), source)
@@ -105,7 +98,7 @@ def read_camera_info(text: str, source: str) -> CameraInfo:
     try:
         payload = IntrinsicsPayload(
             K=(tuple(K[0:3]), tuple(K[3:6]), tuple(K[6:9])),
-            distortion_model=ROS_MODELS[model_name],
+            distortion_model=model,
             distortion=tuple(D),
             image_width_px=data["image_width"],
             image_height_px=data["image_height"],
@@ -129,10 +122,10 @@ def _yaml_str(text: str) -> str:
 def write_camera_info(payload: IntrinsicsPayload, camera_name: str) -> str:
     """camera_info YAML text for ``payload``."""
     model = payload.distortion_model
-    if model not in _ROS_NAMES:
-        raise InvalidInput(
-            f"camera_info has no distortion model for {model}: export as opencv or calwatch-json"
-        )
+    try:
+        ros_name = ros_distortion_name(model, RosNaming.CAMERA_INFO)
+    except InvalidInput as exc:
+        raise InvalidInput(f"{exc}: export as opencv or calwatch-json") from exc
     K = [v for row in payload.K for v in row]
     P = [*payload.K[0], 0.0, *payload.K[1], 0.0, *payload.K[2], 0.0]
     return (
@@ -140,7 +133,7 @@ def write_camera_info(payload: IntrinsicsPayload, camera_name: str) -> str:
         f"image_height: {payload.image_height_px}\n"
         f"camera_name: {_yaml_str(camera_name)}\n"
         + _block("camera_matrix", 3, 3, K)
-        + f"distortion_model: {_ROS_NAMES[model]}\n"
+        + f"distortion_model: {ros_name}\n"
         + _block("distortion_coefficients", 1, len(payload.distortion), list(payload.distortion))
         + _block("rectification_matrix", 3, 3, [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])
         + _block("projection_matrix", 3, 4, P)

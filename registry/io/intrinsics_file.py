@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from registry.artefacts import IntrinsicsPayload
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
 from registry.errors import InvalidArtefactFile, InvalidInput
 from registry.io.calwatch_json import load_calwatch_json
 from registry.io.camera_info import read_camera_info
@@ -20,15 +20,13 @@ __all__ = ["camera_model_from_payload", "load_intrinsics_file"]
 
 
 def camera_model_from_payload(payload: IntrinsicsPayload) -> CameraModel:
-    """The camera model of a registered (or imported) intrinsics payload."""
-    family = (
-        DistortionFamily.FISHEYE if payload.distortion_model.is_fisheye else DistortionFamily.RADTAN
-    )
+    """The camera model of a registered (or imported) intrinsics payload: the one constructor
+    from the stored form (the payload schema is unchanged)."""
     return CameraModel(
         np.asarray(payload.K, np.float64),
         np.asarray(payload.distortion, np.float64),
         (payload.image_width_px, payload.image_height_px),
-        family,
+        payload.distortion_model,
     )
 
 

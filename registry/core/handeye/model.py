@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
 from registry.core.frames import inv_T
 from registry.core.mount import Setup
 from registry.errors import InvalidInput
@@ -84,6 +84,17 @@ class Camera:
         object.__setattr__(self, "K", K)
         object.__setattr__(self, "dist", np.concatenate([d, np.zeros(12 - d.size)]))
 
+    @classmethod
+    def from_model(cls, model: CameraModel) -> Camera:
+        """The numeric camera of a radial-tangential ``model`` with up to 12 coefficients (a
+        fisheye or a 14-coefficient model goes through :func:`as_pinhole`)."""
+        if model.is_fisheye or model.dist.size > 12:
+            raise InvalidInput(
+                f"a {model.model.value} camera has no vectorised projection: expected radtan "
+                "with at most 12 coefficients (use as_pinhole)"
+            )
+        return cls(model.K, model.dist)
+
 
 @dataclass(frozen=True, eq=False)
 class ViewObservation:
@@ -135,8 +146,8 @@ def as_pinhole(
     """
     if isinstance(camera, Camera):
         return camera, observations
-    if camera.model is DistortionFamily.RADTAN and camera.dist.size <= 12:
-        return Camera(camera.K, camera.dist), observations
+    if not camera.is_fisheye and camera.dist.size <= 12:
+        return Camera.from_model(camera), observations
     K = np.array(camera.K)
     out: list[ViewObservation | None] = []
     for obs in observations:
