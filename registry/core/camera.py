@@ -35,7 +35,7 @@ Array = NDArray[np.float64]
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-13)
 _LM_ITERATIONS = 50
 _LM_STEP_TOL = 1e-12
-_FAMILIES = {"radtan": None, "fisheye": DistortionModel.FISHEYE}
+_FAMILIES = ("radtan", "fisheye")
 """The family names of :meth:`CameraModel.to_dict` (``radtan``: the model follows the count)."""
 
 
@@ -53,12 +53,10 @@ def _as_points(P: ArrayLike, dim: int, name: str) -> Array:
 
 
 def _model_of(model: DistortionModel | str | None, n: int) -> DistortionModel:
-    if model is None:
+    if model is None or model == "radtan":
         return DistortionModel.radtan(n)
-    if isinstance(model, str) and model in _FAMILIES:
-        return _FAMILIES[model] or DistortionModel.radtan(n)
     try:
-        m = DistortionModel(model)
+        m = DistortionModel(model)  # "fisheye" is both a family and a model
     except ValueError as exc:
         names = ", ".join([*_FAMILIES, *(m.value for m in DistortionModel)])
         raise InvalidInput(f"distortion model {model!r} is not one of {names}") from exc

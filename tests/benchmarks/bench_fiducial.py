@@ -27,6 +27,7 @@ import numpy as np
 from prometheus_client import CollectorRegistry
 
 from monitor.metrics import MonitorMetrics
+from registry.core.camera import CameraModel
 from registry.core.distortion import DistortionModel
 from registry.core.drift import (
     DriftThresholds,
@@ -37,7 +38,7 @@ from registry.core.drift import (
     threshold_warnings,
 )
 from registry.core.fiducial import MarkerFiducial, marker_object_points, roi_around
-from registry.core.fiducial_check import Intrinsics, measure_in_base
+from registry.core.fiducial_check import measure_in_base
 from registry.core.fiducial_measurement import FiducialMeasurement, pose_jacobian
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.rotations import R_from_rotvec
@@ -87,7 +88,7 @@ class Scene:
         self.K_crop = self.K.copy()
         self.K_crop[0, 2] -= x0
         self.K_crop[1, 2] -= y0
-        self.intr = Intrinsics(self.K_crop, self.dist, (x1 - x0, y1 - y0), DistortionModel.RADTAN5)
+        self.intr = CameraModel(self.K_crop, self.dist, (x1 - x0, y1 - y0), DistortionModel.RADTAN5)
 
     def full_frame(self, T_cam_fid: np.ndarray) -> np.ndarray:
         """Noise-free float32 frame (H, W) of the whole sensor."""
@@ -143,7 +144,9 @@ def corner_noise(scene: Scene, clean: np.ndarray, frames: int = 300) -> np.ndarr
 def crb_cov(scene: Scene, C_corner: np.ndarray, n: int) -> np.ndarray:
     """Cramér-Rao bound (6, 6) of (dtheta, dt) in cam for n frames with corner covariances."""
     T = FramedTransform("cam", "fid", T_CAM_FID)
-    J = pose_jacobian(T, marker_object_points(FID.side_m), scene.K_crop, scene.dist)
+    J = pose_jacobian(
+        T, marker_object_points(FID.side_m), CameraModel(scene.K_crop, scene.dist, SIZE)
+    )
     J = J.reshape(4, 2, 6)
     info = sum(J[j].T @ np.linalg.inv(C_corner[j]) @ J[j] for j in range(4))
     return np.linalg.inv(info) / n
@@ -168,7 +171,7 @@ def significance_rate(results: list[tuple]) -> float:
 
 
 def timing(scene: Scene, repeats: int) -> None:
-    intr_full = Intrinsics(scene.K, scene.dist, SIZE, DistortionModel.RADTAN5)
+    intr_full = CameraModel(scene.K, scene.dist, SIZE, DistortionModel.RADTAN5)
     clean = scene.full_frame(T_CAM_FID)
     rng = np.random.default_rng(5)
     frames = [add_noise(clean, rng) for _ in range(N_FRAMES)]

@@ -28,9 +28,10 @@ import numpy as np
 from prometheus_client import CollectorRegistry, generate_latest
 from prometheus_client.parser import text_string_to_metric_families
 
+from monitor.calibration import load_snapshot
 from monitor.capture import open_camera
 from monitor.config import PickLogSettings
-from monitor.pick_service import calibration_set
+from monitor.pick_service import pick_calibration
 from monitor.picklog import PickLogger, read_picks
 from monitor.picklog.record import Pick
 from monitor.sim.scenarios import register_truth
@@ -117,7 +118,7 @@ def main() -> None:
         assert cam.cell is not None
         with Registry.open(url) as reg:
             register_truth(reg, cam.cell, cfg.lens)
-            cal = calibration_set(reg, cfg.serial, cfg.lens)
+            cal = pick_calibration(load_snapshot(reg, cfg.serial, cfg.lens, 0))
         assert cal is not None
         settings = PickLogSettings()
 

@@ -21,13 +21,14 @@ import numpy as np
 from prometheus_client import CollectorRegistry
 
 from monitor.picklog import (
-    CalibrationSet,
     EncoderKind,
     FrameFormat,
     Pick,
+    PickCalibration,
     PickLogger,
     encode_frame,
 )
+from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform
 
 W, H = 2448, 2048  # 5 MP, a common machine-vision sensor (e.g. Sony IMX264)
@@ -49,10 +50,11 @@ def make_frames(n: int, seed: int = 0) -> list[np.ndarray]:
     return frames
 
 
-def calibration() -> CalibrationSet:
+def calibration() -> PickCalibration:
     K = np.array([[2400.0, 0, W / 2], [0, 2400.0, H / 2], [0, 0, 1]])
     X = FramedTransform.from_R_t("base", "cam", np.diag([1.0, -1.0, -1.0]), [0.5, 0.0, 1.2])
-    return CalibrationSet("bench0", K, np.zeros(5), (W, H), X, {"intrinsics": 1, "hand-eye": 1})
+    cam = CameraModel(K, np.zeros(5), (W, H))
+    return PickCalibration("bench0", cam, X, {"intrinsics": 1, "hand-eye": 1})
 
 
 def pick(i: int, frame: np.ndarray) -> Pick:

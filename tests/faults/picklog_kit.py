@@ -105,8 +105,7 @@ def ingest(tmp: Path, directory: Path | None = None, **settings: Any) -> Iterato
     state = DaemonState(
         kit.registry, [runner], sched, metrics, reg, TOKEN, 64 << 20, "t", kit.clock, service
     )
-    state.refresh_calibrations()
-    service.refresh()
+    state.refresh_calibrations()  # the runners' snapshots, handed to the pick log
     try:
         yield Ingest(make_app(state), state, service, kit, reg, d)
     finally:

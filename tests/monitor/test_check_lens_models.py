@@ -25,7 +25,7 @@ from monitor.commission import commission
 from monitor.metrics import MonitorMetrics
 from monitor.sim.cell import ManualClock, VirtualCamera, VirtualCell, VirtualRobot
 from monitor.sim.scenarios import make_scenario, register_truth
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
 from registry.core.distortion import DistortionModel
 from registry.core.drift import Verdict
 from registry.core.frames import FramedTransform, T_from_R_t
@@ -38,7 +38,7 @@ FISHEYE = CameraModel(
     np.array([[262.0, 0.0, 321.5], [0.0, 262.5, 238.9], [0.0, 0.0, 1.0]]),
     np.array([0.041, -0.012, 0.0031, -0.0007]),
     (640, 480),
-    DistortionFamily.FISHEYE,
+    DistortionModel.FISHEYE,
 )
 # 640x480 behind a wide lens described by OpenCV's rational model (8 coefficients).
 RATIONAL = CameraModel(

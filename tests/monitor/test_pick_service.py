@@ -12,22 +12,41 @@ import numpy as np
 import pytest
 from prometheus_client import CollectorRegistry
 
+from monitor.calibration import load_snapshot
 from monitor.capture import open_camera
-from monitor.config import PickLogSettings, load_section
+from monitor.config import CameraConfig, PickLogSettings, load_section
 from monitor.pick_api import PickPost, decode_frame, pick_from_post
-from monitor.pick_service import PickLogService, PickLogUnavailable, calibration_set, pick_directory
-from monitor.picklog.calibration import RosDistortionModel
+from monitor.pick_service import (
+    PickLogService,
+    PickLogUnavailable,
+    pick_calibration,
+    pick_directory,
+)
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.errors import InvalidPick
 from monitor.picklog.reader import read_picks
 from monitor.picklog.record import Pick
 from monitor.sim.scenarios import register_truth
 from registry.artefacts import Artefact, ArtefactKind, GraspPayload, GraspResiduals, StreamKey
+from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.errors import InvalidInput
 from registry.store import Registry
 from tests.cli.helpers import calwatch
 from tests.monitor.cellkit import camera_config, migrated_sqlite
 from tests.monitor.daemonkit import commissioned_db, free_port, write_config
+
+
+def calibration_set(reg: Registry, serial: str, lens: str) -> PickCalibration | None:
+    """The pick log's calibration of ``serial`` + ``lens`` as the daemon builds it: from the one
+    snapshot its checks load."""
+    return pick_calibration(load_snapshot(reg, serial, lens, 0))
+
+
+def refresh(svc: PickLogService, reg: Registry, cfg: CameraConfig) -> None:
+    """What the daemon's refresh does for the pick log: load the camera's snapshot, hand it over."""
+    svc.update([load_snapshot(reg, cfg.serial, cfg.lens, 0)])
+
 
 T_NS = 1_760_000_000_000_000_000  # a capture time (Oct 2025), ns
 
@@ -46,7 +65,7 @@ def test_calibration_change_starts_a_new_file(tmp_path: Path) -> None:
         settings = PickLogSettings(max_frame_wait_s=None)
         svc = PickLogService(settings, tmp_path / "picks", [cfg], reg, CollectorRegistry())
         assert calibration_set(reg, cfg.serial, cfg.lens) is None
-        svc.refresh()  # nothing registered yet: no logger
+        refresh(svc, reg, cfg)  # nothing registered yet: no logger
         with pytest.raises(PickLogUnavailable, match="no configured camera"):
             svc.log(pick(0))
         assert svc.health()["writing"] is False and svc.health()["ok"]  # no fault: uncalibrated
@@ -54,15 +73,15 @@ def test_calibration_change_starts_a_new_file(tmp_path: Path) -> None:
         cal = calibration_set(reg, cfg.serial, cfg.lens)
         assert cal is not None and cal.versions == {"intrinsics": 1, "hand-eye": 1}
         assert np.allclose(cal.hand_eye.matrix, cam.cell.rig.X.matrix)
-        assert np.allclose(cal.K, cam.cell.camera.intrinsics.K)
-        assert cal.model is RosDistortionModel.PLUMB_BOB and cal.lens == cfg.lens
-        svc.refresh()
+        assert np.allclose(cal.camera.K, cam.cell.camera.intrinsics.K)
+        assert cal.camera.model is DistortionModel.RADTAN5 and cal.lens == cfg.lens
+        refresh(svc, reg, cfg)
         svc.log(pick(1))
         with pytest.raises(InvalidPick, match="no calibration set for camera 'OTHER'"):
             svc.log(pick(2, "OTHER"))
-        svc.refresh()  # unchanged: same file
+        refresh(svc, reg, cfg)  # unchanged: same file
         register_truth(reg, cam.cell, cfg.lens)  # a recalibration: v2 of both
-        svc.refresh()
+        refresh(svc, reg, cfg)
         svc.log(pick(3))
         h = svc.health()
         assert h["writing"] and h["cameras"] == ["SIM-DEMO"]
@@ -118,10 +137,10 @@ def test_each_part_is_logged_through_its_registered_grasp_offset(tmp_path: Path)
         svc = PickLogService(
             PickLogSettings(max_frame_wait_s=None), tmp_path / "p", [cfg], reg, CollectorRegistry()
         )
-        svc.refresh()
+        refresh(svc, reg, cfg)
         svc.log(post(1, "bracket-a"))
         reg.register(_grasp(cfg.serial, cfg.lens, "bracket-a", 0.035))  # a new offset: v2
-        svc.refresh()
+        refresh(svc, reg, cfg)
         svc.log(post(2, "bracket-a"))
         svc.close()
     files = sorted((tmp_path / "p").glob("*.mcap"))
@@ -196,7 +215,7 @@ def test_eye_in_hand_pick_from_http_form(tmp_path: Path) -> None:
         svc = PickLogService(
             PickLogSettings(max_frame_wait_s=None), tmp_path / "p", [cfg], reg, CollectorRegistry()
         )
-        svc.refresh()
+        refresh(svc, reg, cfg)
         with pytest.raises(InvalidPick, match="eye-in-hand: the pick needs T_base_flange"):
             svc.log(pick_from_post(PickPost.model_validate(base), decode_frame(jpeg)))
         post = PickPost.model_validate({**base, "T_base_flange": T_bf.matrix.reshape(-1).tolist()})

@@ -15,9 +15,11 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from prometheus_client import CollectorRegistry
 
+from monitor.calibration import load_snapshot
 from monitor.capture import open_camera
-from monitor.config import PickLogSettings
-from monitor.pick_service import PickLogService, calibration_set
+from monitor.config import CameraConfig, PickLogSettings
+from monitor.pick_service import PickLogService, pick_calibration
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.record import Pick
 from monitor.picklog.schemas import Topics
 from monitor.sim.scenarios import register_truth
@@ -30,6 +32,17 @@ from registry.io.formats import FileFormat
 from registry.io.ros_frames import TfNames
 from registry.store import Registry
 from tests.monitor.cellkit import camera_config, migrated_sqlite
+
+
+def calibration_set(reg: Registry, serial: str, lens: str) -> PickCalibration | None:
+    """The pick log's calibration of ``serial`` + ``lens`` as the daemon builds it: from the one
+    snapshot its checks load."""
+    return pick_calibration(load_snapshot(reg, serial, lens, 0))
+
+
+def refresh(svc: PickLogService, reg: Registry, cfg: CameraConfig) -> None:
+    """What the daemon's refresh does for the pick log: load the camera's snapshot, hand it over."""
+    svc.update([load_snapshot(reg, cfg.serial, cfg.lens, 0)])
 
 
 def _decoded(path: Path, topic: str) -> list[Any]:
@@ -67,7 +80,7 @@ def test_pick_files_flag_an_unmeasured_hand_eye(tmp_path: Path) -> None:
             CollectorRegistry(),
             tf_frames=TfNames(base="base_link", flange="tool0").robot_frames(),
         )
-        svc.refresh()
+        refresh(svc, reg, cfg)
         T = FramedTransform("cam", "obj", T_from_R_t(np.eye(3), np.array([0.0, 0.0, 0.5])))
         svc.log(Pick("p-1", 1_760_000_000_000_000_000, cfg.serial, T))
         svc.close()

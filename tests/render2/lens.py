@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
+from registry.core.distortion import DistortionModel
 
 __all__ = ["CAMERAS", "Lens", "camera_named"]
 
@@ -40,7 +41,7 @@ class Lens:
         if cam.K[0, 1] != 0.0:
             raise ValueError("render2 supports zero-skew cameras only")
         d = tuple(float(c) for c in cam.dist)
-        fisheye = cam.model is DistortionFamily.FISHEYE
+        fisheye = cam.model is DistortionModel.FISHEYE
         if not fisheye and len(d) not in (4, 5, 8, 12):
             raise ValueError(f"render2 radtan lens needs 4, 5, 8 or 12 coefficients, got {len(d)}")
         return cls(cam.fx, cam.fy, cam.cx, cam.cy, d, fisheye, cam.image_size)
@@ -114,7 +115,7 @@ def _cam(
 ) -> CameraModel:
     fx, fy, cx, cy = K
     Km = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
-    model = DistortionFamily.FISHEYE if fisheye else DistortionFamily.RADTAN
+    model = DistortionModel.FISHEYE if fisheye else "radtan"
     return CameraModel(Km, np.array(dist), size, model)
 
 

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from prometheus_client import CollectorRegistry
 from sqlalchemy import insert
 
-from monitor.picklog import CalibrationSet, Pick, PickLogger, PickOutcome
+from monitor.picklog import Pick, PickCalibration, PickLogger, PickOutcome
 from monitor.picklog.index import PickIndex
 from monitor.sim.cell import ManualClock, VirtualCell
 from monitor.sim.presets import default_cell
@@ -34,6 +34,7 @@ from registry.artefacts import (
     Lineage,
     StreamKey,
 )
+from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform
 from registry.core.rotations import R_from_rotvec
 from registry.db.monitor_tables import checks
@@ -155,11 +156,9 @@ def build(url: str, directory: Path, *, index: bool = True) -> Scenario:
                 insert(checks),
                 [_check(cell.camera.serial, cell.camera.lens, CHECK_ALARM_NS, "alarm", 0.004)],
             )
-    cal = CalibrationSet(
+    cal = PickCalibration(
         camera_serial=cell.camera.serial,
-        K=K2,
-        distortion=dist,
-        image_size_px=true_cam.image_size,
+        camera=CameraModel(K2, dist, true_cam.image_size, true_cam.model),
         hand_eye=X2,
         versions={"intrinsics": 2, "hand-eye": 2, "grasp": 1},
         T_obj_grasp=T_OBJ_GRASP,

@@ -5,7 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from monitor.picklog import CalibrationSet, Pick, PickOutcome
+from monitor.picklog import Pick, PickCalibration, PickOutcome
+from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform
 from registry.core.rotations import R_from_rotvec
 
@@ -13,17 +14,15 @@ W, H = 320, 240
 T0_NS = 1_765_000_000_000_000_000  # a fixed epoch time in ns (Dec 2025)
 
 
-def calibration(serial: str = "cam0", eye_in_hand: bool = False) -> CalibrationSet:
+def calibration(serial: str = "cam0", eye_in_hand: bool = False) -> PickCalibration:
     K = np.array([[300.0, 0, W / 2], [0, 300.0, H / 2], [0, 0, 1]])
     if eye_in_hand:
         X = FramedTransform.from_R_t("flange", "cam", R_from_rotvec([0, 0, 0.1]), [0.0, 0.05, 0.1])
     else:
         X = FramedTransform.from_R_t("base", "cam", R_from_rotvec([np.pi, 0, 0]), [0.5, 0.0, 1.0])
-    return CalibrationSet(
+    return PickCalibration(
         camera_serial=serial,
-        K=K,
-        distortion=np.array([0.01, -0.02, 0.0, 0.0, 0.0]),
-        image_size_px=(W, H),
+        camera=CameraModel(K, np.array([0.01, -0.02, 0.0, 0.0, 0.0]), (W, H)),
         hand_eye=X,
         versions={"intrinsics": 3, "hand-eye": 2, "grasp": 1},
         T_obj_grasp=FramedTransform.from_R_t("obj", "grasp", np.eye(3), [0.0, 0.0, 0.02]),

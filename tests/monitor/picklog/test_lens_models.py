@@ -12,40 +12,46 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import cv2
 import numpy as np
 import pytest
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
 
-from monitor.picklog import CalibrationSet, RosDistortionModel, Topics
+from monitor.picklog import PickCalibration, Topics
 from monitor.picklog.messages import pick_messages, resolve_pick
 from monitor.picklog.record import PickRecord
 from monitor.review.export import project
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
+from registry.core.distortion import DistortionModel
 from tests.monitor.picklog import synth
 
 LENSES = {
-    "fisheye": (np.array([0.041, -0.012, 0.0031, -0.0007]), RosDistortionModel.FISHEYE),
+    "fisheye": (np.array([0.041, -0.012, 0.0031, -0.0007]), DistortionModel.FISHEYE),
     "radtan8": (
         np.array([1.2, 0.35, 0.0006, -0.0004, 0.01, 1.45, 0.62, 0.05]),
-        RosDistortionModel.RATIONAL_POLYNOMIAL,
+        DistortionModel.RADTAN8,
     ),
 }
 
 
-def lens_calibration(name: str) -> CalibrationSet:
+def lens_calibration(name: str) -> PickCalibration:
     dist, model = LENSES[name]
-    return replace(synth.calibration(), distortion=dist, model=model)
+    base = synth.calibration()
+    return replace(base, camera=CameraModel(base.camera.K, dist, base.image_size_px, model))
 
 
-def truth_px(cal: CalibrationSet, record: PickRecord) -> np.ndarray:
-    family = (
-        DistortionFamily.FISHEYE
-        if cal.model is RosDistortionModel.FISHEYE
-        else DistortionFamily.RADTAN
-    )
-    lens = CameraModel(cal.K, cal.distortion, cal.image_size_px, family)
+def truth_px(cal: PickCalibration, record: PickRecord) -> np.ndarray:
+    """OpenCV's projection, called here directly (independent of CameraModel)."""
     assert record.P_obj is not None
-    return lens.project_target(np.array(record.P_obj), record.T_cam_obj)
+    P = np.array(record.P_obj, np.float64).reshape(-1, 1, 3)
+    rvec = cv2.Rodrigues(record.T_cam_obj.R)[0]
+    tvec = record.T_cam_obj.t.reshape(3, 1).copy()
+    K, D = np.array(cal.camera.K), np.array(cal.camera.dist)
+    if cal.camera.is_fisheye:
+        uv, _ = cv2.fisheye.projectPoints(P, rvec, tvec, K, D)
+    else:
+        uv, _ = cv2.projectPoints(P, rvec, tvec, K, D)
+    return np.asarray(uv).reshape(-1, 2)
 
 
 @pytest.mark.parametrize("name", sorted(LENSES))

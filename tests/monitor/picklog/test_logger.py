@@ -107,13 +107,13 @@ def test_header_metadata_attachment_and_camera_calibration(tmp_path: Path) -> No
     assert att.name == "calibration/cam0.json"
     body = json.loads(att.data)
     assert body["setup"] == "eye-to-hand"
-    np.testing.assert_allclose(body["K"], synth.calibration().K)
+    np.testing.assert_allclose(body["K"], synth.calibration().camera.K)
     from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 
     (m,) = cal_msgs
     cc = CameraCalibration.FromString(m.data)
     assert (cc.width, cc.height, cc.distortion_model) == (synth.W, synth.H, "plumb_bob")
-    np.testing.assert_allclose(np.array(cc.K).reshape(3, 3), synth.calibration().K)
+    np.testing.assert_allclose(np.array(cc.K).reshape(3, 3), synth.calibration().camera.K)
     assert cc.frame_id == "cam-cam0"
 
 

@@ -8,10 +8,12 @@ import cv2
 import numpy as np
 import pytest
 
-from monitor.picklog.calibration import CalibrationSet
+from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.messages import pick_messages, resolve_pick
 from monitor.picklog.record import PickRecord
-from monitor.review import Intrinsics, replay_pick, solve_pnp
+from monitor.review import replay_pick, solve_pnp
+from registry.core.camera import CameraModel
+from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
 from registry.core.rotations import R_from_rotvec
 from registry.errors import InvalidInput
@@ -25,7 +27,7 @@ def _record(eye_in_hand: bool, with_model: bool = True) -> PickRecord:
         import dataclasses
 
         pick = dataclasses.replace(pick, P_obj=None)
-    cal: CalibrationSet = synth.calibration(eye_in_hand=eye_in_hand)
+    cal: PickCalibration = synth.calibration(eye_in_hand=eye_in_hand)
     (_, data), *_ = pick_messages(resolve_pick(pick, cal), None)
     return PickRecord.model_validate_json(data)
 
@@ -56,9 +58,9 @@ def test_eye_in_hand_X_needs_the_robot_pose_and_frames_are_checked() -> None:
     with pytest.raises(InvalidInput, match="T_base_cam or T_flange_cam"):
         replay_pick(rec, X=FramedTransform.from_R_t("base", "tcp", np.eye(3), [0, 0, 0]))
     nomodel = _record(eye_in_hand=False, with_model=False)
-    K = synth.calibration().K
+    K = synth.calibration().camera.K
     with pytest.raises(InvalidInput, match="no model points"):
-        replay_pick(nomodel, intrinsics=Intrinsics(K, np.zeros(5)))
+        replay_pick(nomodel, intrinsics=CameraModel(K, np.zeros(5), (640, 480)))
 
 
 @pytest.mark.parametrize("fisheye", [False, True])
@@ -83,8 +85,9 @@ def test_solve_pnp_recovers_the_pose_exactly(fisheye: bool) -> None:
     guess = FramedTransform.from_R_t(
         "cam", "obj", R_from_rotvec([0.25, -0.1, 0.3]), [0.02, 0, 0.52]
     )
-    T, rms = solve_pnp(uv.reshape(-1, 2), P, Intrinsics(K, D, fisheye), guess)
+    lens = CameraModel(K, D, (640, 480), DistortionModel.FISHEYE if fisheye else None)
+    T, rms = solve_pnp(uv.reshape(-1, 2), P, lens, guess)
     d_m, d_rad = T.distance_to(truth)
     assert d_m < 1e-7 and d_rad < 1e-6 and rms < 1e-4
     with pytest.raises(InvalidInput, match=">= 4 keypoints"):
-        solve_pnp(uv.reshape(-1, 2)[:3], P[:3], Intrinsics(K, D, fisheye), guess)
+        solve_pnp(uv.reshape(-1, 2)[:3], P[:3], lens, guess)

@@ -15,8 +15,9 @@ from monitor.sim.render import (
     render_scene,
 )
 from monitor.sim.textures import make_plate_texture, make_texture
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
 from registry.core.detect import detect_target
+from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
 from registry.core.targets import parse_target_spec
 from registry.errors import InvalidInput
@@ -158,7 +159,7 @@ def test_raymap_is_exact_inverse() -> None:
             np.array([[400.0, 0, 321.2], [0, 401.0, 238.9], [0, 0, 1]]),
             np.array([0.08, -0.02, 0.005, -0.001]),
             (640, 480),
-            DistortionFamily.FISHEYE,
+            DistortionModel.FISHEYE,
         ),
     ],
 )

@@ -16,8 +16,9 @@ import pytest
 
 from monitor.sim.render import Placement, RayMap, RenderSettings, render_scene
 from monitor.sim.textures import make_texture
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
 from registry.core.detect import CornerRefinement, detect_target
+from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
 from registry.core.rotations import R_from_rotvec
 from registry.core.targets import TargetSpec, parse_target_spec
@@ -29,7 +30,7 @@ FISHEYE = CameraModel(
     np.array([[400.0, 0, 321.2], [0, 401.0, 238.9], [0, 0, 1]]),
     np.array([0.08, -0.02, 0.005, -0.001]),
     (640, 480),
-    DistortionFamily.FISHEYE,
+    DistortionModel.FISHEYE,
 )
 BORDER_PX = 10.0
 CAMERAS = {"radtan": (CAM, 1.0), "fisheye": (FISHEYE, 0.8)}

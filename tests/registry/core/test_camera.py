@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
+from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
 from registry.errors import InvalidInput
 
@@ -21,13 +22,13 @@ def grid(w: int, h: int, step: int) -> np.ndarray:
 @pytest.mark.parametrize(
     ("dist", "model"),
     [
-        (RADTAN, DistortionFamily.RADTAN),
-        (np.r_[RADTAN, 0.01, -0.02, 0.003], DistortionFamily.RADTAN),
-        (np.r_[RADTAN, 0.01, -0.02, 0.003, 1e-3, -1e-3, 2e-4, 1e-4], DistortionFamily.RADTAN),
-        (np.array([0.05, -0.01, 0.002, -0.0005]), DistortionFamily.FISHEYE),
+        (RADTAN, "radtan"),
+        (np.r_[RADTAN, 0.01, -0.02, 0.003], "radtan"),
+        (np.r_[RADTAN, 0.01, -0.02, 0.003, 1e-3, -1e-3, 2e-4, 1e-4], "radtan"),
+        (np.array([0.05, -0.01, 0.002, -0.0005]), DistortionModel.FISHEYE),
     ],
 )
-def test_undistort_is_exact_inverse(dist: np.ndarray, model: DistortionFamily) -> None:
+def test_undistort_is_exact_inverse(dist: np.ndarray, model: DistortionModel | str) -> None:
     cam = CameraModel(K, dist, (640, 480), model)
     uv = grid(640, 480, 7)
     xy = cam.undistort_points(uv)
@@ -59,7 +60,7 @@ def test_project_target_uses_transform() -> None:
         ({"K": np.eye(2)}, "shape"),
         ({"K": np.diag([-1.0, 1.0, 1.0])}, "fx, fy > 0"),
         ({"dist": np.zeros(6)}, "expected one of"),
-        ({"dist": np.zeros(5), "model": DistortionFamily.FISHEYE}, "expected 4"),
+        ({"dist": np.zeros(5), "model": DistortionModel.FISHEYE}, "expected 4"),
         ({"image_size": (0, 480)}, "positive"),
     ],
 )
@@ -82,7 +83,8 @@ def test_dict_round_trip_and_focal_scale() -> None:
     cam = CameraModel(K, RADTAN, (640, 480))
     back = CameraModel.from_dict(cam.to_dict())
     assert np.array_equal(back.K, cam.K) and np.array_equal(back.dist, cam.dist)
-    assert back.image_size == (640, 480) and back.model is DistortionFamily.RADTAN
+    assert back.image_size == (640, 480) and back.model is DistortionModel.RADTAN5
+    assert cam.to_dict()["model"] == "radtan"  # the family: the stored form is unchanged
     assert cam.with_focal_scale(1 + 1e-4).fx == pytest.approx(500.05)
     with pytest.raises(InvalidInput, match="image_size"):
         CameraModel.from_dict({"K": K.tolist()})

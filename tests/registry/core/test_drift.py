@@ -10,7 +10,7 @@ from pydantic import ValidationError
 from scipy.stats import chi2, f, ncx2
 
 from registry.core.drift import (
-    CalibrationSet,
+    CalibrationVersions,
     DriftThresholds,
     FailureReason,
     Verdict,
@@ -168,10 +168,10 @@ def test_threshold_model_validates() -> None:
 
 
 def test_commissioning_problem_names_what_changed() -> None:
-    active = CalibrationSet("intrinsics/3", "hand-eye/5")
+    active = CalibrationVersions("intrinsics/3", "hand-eye/5")
     assert commissioning_problem(active, active) is None
     assert "no fiducial reference" in str(commissioning_problem(None, active))
-    msg = commissioning_problem(CalibrationSet("intrinsics/3", "hand-eye/4"), active)
+    msg = commissioning_problem(CalibrationVersions("intrinsics/3", "hand-eye/4"), active)
     assert msg is not None and "hand-eye hand-eye/4 -> hand-eye/5" in msg
 
 

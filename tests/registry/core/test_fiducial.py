@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from registry.core.camera import CameraModel
 from registry.core.fiducial import (
     CorruptFrame,
     DuplicateFiducial,
@@ -24,6 +25,11 @@ from registry.errors import InvalidInput
 from tests.synthetic_marker import add_noise, make_K, render_marker, small_scene, true_corners
 
 DIST0 = np.zeros(5)
+
+
+def cam(K: np.ndarray) -> CameraModel:
+    """The ideal camera of ``K`` (the pose functions do not use the image size)."""
+    return CameraModel(K, DIST0, (640, 480))
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +52,7 @@ def test_pose_matches_ground_truth_laterally_and_depth_bias_is_small(scene: tupl
     rng = np.random.default_rng(1)
     ts = []
     for _ in range(10):
-        p = estimate_marker_pose(detect_marker(add_noise(clean, rng), fid), fid.side_m, K, DIST0)
+        p = estimate_marker_pose(detect_marker(add_noise(clean, rng), fid), fid.side_m, cam(K))
         assert (p.T_cam_fid.parent, p.T_cam_fid.child) == ("cam", "fid")
         assert rotation_angle(p.T_cam_fid.R.T @ T[:3, :3]) < np.radians(0.5)
         assert p.rms_px < 0.2
@@ -70,9 +76,9 @@ def test_prior_resolves_the_ippe_flip_of_a_small_marker() -> None:
     flipped_bare, worst_with_prior = 0, 0.0
     for _ in range(50):
         uv = uv0 + rng.normal(0.0, 0.1, uv0.shape)
-        bare = estimate_marker_pose(uv, 0.05, K, DIST0)
+        bare = estimate_marker_pose(uv, 0.05, cam(K))
         flipped_bare += rotation_angle(bare.T_cam_fid.R.T @ R) > np.radians(18.0)
-        guided = estimate_marker_pose(uv, 0.05, K, DIST0, prior)
+        guided = estimate_marker_pose(uv, 0.05, cam(K), prior)
         worst_with_prior = max(worst_with_prior, rotation_angle(guided.T_cam_fid.R.T @ R))
     assert flipped_bare >= 5
     assert worst_with_prior < np.radians(10.0)
@@ -85,7 +91,7 @@ def test_board_pose_from_matched_points() -> None:
     P = np.c_[gx.ravel(), gy.ravel(), np.zeros(gx.size)]
     pc = (T[:3, :3] @ P.T + T[:3, 3:4]).T @ K.T
     uv = pc[:, :2] / pc[:, 2:3] + np.random.default_rng(3).normal(0, 0.05, (P.shape[0], 2))
-    pose = estimate_board_pose(P, uv, K, DIST0)
+    pose = estimate_board_pose(P, uv, cam(K))
     assert np.linalg.norm(pose.T_cam_fid.t - T[:3, 3]) < 1e-3
     assert pose.rms_px < 0.1
 
@@ -145,11 +151,11 @@ def test_bad_fiducial_spec(args: tuple, match: str) -> None:
 def test_bad_points_and_camera() -> None:
     P = marker_object_points(0.1)
     with pytest.raises(InvalidInput, match=r"expected \(M, 3\) and \(M, 2\)"):
-        estimate_board_pose(P, np.zeros((3, 2)), np.eye(3), DIST0)
+        estimate_board_pose(P, np.zeros((3, 2)), cam(np.eye(3)))
     with pytest.raises(InvalidInput, match="camera matrix K"):
-        estimate_marker_pose(np.zeros((4, 2)), 0.1, np.zeros((3, 3)), DIST0)
-    with pytest.raises(InvalidInput, match="7 distortion coefficients"):
-        estimate_marker_pose(np.zeros((4, 2)), 0.1, np.eye(3), np.zeros(7))
+        cam(np.zeros((3, 3)))
+    with pytest.raises(InvalidInput, match="7 coefficients"):
+        CameraModel(np.eye(3), np.zeros(7), (640, 480))
 
 
 def test_marker_object_points_follow_opencv_ippe_square_order() -> None:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from registry.core.camera import CameraModel
 from registry.core.distortion import DistortionModel
-from registry.core.drift import CalibrationSet, DriftThresholds, FailureReason, Verdict
+from registry.core.drift import CalibrationVersions, DriftThresholds, FailureReason, Verdict
 from registry.core.fiducial_check import (
-    Intrinsics,
     base_from_camera,
     check_fiducial,
     measure_in_base,
@@ -19,7 +19,7 @@ from registry.core.rotations import R_from_rotvec
 from registry.errors import InvalidInput
 from tests.synthetic_marker import add_noise, nudge_camera, render_marker, small_scene
 
-SET = CalibrationSet("intrinsics/1", "hand-eye/1")
+SET = CalibrationVersions("intrinsics/1", "hand-eye/1")
 TH = DriftThresholds(warn_mm=0.3, alarm_mm=1.0, warn_deg=0.2, alarm_deg=0.5)
 BASE_CAM = FramedTransform("base", "cam", T_from_R_t(R_from_rotvec([2.0, 0.1, 0.0]), [0.4, 0, 1]))
 
@@ -27,7 +27,7 @@ BASE_CAM = FramedTransform("base", "cam", T_from_R_t(R_from_rotvec([2.0, 0.1, 0.
 @pytest.fixture(scope="module")
 def cell() -> dict:
     fid, size, K, T = small_scene()
-    intr = Intrinsics(K, np.zeros(5), size, DistortionModel.RADTAN5)
+    intr = CameraModel(K, np.zeros(5), size, DistortionModel.RADTAN5)
     rng = np.random.default_rng(11)
     clean = render_marker(fid, K, T, size)
     ref = measure_in_base([add_noise(clean, rng) for _ in range(10)], fid, intr, BASE_CAM)
@@ -67,7 +67,7 @@ def test_nudged_camera_alarms(cell: dict) -> None:
 
 
 def test_new_hand_eye_after_commissioning_is_uncommissioned_not_an_alarm(cell: dict) -> None:
-    new_set = CalibrationSet("intrinsics/1", "hand-eye/2")
+    new_set = CalibrationVersions("intrinsics/1", "hand-eye/2")
     out, m = run(cell, frames(cell, "nudged"), active_set=new_set)
     assert (out.verdict, m) == (Verdict.UNCOMMISSIONED, None)
     assert "hand-eye/1 -> hand-eye/2" in out.detail

@@ -7,6 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
+from registry.core.camera import CameraModel
 from registry.core.fiducial import FramePose, estimate_marker_pose, marker_object_points
 from registry.core.fiducial_measurement import (
     FiducialUnstable,
@@ -22,6 +23,13 @@ from registry.errors import InvalidInput
 from tests.synthetic_marker import add_noise, nudge_camera, render_marker, small_scene
 
 DIST0 = np.zeros(5)
+
+
+def cam(K: np.ndarray) -> CameraModel:
+    """The ideal camera of ``K`` (the pose functions do not use the image size)."""
+    return CameraModel(K, DIST0, (640, 480))
+
+
 N_FRAMES = 5
 SEEDS = 64
 T_BASE_CAM = T_from_R_t(R_from_rotvec([0.3, -1.9, 0.4]), [0.8, 0.3, 1.4])
@@ -42,8 +50,12 @@ def _drift_runs(nudge: np.ndarray, seeds: int) -> dict[str, np.ndarray]:
     est, covs, sigmas = [], [], []
     for seed in range(seeds):
         rng = np.random.default_rng(seed)
-        ref = measure_marker([add_noise(clean0, rng) for _ in range(N_FRAMES)], fid, K, DIST0, size)
-        chk = measure_marker([add_noise(clean1, rng) for _ in range(N_FRAMES)], fid, K, DIST0, size)
+        ref = measure_marker(
+            [add_noise(clean0, rng) for _ in range(N_FRAMES)], fid, CameraModel(K, DIST0, size)
+        )
+        chk = measure_marker(
+            [add_noise(clean1, rng) for _ in range(N_FRAMES)], fid, CameraModel(K, DIST0, size)
+        )
         rb, cb = to_base_frame(ref, base_cam), to_base_frame(chk, base_cam)
         est.append(np.r_[Rotation.from_matrix(cb.T.R @ rb.T.R.T).as_rotvec(), cb.T.t - rb.T.t])
         covs.append(rb.cov + cb.cov)
@@ -116,7 +128,7 @@ def _frame(T: np.ndarray, rng: np.random.Generator, K: np.ndarray) -> FramePose:
     P = marker_object_points(0.1)
     pc = (T[:3, :3] @ P.T + T[:3, 3:4]).T @ K.T
     uv = pc[:, :2] / pc[:, 2:3] + rng.normal(0.0, 0.05, (4, 2))
-    return estimate_marker_pose(uv, 0.1, K, DIST0, FramedTransform("cam", "fid", T))
+    return estimate_marker_pose(uv, 0.1, cam(K), FramedTransform("cam", "fid", T))
 
 
 def test_outlier_frame_is_rejected_and_majority_required() -> None:
@@ -124,7 +136,7 @@ def test_outlier_frame_is_rejected_and_majority_required() -> None:
     rng = np.random.default_rng(7)
     good = [_frame(T, rng, K) for _ in range(4)]
     moved = _frame(T_from_R_t(T[:3, :3], T[:3, 3] + [0.01, 0.0, 0.0]), rng, K)
-    m = combine_frame_poses([*good[:2], moved, *good[2:]], K, DIST0)
+    m = combine_frame_poses([*good[:2], moved, *good[2:]], cam(K))
     assert m.inliers == (True, True, False, True, True)
     assert m.n_frames == 4
     assert np.linalg.norm(m.T.t - T[:3, 3]) < 3e-4
@@ -133,13 +145,13 @@ def test_outlier_frame_is_rejected_and_majority_required() -> None:
         for off in ([0.0, 0.02, 0.0], [0.0, 0.0, 0.03])
     ]
     with pytest.raises(FiducialUnstable, match=r"only \d of 5 frames agree"):
-        combine_frame_poses([good[0], good[1], moved, *scattered], K, DIST0)
+        combine_frame_poses([good[0], good[1], moved, *scattered], cam(K))
 
 
 def test_combination_needs_frames() -> None:
     _, _, K, _ = small_scene()
     with pytest.raises(InvalidInput, match="no frames to combine"):
-        combine_frame_poses([], K, DIST0)
+        combine_frame_poses([], cam(K))
 
 
 def test_geometric_median_resists_an_outlier() -> None:
@@ -152,7 +164,7 @@ def test_geometric_median_resists_an_outlier() -> None:
 def test_base_frame_mapping_rotates_covariance_and_composes_eye_in_hand() -> None:
     _, _, K, T = small_scene()
     rng = np.random.default_rng(8)
-    m = combine_frame_poses([_frame(T, rng, K) for _ in range(5)], K, DIST0)
+    m = combine_frame_poses([_frame(T, rng, K) for _ in range(5)], cam(K))
     base_cam = FramedTransform("base", "cam", T_BASE_CAM)
     b = to_base_frame(m, base_cam)
     assert (b.T.parent, b.T.child) == ("base", "fid")
@@ -191,10 +203,10 @@ def test_covariance_matches_exact_gaussian_corner_noise(board: bool) -> None:
         for _ in range(N_FRAMES):
             uv = uv0 + rng.normal(0.0, 0.1, uv0.shape)
             if board:
-                frames.append(estimate_board_pose(P, uv, K, DIST0, prior))
+                frames.append(estimate_board_pose(P, uv, cam(K), prior))
             else:
-                frames.append(estimate_marker_pose(uv, 0.1, K, DIST0, prior))
-        m = combine_frame_poses(frames, K, DIST0, anisotropic=False)
+                frames.append(estimate_marker_pose(uv, 0.1, cam(K), prior))
+        m = combine_frame_poses(frames, cam(K), anisotropic=False)
         ts.append(m.T.t)
         covs.append(m.cov[3:, 3:])
     C_emp, C_pred = np.cov(np.array(ts).T), np.mean(covs, axis=0)

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from registry.core.camera import DistortionFamily
+from registry.core.distortion import DistortionModel
 from registry.errors import InvalidInput
 from registry.io.intrinsics_file import load_intrinsics_file
 
@@ -34,7 +34,7 @@ def test_camera_info_and_small_json(tmp_path: Path) -> None:
         "  data: [500.0, 0.0, 320.0, 0.0, 0.0, 501.0, 240.0, 0.0, 0.0, 0.0, 1.0, 0.0]\n"
     )
     cam = load_intrinsics_file(info)
-    assert cam.model is DistortionFamily.FISHEYE and cam.K[1, 1] == 501.0
+    assert cam.model is DistortionModel.FISHEYE and cam.K[1, 1] == 501.0
     small = tmp_path / "k.json"
     small.write_text(json.dumps({"K": cam.K.tolist(), "dist": [0.0] * 5, "image_size": [640, 480]}))
     np.testing.assert_array_equal(load_intrinsics_file(small).K, cam.K)

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from registry.core import handeye
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
+from registry.core.distortion import DistortionModel
 from registry.core.frames import FramedTransform
 from registry.core.handeye import Code, RobotNoise, Setup, solve_hand_eye
 from registry.core.handeye.model import ViewObservation
@@ -147,7 +148,7 @@ def test_fisheye_camera_model_is_handled_by_undistorting_the_corners() -> None:
         rng, Setup.EYE_TO_HAND, 12, pixel_sigma_px=0.0, robot_sigma_mm=0.05, robot_sigma_deg=0.01
     )
     cam = CameraModel(
-        sc.camera.K, np.array([0.05, -0.02, 0.004, -0.001]), (1600, 1200), DistortionFamily.FISHEYE
+        sc.camera.K, np.array([0.05, -0.02, 0.004, -0.001]), (1600, 1200), DistortionModel.FISHEYE
     )
     obs = []
     for o, B in zip(sc.observations, sc.B_true, strict=True):
