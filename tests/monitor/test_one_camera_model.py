@@ -8,8 +8,9 @@ the fiducial and the parts, and where their keypoints land in its (noise-free) i
 Tolerances: the fiducial check as in ``test_check_lens_models`` (8 mm, 1 deg, 0.15 px RMS: a
 single marker's sub-pixel corners); the annotation's reprojection of the true pose 1e-6 px (the
 same lens model, rounding only); the replay's re-solved pose from noise-free keypoints 0.01 mm
-and 1e-4 rad, 1e-3 px RMS (a few keypoints on a small part: measured 2e-7 m, 1e-6 rad). A fisheye read as radtan misses every one of them by orders of magnitude
-(checked by dropping the model in ``camera_model_from_payload``: 10-40 px, tens of mm).
+and 1e-4 rad, 1e-3 px RMS (a few keypoints on a small part: measured 2e-7 m, 1e-6 rad). A fisheye
+read as radtan fails it (checked by dropping the model in ``camera_model_from_payload``: the
+fiducial is then measured 105 mm and 30 deg off).
 """
 
 from __future__ import annotations
