@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from registry.core.camera import CameraModel
 from registry.core.detect import detect_markers, detect_target
 from registry.core.fiducial import (
     FiducialNotFound,
@@ -270,17 +271,14 @@ def make_fiducial_detector(
 def solve_frame_pose(
     fiducial: Fiducial,
     pts: FiducialPoints,
-    K: Array,
-    dist: Array,
+    camera: CameraModel,
     prior: FramedTransform | None = None,
-    *,
-    fisheye: bool = False,
 ) -> FramePose:
     """``T_cam_fid`` of one frame from its detected points (module docstring), with the ids."""
     if isinstance(fiducial, MarkerFiducial):
-        pose = estimate_marker_pose(pts.uv, fiducial.side_m, K, dist, prior, fisheye=fisheye)
+        pose = estimate_marker_pose(pts.uv, fiducial.side_m, camera, prior)
     else:
-        pose = estimate_board_pose(pts.P_fid, pts.uv, K, dist, prior, fisheye=fisheye)
+        pose = estimate_board_pose(pts.P_fid, pts.uv, camera, prior)
     return FramePose(
         pose.T_cam_fid, pose.P_fid, pose.uv, pose.residuals_px, pose.ambiguity, pts.ids
     )

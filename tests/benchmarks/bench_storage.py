@@ -27,7 +27,7 @@ import numpy as np
 from prometheus_client import CollectorRegistry
 
 from monitor.config import PickLogSettings
-from monitor.picklog import CalibrationSet, FrameFormat, Pick, PickLogger, PickOutcome
+from monitor.picklog import FrameFormat, Pick, PickCalibration, PickLogger, PickOutcome
 from monitor.picklog.frame_policy import FramePolicy, FramePreset
 from monitor.sim.cell import ManualClock, VirtualCell
 from monitor.sim.presets import default_cell
@@ -42,7 +42,7 @@ CAMERAS = {"640x480": "webcam-640", "5 MP": "industrial-5mp"}
 @dataclass(frozen=True)
 class Scene:
     cell: VirtualCell
-    cal: CalibrationSet
+    cal: PickCalibration
     frames: list[np.ndarray]
 
 
@@ -51,11 +51,9 @@ def make_scene(preset: str, n_frames: int) -> Scene:
     cell = default_cell(clock, np.random.default_rng(7), preset=preset)
     frames = [cell.render(clock.advance(1.0)) for _ in range(n_frames)]
     cam = cell.camera.intrinsics
-    cal = CalibrationSet(
+    cal = PickCalibration(
         cell.camera.serial,
-        cam.K,
-        cam.dist,
-        cam.image_size,
+        cam,
         cell.rig.X,
         {"intrinsics": 1, "hand-eye": 1},
         lens=cell.camera.lens,

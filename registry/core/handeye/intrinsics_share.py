@@ -26,7 +26,7 @@ from enum import StrEnum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
 from registry.core.handeye.bundle import Bundle, pose_jacobian
 from registry.core.handeye.model import Camera
 from registry.core.handeye.projection import project, transform_points
@@ -170,9 +170,7 @@ def intrinsics_prior(
             f"intrinsics covariance is {C.shape[0]} x {C.shape[0]} but the camera has "
             f"{n_coeff} distortion coefficients: expected {4 + n_coeff} (fx, fy, cx, cy, ...)"
         )
-    if isinstance(camera, CameraModel) and (
-        camera.model is not DistortionFamily.RADTAN or len(camera.dist) > 12
-    ):
+    if isinstance(camera, CameraModel) and (camera.model.is_fisheye or len(camera.dist) > 12):
         return IntrinsicsPrior(
             None,
             IntrinsicsSource.DERIVED,

@@ -17,10 +17,11 @@ from monitor.sim.fiducials import fid_from_face, fiducial_target, fiducial_textu
 from monitor.sim.render import Placement, RayMap, RenderSettings, render_scene
 from monitor.sim.scenarios import register_truth
 from monitor.sim.textures import make_plate_texture
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
 from registry.core.distortion import DistortionModel
-from registry.core.drift import CalibrationSet, DriftThresholds, Verdict
-from registry.core.fiducial_check import Intrinsics, check_fiducial, measure_in_base
+from registry.core.distortion import DistortionModel
+from registry.core.drift import CalibrationVersions, DriftThresholds, Verdict
+from registry.core.fiducial_check import check_fiducial, measure_in_base
 from registry.core.fiducial_kinds import parse_fiducial_spec
 from registry.core.fiducial_measurement import FiducialMeasurement, measure_fiducial
 from registry.core.frames import FramedTransform, T_from_R_t
@@ -34,13 +35,13 @@ PLATE = "markerplate:DICT_4X4_50:0.03:1@-0.05,0.05;2@0.05,0.05;3@0.05,-0.05;4@-0
 SIZE = (320, 240)
 K = np.array([[300.0, 0.0, 161.2], [0.0, 300.0, 119.4], [0.0, 0.0, 1.0]])
 RADTAN = CameraModel(K, np.array([-0.12, 0.05, 0.0, 0.0, 0.0]), SIZE)
-FISHEYE = CameraModel(K, np.array([-0.03, 0.01, -0.004, 0.0]), SIZE, DistortionFamily.FISHEYE)
+FISHEYE = CameraModel(K, np.array([-0.03, 0.01, -0.004, 0.0]), SIZE, DistortionModel.FISHEYE)
 T_CAM_FACE = FramedTransform(
     "cam", "face", T_from_R_t(R_from_rotvec([np.pi + 0.35, 0.25, 0.2]), [0.01, -0.01, 0.36])
 )
 SETTINGS = RenderSettings(blur_sigma_px=0.6, read_noise_dn=1.5, shot_gain_e_per_dn=8.0)
 BASE_CAM = FramedTransform("base", "cam", T_from_R_t(R_from_rotvec([2.0, 0.1, 0.0]), [0.4, 0, 1]))
-SET = CalibrationSet("intrinsics/1", "hand-eye/1")
+SET = CalibrationVersions("intrinsics/1", "hand-eye/1")
 TH = DriftThresholds(warn_mm=0.5, alarm_mm=1.0, warn_deg=0.1, alarm_deg=0.2)
 
 
@@ -77,7 +78,7 @@ def _errors(m: FiducialMeasurement, truth: FramedTransform) -> tuple[float, floa
 @pytest.mark.parametrize("spec", [CHARUCO, GRID, PLATE])
 def test_pose_of_every_kind_within_tolerance(spec: str) -> None:
     frames, truth = _render(spec, RADTAN, np.random.default_rng(3), 4)
-    m = measure_fiducial(frames, parse_fiducial_spec(spec), RADTAN.K, RADTAN.dist, SIZE)
+    m = measure_fiducial(frames, parse_fiducial_spec(spec), RADTAN)
     t_mm, r_deg = _errors(m, truth)
     assert t_mm < 1.0 and r_deg < 0.3, (t_mm, r_deg)
     # The stated uncertainty is of the size of the error (not absurdly small or large).
@@ -94,7 +95,7 @@ def test_partly_occluded_board_still_measures(spec: str) -> None:
     fid = parse_fiducial_spec(spec)
     for cover in (fixed, moving):
         frames, truth = _render(spec, RADTAN, np.random.default_rng(5), 4, cover=cover)
-        m = measure_fiducial(frames, fid, RADTAN.K, RADTAN.dist, SIZE)
+        m = measure_fiducial(frames, fid, RADTAN)
         t_mm, r_deg = _errors(m, truth)
         assert t_mm < 1.5 and r_deg < 0.5, (cover, t_mm, r_deg)
 
@@ -104,7 +105,7 @@ def test_board_hidden_below_the_minimum_is_not_found() -> None:
     frames, _ = _render(
         CHARUCO, RADTAN, np.random.default_rng(6), 3, cover=[(-0.2, 0.03, -0.2, 0.2)]
     )
-    intr = Intrinsics(RADTAN.K, RADTAN.dist, SIZE, DistortionModel.RADTAN5)
+    intr = RADTAN
     ref_frames, _ = _render(CHARUCO, RADTAN, np.random.default_rng(7), 3)
     fid = parse_fiducial_spec(CHARUCO)
     ref = measure_in_base(ref_frames, fid, intr, BASE_CAM)
@@ -116,18 +117,18 @@ def test_board_hidden_below_the_minimum_is_not_found() -> None:
 def test_fisheye_camera_board_pose() -> None:
     frames, truth = _render(CHARUCO, FISHEYE, np.random.default_rng(8), 4)
     fid = parse_fiducial_spec(CHARUCO)
-    m = measure_fiducial(frames, fid, FISHEYE.K, FISHEYE.dist, SIZE, fisheye=True)
+    m = measure_fiducial(frames, fid, FISHEYE)
     t_mm, r_deg = _errors(m, truth)
     assert t_mm < 1.0 and r_deg < 0.3, (t_mm, r_deg)
     # Read as radtan, the same four coefficients put the board somewhere else.
-    wrong = measure_fiducial(frames, fid, FISHEYE.K, np.r_[FISHEYE.dist, 0.0], SIZE)
+    wrong = measure_fiducial(frames, fid, CameraModel(K, np.r_[FISHEYE.dist, 0.0], SIZE))
     assert _errors(wrong, truth)[0] > 3 * t_mm
 
 
 def test_check_verdicts_with_a_board() -> None:
     """Static: ok; the camera nudged by 1.5 mm and 0.3 deg: alarm; both through check_fiducial."""
     fid = parse_fiducial_spec(CHARUCO)
-    intr = Intrinsics(RADTAN.K, RADTAN.dist, SIZE, DistortionModel.RADTAN5)
+    intr = RADTAN
     rng = np.random.default_rng(9)
     ref_frames, _ = _render(CHARUCO, RADTAN, rng, 8)
     ref = measure_in_base(ref_frames, fid, intr, BASE_CAM)

@@ -6,7 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from registry.core.camera import CameraModel, DistortionFamily
+from registry.core.camera import CameraModel
+from registry.core.distortion import DistortionModel
 from registry.core.handeye import RobotNoise, Setup, solve_hand_eye
 from registry.core.handeye.intrinsics_share import (
     IntrinsicsSource,
@@ -155,7 +156,7 @@ def test_prior_refuses_what_does_not_fit_and_says_why_it_derives() -> None:
         intrinsics_prior(radtan, [1.0] * 9, np.eye(9))
     assert intrinsics_prior(radtan, None, np.eye(9)).source is IntrinsicsSource.STORED
     assert intrinsics_prior(radtan, None, None).source is IntrinsicsSource.DERIVED
-    fisheye = CameraModel(np.array(K_DEFAULT), np.zeros(4), IMAGE_SIZE, DistortionFamily.FISHEYE)
+    fisheye = CameraModel(np.array(K_DEFAULT), np.zeros(4), IMAGE_SIZE, DistortionModel.FISHEYE)
     p = intrinsics_prior(fisheye, None, np.eye(8))
     assert p.source is IntrinsicsSource.DERIVED and p.sigma_k is None
     assert "fisheye model with 4 coefficients is not propagated" in p.note
