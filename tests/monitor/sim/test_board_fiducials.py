@@ -19,7 +19,6 @@ from monitor.sim.scenarios import register_truth
 from monitor.sim.textures import make_plate_texture
 from registry.core.camera import CameraModel
 from registry.core.distortion import DistortionModel
-from registry.core.distortion import DistortionModel
 from registry.core.drift import CalibrationVersions, DriftThresholds, Verdict
 from registry.core.fiducial_check import check_fiducial, measure_in_base
 from registry.core.fiducial_kinds import parse_fiducial_spec
