@@ -286,7 +286,7 @@ def test_pinned_robot_noise_is_used_as_stated_and_shown(shared_data: Path) -> No
     assert rows["robot translation [mm]"][3:6] == ["0.2", "0.2", "0.2"]
     assert rows["robot rotation [deg]"][3:6] == ["0.05", "0.05", "0.05"]
     assert all(row[-1] == "pinned" for row in rows.values())
-    assert "held-out RMS px" in r.out and "from the intrinsics" in r.out
+    assert "held-out RMS px" in r.out and "intrinsics share" in r.out
 
 
 def test_register_without_registered_intrinsics_writes_nothing(

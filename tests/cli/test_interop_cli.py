@@ -220,6 +220,17 @@ def test_exports_name_frames_by_config_and_options(migrated_url: str, tmp_path: 
     np.testing.assert_allclose(R_from_q_xyzw([qx, qy, qz, qw]) @ [1, 0, 0], [0, 1, 0], atol=1e-15)
     launch = ok(*db, "--config", str(config), "export", "hand-eye", *KEY, "--format", "moveit")
     assert "base_link" not in launch and "tool0 camera_color_optical_frame" in launch
+    per_camera = tmp_path / "cameras.toml"
+    per_camera.write_text(
+        f'[registry]\ntf_cam_frame = "cam_default"\n'
+        f'[registry.tf_cam_frames]\n"{f.CAMERA}" = "left_optical"\nother = "right_optical"\n'
+    )
+    line = ok(*db, "--config", str(per_camera), "export", "hand-eye", *KEY, "--format", "tf")
+    assert line.split()[7:] == ["flange", "left_optical"]
+    twice = tmp_path / "twice.toml"
+    twice.write_text(f'[registry.tf_cam_frames]\n"{f.CAMERA}" = "cam"\nother = "cam"\n')
+    r = calwatch(*db, "--config", str(twice), "export", "hand-eye", *KEY, "--format", "tf")
+    assert r.code == 1 and "named for several cameras" in r.err
     bad = tmp_path / "bad.toml"
     bad.write_text('[registry]\ntf_cam_frame = "camera optical"\n')
     r = calwatch(*db, "--config", str(bad), "export", "hand-eye", *KEY, "--format", "tf")

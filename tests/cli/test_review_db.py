@@ -344,3 +344,38 @@ def test_list_and_show_say_a_file_was_removed_by_retention(sc: Scenario) -> None
     assert data["file_removed"]["by"] == "retention" and data["index"]["outcome"] == pick.outcome
     code, _, err = run(sc, "export", pick.pick_id, "--out", str(sc.directory / "x"))
     assert code == 1 and "removed by retention on 2027-01-15" in err
+
+
+def test_show_flags_a_pick_made_under_an_imported_unmeasured_hand_eye(sc: Scenario) -> None:
+    from monitor.sim.cell import ManualClock
+    from registry.artefacts import Artefact, ArtefactKind
+    from registry.io.importer import residual_fields
+    from registry.residuals import Unmeasured
+    from registry.store import Registry
+
+    # Imported between the picks at 21 s and 22 s: the picks of 22 s were made under it.
+    measured = scenario._hand_eye(sc.cell, sc.X2, 2)
+    imported = Artefact(
+        key=measured.key,
+        payload=measured.payload,
+        residuals=Unmeasured(
+            kind=ArtefactKind.HAND_EYE,
+            origin="easy_handeye2",
+            source="my_eih_calib.calib",
+            unknown=tuple(residual_fields(ArtefactKind.HAND_EYE)),
+        ),
+        lineage=measured.lineage,
+    )
+    with Registry.open(sc.url, clock=ManualClock(T0 + 21 * S + 3 * S // 4), author="test") as reg:
+        reg.register(imported, reason="imported from easy_handeye2")
+    code, out, err = run(sc, "show", "pick-2-0")
+    assert code == 0, err
+    assert "WARNING: made under an imported, unmeasured calibration (imported-unmeasured): " in out
+    assert "hand-eye v3" in out
+    data = json.loads(run(sc, "show", "pick-2-0", "--json")[1])
+    assert data["unmeasured"] == {
+        "hand-eye": {"version": 3, "grade": "imported-unmeasured", "still_unmeasured": True}
+    }
+    code, out, _ = run(sc, "show", "pick-1-1")  # before the import: measured calibration
+    assert code == 0 and "unmeasured" not in out
+    assert json.loads(run(sc, "show", "pick-1-1", "--json")[1])["unmeasured"] == {}
