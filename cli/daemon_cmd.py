@@ -21,7 +21,7 @@ __all__ = ["daemon"]
 @click.pass_obj
 def daemon(ctx: CliContext, check_every_s: float | None, port: int | None) -> None:
     """Run the monitor service until SIGTERM: shift checks, /metrics, the HTTP API."""
-    from monitor.daemon import run_daemon  # noqa: PLC0415 (uvicorn+fastapi only for the daemon)
+    from monitor.daemon.run import run_daemon  # noqa: PLC0415 (uvicorn+fastapi only for the daemon)
 
     raise SystemExit(
         run_daemon(ctx.db_url, ctx.config_path, check_every_s=check_every_s, port=port)

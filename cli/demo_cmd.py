@@ -20,7 +20,7 @@ __all__ = ["demo"]
 @click.option("--serve", is_flag=True, help="Keep the daemon running at the end (Ctrl-C stops).")
 def demo(workdir: Path, serve: bool) -> None:
     """Calibrate, register, commission, monitor, log picks, nudge, alarm, recalibrate."""
-    from monitor.demo import run_demo  # noqa: PLC0415 (renderer and daemon only for the demo)
+    from monitor.demo.run import run_demo  # noqa: PLC0415 (renderer and daemon only for the demo)
 
     s = run_demo(workdir, click.echo, serve=serve)
     click.echo("\nwhere everything is:")

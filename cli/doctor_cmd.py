@@ -18,7 +18,7 @@ def doctor(ctx: CliContext, as_json: bool) -> None:
     """Check this machine: versions, OpenCV video I/O, config, database, data directories.
 
     Exit 0 when everything is usable, 1 when a finding is not (each printed as FAIL)."""
-    from monitor.doctor import diagnose  # noqa: PLC0415 (cv2, SQLAlchemy only for this command)
+    from monitor.daemon.doctor import diagnose  # noqa: PLC0415 (cv2, SQLAlchemy only for this command)
 
     findings = diagnose(ctx.db_url, ctx.config_path)
     for f in findings:

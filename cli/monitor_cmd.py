@@ -14,12 +14,12 @@ from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP, code_for_verdict, exit_with
 from cli.registry_opts import open_registry
 from cli.render import emit, format_ns, json_option, table
-from monitor.calibration import load_snapshot
-from monitor.capture import CameraHandle, open_camera
-from monitor.check_store import CheckRecord, Trigger, list_checks
-from monitor.checks import CheckRunner, check_frame_count
-from monitor.commission import commission as run_commission
-from monitor.commission import predicted_floor
+from monitor.check.calibration import load_snapshot
+from monitor.check.capture import CameraHandle, open_camera
+from monitor.check.checks import CheckRunner, check_frame_count
+from monitor.check.commission import commission as run_commission
+from monitor.check.commission import predicted_floor
+from monitor.check.store import CheckRecord, Trigger, list_checks
 from monitor.config import CameraConfig, MonitorSettings, load_section
 from registry.core.drift import threshold_warnings
 

@@ -40,12 +40,12 @@ message; the CLI maps the tree to a one-line message and an exit code in one pla
     │   ├── CalibrationRefused                   error diagnostics: nothing registered w/o --force
     │   ├── PoseNotFound                         PnP gave no usable fiducial pose (core.fiducial)
     │   └── FiducialUnstable                     frames disagree (core.fiducial_measurement)
-    ├── CameraUnavailable (ConnectionError)      monitor.sources: a frame source cannot deliver
-    ├── DatabaseUnreachable (ConnectionError)    monitor.daemon: registry DB down at start-up
-    ├── CannotServe (ConnectionError)            monitor.daemon: HTTP address in use
-    ├── (InvalidInput) TornFrames                monitor.checks: most frames of a check torn
-    ├── (InvalidInput) InsecureBind              monitor.daemon: non-loopback bind, no token
-    ├── (RegistryRefused) NotCalibrated          monitor.commission: no active intrinsics/X
+    ├── CameraUnavailable (ConnectionError)      monitor.check.sources: a frame source fails
+    ├── DatabaseUnreachable (ConnectionError)    monitor.daemon.run: registry DB down at start-up
+    ├── CannotServe (ConnectionError)            monitor.daemon.run: HTTP address in use
+    ├── (InvalidInput) TornFrames                monitor.check.checks: most frames of a check torn
+    ├── (InvalidInput) InsecureBind              monitor.daemon.run: non-loopback bind, no token
+    ├── (RegistryRefused) NotCalibrated          monitor.check.commission: no active intrinsics/X
     └── ... (monitor and pick-log errors are added beside these in their modules)
 """
 

@@ -21,11 +21,11 @@ from enum import StrEnum
 import numpy as np
 from numpy.typing import NDArray
 
+from monitor.check.sources import CameraUnavailable, Clock, Frame, StampedPose
 from monitor.sim.fiducials import FiducialTarget, fiducial_extent, fiducial_texture
 from monitor.sim.render import Placement, RayMap, RenderSettings, make_background, render_scene
 from monitor.sim.robot import Rig
 from monitor.sim.textures import make_plate_texture
-from monitor.sources import CameraUnavailable, Clock, Frame, StampedPose
 from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform
 from registry.core.mount import Setup
@@ -257,7 +257,7 @@ class VirtualCell:
 
 
 class VirtualCamera:
-    """The virtual cell's camera as a :class:`monitor.sources.FrameSource`."""
+    """The virtual cell's camera as a :class:`monitor.check.sources.FrameSource`."""
 
     def __init__(self, cell: VirtualCell) -> None:
         self.cell = cell
@@ -273,7 +273,7 @@ class VirtualCamera:
 
 
 class VirtualRobot:
-    """The virtual cell's robot as a :class:`monitor.sources.RobotPoseSource`."""
+    """The virtual cell's robot as a :class:`monitor.check.sources.RobotPoseSource`."""
 
     def __init__(self, cell: VirtualCell) -> None:
         self.cell = cell

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from monitor.check.sources import Clock
 from monitor.sim.cell import CameraInfo, PickObject, VirtualCell
 from monitor.sim.fiducials import fid_from_face, fiducial_target
 from monitor.sim.render import RenderSettings
 from monitor.sim.robot import Rig, make_rig
-from monitor.sources import Clock
 from registry.core.camera import CameraModel
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.mount import Setup

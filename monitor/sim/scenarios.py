@@ -13,9 +13,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from monitor.check.sources import Clock
 from monitor.sim.cell import VirtualCell
 from monitor.sim.presets import default_cell
-from monitor.sources import Clock
 from registry.artefacts import (
     Artefact,
     ArtefactKind,

@@ -104,7 +104,8 @@ class FailureReason(StrEnum):
 
     CAMERA_UNAVAILABLE = "camera-unavailable"
     CORRUPTED_FRAME = "corrupted-frame"
-    FROZEN_FRAMES = "frozen-frames"  # frames of one check repeat exactly (monitor.frozen_frames)
+    # frames of one check repeat exactly (monitor.check.frozen_frames)
+    FROZEN_FRAMES = "frozen-frames"
     FRAME_SIZE_MISMATCH = "frame-size-mismatch"
     FIDUCIAL_NOT_FOUND = "fiducial-not-found"
     FIDUCIAL_UNSTABLE = "fiducial-unstable"

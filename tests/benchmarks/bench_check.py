@@ -19,15 +19,15 @@ import numpy as np
 from numpy.typing import NDArray
 from prometheus_client import CollectorRegistry
 
-from monitor.capture import CameraHandle
-from monitor.check_store import Trigger
-from monitor.checks import CheckRunner
-from monitor.commission import commission
+from monitor.check.capture import CameraHandle
+from monitor.check.checks import CheckRunner
+from monitor.check.commission import commission
+from monitor.check.metrics import MonitorMetrics
+from monitor.check.sources import Frame
+from monitor.check.store import Trigger
 from monitor.config import CameraConfig
-from monitor.metrics import MonitorMetrics
 from monitor.sim.cell import ManualClock
 from monitor.sim.scenarios import make_scenario, register_truth
-from monitor.sources import Frame
 from registry.core.fiducial import make_marker_detector
 from registry.db.engine import make_engine
 from registry.db.migrate import upgrade

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import cv2
 
-from monitor.capture import open_camera
+from monitor.check.capture import open_camera
 from monitor.sim.scenarios import register_truth
 from registry.store import Registry
 from tests.benchmarks.bench_ingest import CONFIG, metric, record

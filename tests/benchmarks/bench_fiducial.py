@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 from prometheus_client import CollectorRegistry
 
-from monitor.metrics import MonitorMetrics
+from monitor.check.metrics import MonitorMetrics
 from registry.core.camera import CameraModel
 from registry.core.distortion import DistortionModel
 from registry.core.drift import (

@@ -28,10 +28,10 @@ import numpy as np
 from prometheus_client import CollectorRegistry, generate_latest
 from prometheus_client.parser import text_string_to_metric_families
 
-from monitor.calibration import load_snapshot
-from monitor.capture import open_camera
+from monitor.check.calibration import load_snapshot
+from monitor.check.capture import open_camera
 from monitor.config import PickLogSettings
-from monitor.pick_service import pick_calibration
+from monitor.daemon.pick_service import pick_calibration
 from monitor.picklog import PickLogger, read_picks
 from monitor.picklog.record import Pick
 from monitor.sim.scenarios import register_truth

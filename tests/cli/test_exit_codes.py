@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from cli.exit_codes import ExitCode
-from monitor.capture import open_camera
+from monitor.check.capture import open_camera
 from monitor.sim.cell import Fault, FaultKind
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.io.calwatch_json import dump_artefact

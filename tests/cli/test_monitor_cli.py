@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from monitor.capture import open_camera
+from monitor.check.capture import open_camera
 from monitor.sim.scenarios import register_truth
 from registry.store import Registry
 from tests.cli.helpers import calwatch

@@ -22,7 +22,7 @@ import yaml
 from prometheus_client import CollectorRegistry, Gauge, generate_latest
 from prometheus_client.parser import text_string_to_metric_families
 
-from monitor.metrics import CalibrationInfo, MonitorMetrics, RestoredCheck
+from monitor.check.metrics import CalibrationInfo, MonitorMetrics, RestoredCheck
 from monitor.picklog.metrics import DropReason, PickLogMetrics
 from registry.core.drift import DriftThresholds, NoiseFloor, Verdict
 from tests.conftest import REPO, require_service
@@ -121,7 +121,7 @@ def live_registry() -> CollectorRegistry:
     picks.picks_dropped.labels(CAMERA, DropReason.WRITE_ERROR.value).inc()
     picks.write_errors.inc()
     picks.queue_depth.set(3)
-    # Defined by the daemon's state (monitor/daemon_state.py) on the same registry.
+    # Defined by the daemon's state (monitor/daemon/state.py) on the same registry.
     Gauge("calwatch_registry_database_up", "registry database answers", registry=reg).set(1)
     return reg
 

@@ -16,7 +16,7 @@ import pytest
 import yaml
 from prometheus_client import CollectorRegistry
 
-from monitor.metrics import PICK_LOG_METRICS, MonitorMetrics, RestoredCheck
+from monitor.check.metrics import PICK_LOG_METRICS, MonitorMetrics, RestoredCheck
 from monitor.picklog.metrics import PickLogMetrics
 from registry.core.drift import DriftThresholds, Verdict
 from tests.conftest import REPO, require_service

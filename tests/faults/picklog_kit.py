@@ -16,13 +16,13 @@ import httpx
 import numpy as np
 from prometheus_client import CollectorRegistry
 
-from monitor.api import make_app
-from monitor.checks import CheckRunner
+from monitor.check.checks import CheckRunner
+from monitor.check.metrics import MonitorMetrics
+from monitor.check.scheduler import MonitorScheduler
 from monitor.config import MonitorSettings, PickLogSettings
-from monitor.daemon_state import DaemonState
-from monitor.metrics import MonitorMetrics
-from monitor.pick_service import PickLogService
-from monitor.scheduler import MonitorScheduler
+from monitor.daemon.api import make_app
+from monitor.daemon.pick_service import PickLogService
+from monitor.daemon.state import DaemonState
 from registry.core.frames import FramedTransform, T_from_R_t
 from tests.monitor.cellkit import T0_NS, Kit, make_kit
 

@@ -18,15 +18,15 @@ import pytest
 from prometheus_client import CollectorRegistry
 from pydantic import ValidationError
 
-from monitor.api import make_app
-from monitor.capture import CameraHandle
-from monitor.check_store import Trigger, last_check, list_checks
-from monitor.checks import CheckRunner
+from monitor.check.capture import CameraHandle
+from monitor.check.checks import CheckRunner
+from monitor.check.metrics import MonitorMetrics
+from monitor.check.scheduler import MonitorScheduler
+from monitor.check.sources import Frame
+from monitor.check.store import Trigger, last_check, list_checks
 from monitor.config import MonitorSettings
-from monitor.daemon_state import DaemonState
-from monitor.metrics import MonitorMetrics
-from monitor.scheduler import MonitorScheduler
-from monitor.sources import Frame
+from monitor.daemon.api import make_app
+from monitor.daemon.state import DaemonState
 from registry.core.drift import (
     FailureReason,
     Verdict,

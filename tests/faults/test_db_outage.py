@@ -9,12 +9,12 @@ from pathlib import Path
 import pytest
 from prometheus_client import CollectorRegistry
 
-from monitor.check_store import Trigger, list_checks
-from monitor.checks import CheckRunner
+from monitor.check.checks import CheckRunner
+from monitor.check.metrics import MonitorMetrics
+from monitor.check.scheduler import MonitorScheduler
+from monitor.check.store import Trigger, list_checks
 from monitor.config import MonitorSettings
-from monitor.daemon_state import DaemonState
-from monitor.metrics import MonitorMetrics
-from monitor.scheduler import MonitorScheduler
+from monitor.daemon.state import DaemonState
 from registry.core.drift import Verdict
 from tests.monitor.cellkit import Kit, make_kit
 

@@ -20,12 +20,12 @@ import numpy as np
 import pytest
 from prometheus_client import CollectorRegistry
 
-from monitor.capture import CameraHandle, open_camera
-from monitor.check_store import Trigger, last_check
-from monitor.checks import CheckResult, CheckRunner
-from monitor.frozen_frames import repeated_frames
-from monitor.metrics import MonitorMetrics
-from monitor.sources import Frame, ImageFilesSource
+from monitor.check.capture import CameraHandle, open_camera
+from monitor.check.checks import CheckResult, CheckRunner
+from monitor.check.frozen_frames import repeated_frames
+from monitor.check.metrics import MonitorMetrics
+from monitor.check.sources import Frame, ImageFilesSource
+from monitor.check.store import Trigger, last_check
 from registry.core.drift import FailureReason, Verdict
 from tests.cli.helpers import calwatch
 from tests.cli.test_monitor_cli import setup_cell

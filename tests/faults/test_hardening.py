@@ -26,7 +26,7 @@ import cv2
 import httpx
 import pytest
 
-from monitor.capture import open_camera
+from monitor.check.capture import open_camera
 from monitor.picklog.reader import read_picks
 from tests.conftest import REPO
 from tests.docs.markdown import section

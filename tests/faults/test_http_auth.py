@@ -1,8 +1,8 @@
 """The API's bearer token against Authorization headers as clients really send them.
 
 The red team found lowercase ``bearer`` refused, against RFC 7235 §2.1 (the auth scheme is
-case-insensitive). The gate is the daemon's own :class:`monitor.api_guard.Guard`, over a route
-that answers 200, driven in-process through httpx's ASGI transport.
+case-insensitive). The gate is the daemon's own :class:`monitor.daemon.api_guard.Guard`, over a
+route that answers 200, driven in-process through httpx's ASGI transport.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import logging
 import httpx
 import pytest
 
-from monitor.api_guard import BodyLimit, Guard, Receive, Scope, Send, bearer_token
+from monitor.daemon.api_guard import BodyLimit, Guard, Receive, Scope, Send, bearer_token
 
 TOKEN = "s3cret-Token.with+chars"
 

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 import pytest
 
-from monitor.api_guard import pick_body_limit
+from monitor.daemon.api_guard import pick_body_limit
 from tests.faults.http_daemon import (
     BODY_TIMEOUT_S,
     HEADER_TIMEOUT_S,

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from prometheus_client import CollectorRegistry
 
-from monitor.image_header import read_image_header
+from monitor.daemon.image_header import read_image_header
 from monitor.picklog import InvalidPick, PickLogger, read_picks
 from tests.faults.picklog_kit import ingest, record
 from tests.monitor.picklog import synth

@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 from sqlalchemy import create_engine, text
 
-from monitor.calibration import load_snapshot
+from monitor.check.calibration import load_snapshot
 from registry.artefacts import canonical_json
 from registry.errors import CorruptVersion
 from registry.store import Registry

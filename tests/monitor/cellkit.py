@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from monitor.capture import CameraHandle, open_camera
-from monitor.commission import Commissioned, commission
+from monitor.check.capture import CameraHandle, open_camera
+from monitor.check.commission import Commissioned, commission
 from monitor.config import CameraConfig
 from monitor.sim.cell import ManualClock
 from monitor.sim.scenarios import register_truth

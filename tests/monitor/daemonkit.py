@@ -14,8 +14,8 @@ from pathlib import Path
 
 import httpx
 
-from monitor.capture import open_camera
-from monitor.commission import commission
+from monitor.check.capture import open_camera
+from monitor.check.commission import commission
 from monitor.config import CameraConfig
 from monitor.sim.scenarios import register_truth
 from registry.store import Registry

@@ -15,12 +15,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from prometheus_client import CollectorRegistry
 
-from monitor.api import make_app
-from monitor.checks import CheckRunner
+from monitor.check.checks import CheckRunner
+from monitor.check.metrics import MonitorMetrics
+from monitor.check.scheduler import MonitorScheduler
 from monitor.config import MonitorSettings
-from monitor.daemon_state import DaemonState
-from monitor.metrics import MonitorMetrics
-from monitor.scheduler import MonitorScheduler
+from monitor.daemon.api import make_app
+from monitor.daemon.state import DaemonState
 from monitor.sim.cell import Fault, FaultKind
 from tests.monitor.cellkit import Kit, make_kit
 

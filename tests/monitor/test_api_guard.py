@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from monitor.api_guard import PICK_RECORD_MAX_BYTES, frame_max_bytes, pick_body_limit
+from monitor.daemon.api_guard import PICK_RECORD_MAX_BYTES, frame_max_bytes, pick_body_limit
 
 W, H = 160, 120
 

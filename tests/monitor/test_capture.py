@@ -9,9 +9,9 @@ import cv2
 import numpy as np
 import pytest
 
-from monitor.capture import OpenCvSource, open_camera
+from monitor.check.capture import OpenCvSource, open_camera
+from monitor.check.sources import CameraUnavailable, ImageFilesSource
 from monitor.sim.cell import VirtualCamera
-from monitor.sources import CameraUnavailable, ImageFilesSource
 from registry.errors import InvalidInput
 
 

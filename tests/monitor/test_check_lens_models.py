@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 from prometheus_client import CollectorRegistry
 
-from monitor.calibration import load_snapshot
-from monitor.capture import CameraHandle
-from monitor.check_store import Trigger
-from monitor.checks import CheckRunner
-from monitor.commission import commission
-from monitor.metrics import MonitorMetrics
+from monitor.check.calibration import load_snapshot
+from monitor.check.capture import CameraHandle
+from monitor.check.checks import CheckRunner
+from monitor.check.commission import commission
+from monitor.check.metrics import MonitorMetrics
+from monitor.check.store import Trigger
 from monitor.sim.cell import ManualClock, VirtualCamera, VirtualCell, VirtualRobot
 from monitor.sim.scenarios import make_scenario, register_truth
 from registry.core.camera import CameraModel

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from monitor.check_store import (
+from monitor.check.store import (
     CheckRecord,
     Trigger,
     insert_check,

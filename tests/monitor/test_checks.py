@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from prometheus_client import CollectorRegistry
 
-from monitor.capture import CameraHandle, open_camera
-from monitor.check_store import Trigger, last_check, list_checks
-from monitor.checks import CheckRunner, torn_rows
-from monitor.metrics import MonitorMetrics
+from monitor.check.capture import CameraHandle, open_camera
+from monitor.check.checks import CheckRunner, torn_rows
+from monitor.check.metrics import MonitorMetrics
+from monitor.check.sources import ImageFilesSource
+from monitor.check.store import Trigger, last_check, list_checks
 from monitor.sim.cell import Fault, FaultKind, VirtualCamera
-from monitor.sources import ImageFilesSource
 from registry.artefacts import ArtefactKind, HandEyePayload, StreamKey
 from registry.core.drift import FailureReason, Verdict
 from registry.core.frames import FramedTransform, T_from_R_t

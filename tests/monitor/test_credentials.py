@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from monitor.config import DaemonSettings
-from monitor.credentials import CredentialUnavailable, daemon_token
+from monitor.daemon.credentials import CredentialUnavailable, daemon_token
 
 
 def settings(**kw: object) -> DaemonSettings:

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
-from monitor.check_store import Trigger, last_success_ns, list_checks
+from monitor.check.store import Trigger, last_success_ns, list_checks
 from registry.db.engine import make_engine
 from tests.cli.helpers import calwatch
 from tests.conftest import REPO

@@ -18,8 +18,8 @@ import pytest
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from sqlalchemy import select
 
-from monitor.capture import open_camera
-from monitor.pick_service import CHECK_KIND
+from monitor.check.capture import open_camera
+from monitor.daemon.pick_service import CHECK_KIND
 from monitor.picklog.reader import StoredPick, read_picks
 from monitor.picklog.schemas import Topics
 from monitor.sim.cell import VirtualCell

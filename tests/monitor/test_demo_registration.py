@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from monitor.demo import register_step
+from monitor.demo.run import register_step
 from registry.errors import AcceptanceGateFailed, CalibrationRefused
 from registry.store import Registry
 from tests.registry import factories as f

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from prometheus_client import REGISTRY, CollectorRegistry, generate_latest
 
-from monitor.metrics import PICK_LOG_METRICS, CalibrationInfo, MonitorMetrics, RestoredCheck
+from monitor.check.metrics import PICK_LOG_METRICS, CalibrationInfo, MonitorMetrics, RestoredCheck
 from registry.core.drift import (
     CheckOutcome,
     Drift,

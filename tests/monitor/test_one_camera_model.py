@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
 
-from monitor.calibration import load_snapshot
-from monitor.commission import commission
-from monitor.pick_service import pick_calibration
+from monitor.check.calibration import load_snapshot
+from monitor.check.commission import commission
+from monitor.daemon.pick_service import pick_calibration
 from monitor.picklog.messages import pick_messages, resolve_pick
 from monitor.picklog.record import Pick, PickRecord
 from monitor.picklog.schemas import Topics

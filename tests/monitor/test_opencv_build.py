@@ -8,9 +8,9 @@ import cv2
 import pytest
 from pydantic import ValidationError
 
-from monitor.capture import OpenCvSource
+from monitor.check.capture import OpenCvSource
+from monitor.check.sources import CameraUnavailable
 from monitor.opencv_build import video_support
-from monitor.sources import CameraUnavailable
 from tests.monitor.cellkit import camera_config
 
 PIPELINE = "opencv:videotestsrc num-buffers=1 ! videoconvert ! appsink"

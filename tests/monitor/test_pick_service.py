@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from prometheus_client import CollectorRegistry
 
-from monitor.calibration import load_snapshot
-from monitor.capture import open_camera
+from monitor.check.calibration import load_snapshot
+from monitor.check.capture import open_camera
 from monitor.config import CameraConfig, PickLogSettings, load_section
-from monitor.pick_api import PickPost, decode_frame, pick_from_post
-from monitor.pick_service import (
+from monitor.daemon.pick_api import PickPost, decode_frame, pick_from_post
+from monitor.daemon.pick_service import (
     PickLogService,
     PickLogUnavailable,
     pick_calibration,

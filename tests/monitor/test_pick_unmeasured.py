@@ -15,10 +15,10 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from prometheus_client import CollectorRegistry
 
-from monitor.calibration import load_snapshot
-from monitor.capture import open_camera
+from monitor.check.calibration import load_snapshot
+from monitor.check.capture import open_camera
 from monitor.config import CameraConfig, PickLogSettings
-from monitor.pick_service import PickLogService, pick_calibration
+from monitor.daemon.pick_service import PickLogService, pick_calibration
 from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.record import Pick
 from monitor.picklog.schemas import Topics

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from monitor.check_store import Trigger, list_checks
-from monitor.checks import CheckRunner
+from monitor.check.checks import CheckRunner
+from monitor.check.scheduler import MonitorScheduler
+from monitor.check.store import Trigger, list_checks
 from monitor.config import MonitorSettings, ShiftConfig
-from monitor.scheduler import MonitorScheduler
 from tests.monitor.cellkit import Kit, make_kit
 from tests.monitor.test_shifts import ns
 

@@ -8,7 +8,7 @@ from zoneinfo import ZoneInfo
 import pytest
 from apscheduler.triggers.cron import CronTrigger
 
-from monitor.shifts import ShiftTrigger, fire_times, last_fire_before, longest_gap_s
+from monitor.check.shifts import ShiftTrigger, fire_times, last_fire_before, longest_gap_s
 
 BERLIN = ZoneInfo("Europe/Berlin")
 

@@ -11,11 +11,11 @@ import cv2
 import numpy as np
 import pytest
 
-from monitor.capture import open_camera
-from monitor.check_store import Trigger
-from monitor.checks import CheckRunner
-from monitor.sources import CameraUnavailable
-from monitor.spool import SpoolDirectorySource
+from monitor.check.capture import open_camera
+from monitor.check.checks import CheckRunner
+from monitor.check.sources import CameraUnavailable
+from monitor.check.spool import SpoolDirectorySource
+from monitor.check.store import Trigger
 from registry.core.drift import Verdict
 from tests.monitor.cellkit import camera_config, make_kit
 

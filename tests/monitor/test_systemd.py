@@ -4,7 +4,7 @@ import os
 import socket
 from pathlib import Path
 
-from monitor.systemd import Notifier, watchdog_interval_s
+from monitor.daemon.systemd import Notifier, watchdog_interval_s
 
 
 def test_notifications_arrive_as_one_datagram_each(tmp_path: Path) -> None:

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from monitor.capture import open_camera
-from monitor.commission import commission
+from monitor.check.capture import open_camera
+from monitor.check.commission import commission
 from monitor.config import CameraConfig
 from monitor.sim.cell import ManualClock
 from monitor.sim.fiducials import fid_from_face, fiducial_target, fiducial_texture

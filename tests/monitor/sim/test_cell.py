@@ -8,15 +8,15 @@ import cv2
 import numpy as np
 import pytest
 
-from monitor.sim.cell import Fault, FaultKind, ManualClock, VirtualCamera, VirtualRobot
-from monitor.sim.presets import camera_preset, default_cell
-from monitor.sources import (
+from monitor.check.sources import (
     CameraUnavailable,
     FrameSource,
     ImageFilesSource,
     RobotPoseSource,
     open_frame_source,
 )
+from monitor.sim.cell import Fault, FaultKind, ManualClock, VirtualCamera, VirtualRobot
+from monitor.sim.presets import camera_preset, default_cell
 from registry.core.detect import detect_target
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.mount import Setup

@@ -12,7 +12,7 @@ MODULES = [
     "registry.core.fiducial_measurement",
     "registry.core.fiducial_check",
     "registry.core.drift",
-    "monitor.metrics",
+    "monitor.check.metrics",
 ]
 
 

@@ -3,7 +3,7 @@
 ``opencv:<index|device path|file pattern|GStreamer pipeline>`` is an OpenCV ``VideoCapture``
 (a pipeline is recognised by its ``!`` and needs an OpenCV built with GStreamer:
 :mod:`monitor.opencv_build`), ``files:<glob>`` image files replayed, ``files:<directory>/`` the
-newest frames a vendor capture tool writes (:mod:`monitor.spool`), ``sim:<scenario>[:seed]``
+newest frames a vendor capture tool writes (:mod:`monitor.check.spool`), ``sim:<scenario>[:seed]``
 the virtual cell (which also reports the robot pose). Every source is a context manager.
 """
 
@@ -17,10 +17,7 @@ from types import TracebackType
 import cv2
 import numpy as np
 
-from monitor.opencv_build import gstreamer_refusal
-from monitor.sim.cell import VirtualCamera, VirtualCell, VirtualRobot
-from monitor.sim.scenarios import make_scenario
-from monitor.sources import (
+from monitor.check.sources import (
     CameraUnavailable,
     Clock,
     Frame,
@@ -28,7 +25,10 @@ from monitor.sources import (
     RobotPoseSource,
     open_frame_source,
 )
-from monitor.spool import SpoolDirectorySource
+from monitor.check.spool import SpoolDirectorySource
+from monitor.opencv_build import gstreamer_refusal
+from monitor.sim.cell import VirtualCamera, VirtualCell, VirtualRobot
+from monitor.sim.scenarios import make_scenario
 
 __all__ = ["CameraHandle", "OpenCvSource", "open_camera"]
 

@@ -13,10 +13,10 @@ import logging
 import math
 from dataclasses import dataclass
 
-from monitor.calibration import load_snapshot
-from monitor.capture import CameraHandle
+from monitor.check.calibration import load_snapshot
+from monitor.check.capture import CameraHandle
+from monitor.check.frozen_frames import refuse_frozen
 from monitor.config import CameraConfig
-from monitor.frozen_frames import refuse_frozen
 from registry.artefacts import (
     Artefact,
     ArtefactKind,
@@ -82,7 +82,7 @@ def commission(
     reason: str = "commissioning",
 ) -> Commissioned:
     """Measure ``T_base_fid`` from ``frames`` frames and register it (activated); frames that
-    repeat one another exactly raise :class:`~monitor.frozen_frames.FrozenFrames` (nothing is
+    repeat one another exactly raise :class:`~monitor.check.frozen_frames.FrozenFrames` (nothing is
     registered)."""
     if frames < 2:
         raise InvalidInput(f"--frames {frames}: commissioning needs at least 2 frames")

@@ -16,12 +16,12 @@ from typing import Any
 from prometheus_client import CollectorRegistry, Gauge
 from sqlalchemy import text
 
-from monitor.check_store import DB_ERRORS, last_check
-from monitor.checks import CheckRunner
-from monitor.metrics import CalibrationInfo, MonitorMetrics
-from monitor.pick_service import PickLogService
+from monitor.check.checks import CheckRunner
+from monitor.check.metrics import CalibrationInfo, MonitorMetrics
+from monitor.check.scheduler import MonitorScheduler
+from monitor.check.store import DB_ERRORS, last_check
+from monitor.daemon.pick_service import PickLogService
 from monitor.picklog.errors import PickLogError
-from monitor.scheduler import MonitorScheduler
 from registry.store import Registry
 
 __all__ = ["DaemonState"]

@@ -18,10 +18,10 @@ from datetime import UTC, datetime
 from apscheduler.schedulers.background import BackgroundScheduler
 from apscheduler.triggers.interval import IntervalTrigger
 
-from monitor.check_store import DB_ERRORS, Trigger, last_check
-from monitor.checks import CheckRunner
+from monitor.check.checks import CheckRunner
+from monitor.check.shifts import ShiftTrigger, last_fire_before
+from monitor.check.store import DB_ERRORS, Trigger, last_check
 from monitor.config import MonitorSettings
-from monitor.shifts import ShiftTrigger, last_fire_before
 
 __all__ = ["MonitorScheduler"]
 

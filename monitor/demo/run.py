@@ -36,13 +36,13 @@ from typing import Any
 import numpy as np
 from prometheus_client import CollectorRegistry
 
-from monitor.calibration import load_snapshot
-from monitor.capture import open_camera
-from monitor.commission import commission
+from monitor.check.calibration import load_snapshot
+from monitor.check.capture import open_camera
+from monitor.check.commission import commission
 from monitor.config import MonitorSettings, load_section
-from monitor.demo_picks import log_demo_picks
-from monitor.interrupts import signals_ignored, stop_signals_interrupt
-from monitor.pick_service import pick_calibration
+from monitor.daemon.pick_service import pick_calibration
+from monitor.demo.interrupts import signals_ignored, stop_signals_interrupt
+from monitor.demo.picks import log_demo_picks
 from monitor.picklog.index import PickIndex
 from monitor.sim.cell import Fault, FaultKind
 from monitor.sim.dataset import (

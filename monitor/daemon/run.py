@@ -6,8 +6,8 @@ unreachable database, is a one-line error and exit 1); open the cameras; load ea
 calibration; export the configuration and restore the metrics from the ``checks`` table (so a
 restart fakes no overdue alert); start the scheduler (a missed shift runs once as ``catch-up``);
 serve (uvicorn bounded against slow clients by the ``[daemon]`` limits:
-:mod:`monitor.http_server`); tell systemd ``READY=1`` and ping the watchdog while the scheduler
-runs.
+:mod:`monitor.daemon.http_server`); tell systemd ``READY=1`` and ping the watchdog while the
+scheduler runs.
 
 SIGTERM/SIGINT: stop serving, stop the scheduler (the running check finishes), ``STOPPING=1``,
 close the cameras and the registry, exit 0. Logs go to stderr (journald).
@@ -35,22 +35,22 @@ from types import FrameType
 import uvicorn
 from prometheus_client import CollectorRegistry
 
-from monitor.api import make_app
-from monitor.capture import open_camera
-from monitor.check_store import DB_ERRORS, last_check, last_success_ns
-from monitor.checks import CheckRunner
-from monitor.commission import predicted_floor
+from monitor.check.capture import open_camera
+from monitor.check.checks import CheckRunner
+from monitor.check.commission import predicted_floor
+from monitor.check.metrics import SUCCESSFUL, MonitorMetrics, RestoredCheck
+from monitor.check.scheduler import MonitorScheduler
+from monitor.check.shifts import longest_gap_s
+from monitor.check.store import DB_ERRORS, last_check, last_success_ns
 from monitor.config import DaemonSettings, MonitorSettings, PickLogSettings, load_section
-from monitor.credentials import daemon_token
-from monitor.daemon_state import DaemonState
-from monitor.http_server import HttpLimits, make_server
-from monitor.metrics import SUCCESSFUL, MonitorMetrics, RestoredCheck
+from monitor.daemon.api import make_app
+from monitor.daemon.credentials import daemon_token
+from monitor.daemon.http_server import HttpLimits, make_server
+from monitor.daemon.pick_service import PickLogService, pick_directory
+from monitor.daemon.state import DaemonState
+from monitor.daemon.systemd import Notifier, watchdog_interval_s
 from monitor.opencv_build import video_support
-from monitor.pick_service import PickLogService, pick_directory
 from monitor.picklog.index import PickIndex
-from monitor.scheduler import MonitorScheduler
-from monitor.shifts import longest_gap_s
-from monitor.systemd import Notifier, watchdog_interval_s
 from registry.core.drift import threshold_warnings
 from registry.db.engine import redact_url
 from registry.errors import CalwatchError, DatabaseUnavailable, InvalidInput

@@ -17,10 +17,10 @@ from pathlib import Path
 
 from sqlalchemy.engine import make_url
 
-from monitor.check_store import DB_ERRORS
+from monitor.check.store import DB_ERRORS
 from monitor.config import CameraConfig, DaemonSettings, MonitorSettings, PickLogSettings
+from monitor.daemon.pick_service import pick_directory
 from monitor.opencv_build import video_support
-from monitor.pick_service import pick_directory
 from registry.db.engine import redact_url
 from registry.errors import CalwatchError
 from registry.provenance import software_version

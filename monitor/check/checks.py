@@ -5,9 +5,9 @@ of :meth:`CheckRunner.run` for what happens during a check: a missing camera, a 
 frames or a database that cannot be reached each become a verdict, a metric and one log line,
 and so does a defect in the check itself (``failed`` with reason ``internal-error``, stored and
 counted like any other failure, its traceback logged); frames that repeat one another exactly
-are ``failed`` with reason ``frozen-frames`` (:mod:`monitor.frozen_frames`). Only a frame count
-outside ``MIN_FRAMES_PER_CHECK..MAX_FRAMES_PER_CHECK`` (a caller's mistake, validated by the
-config, the CLI and the API before) raises :class:`InvalidInput`. While the database is
+are ``failed`` with reason ``frozen-frames`` (:mod:`monitor.check.frozen_frames`). Only a frame
+count outside ``MIN_FRAMES_PER_CHECK..MAX_FRAMES_PER_CHECK`` (a caller's mistake, validated
+by the config, the CLI and the API before) raises :class:`InvalidInput`. While the database is
 unreachable the runner keeps checking with the calibration it last loaded
 (:attr:`CheckRunner.db_fault` says so).
 """
@@ -24,13 +24,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from monitor.calibration import CalibrationSnapshot, load_snapshot
-from monitor.capture import CameraHandle
-from monitor.check_store import DB_ERRORS, CheckRecord, Trigger, insert_check
+from monitor.check.calibration import CalibrationSnapshot, load_snapshot
+from monitor.check.capture import CameraHandle
+from monitor.check.frozen_frames import FrozenFrames, refuse_frozen
+from monitor.check.metrics import MonitorMetrics
+from monitor.check.sources import CameraUnavailable
+from monitor.check.store import DB_ERRORS, CheckRecord, Trigger, insert_check
 from monitor.config import CameraConfig
-from monitor.frozen_frames import FrozenFrames, refuse_frozen
-from monitor.metrics import MonitorMetrics
-from monitor.sources import CameraUnavailable
 from registry.core.drift import (
     MAX_FRAMES_PER_CHECK,
     MIN_FRAMES_PER_CHECK,

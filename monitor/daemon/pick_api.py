@@ -26,9 +26,9 @@ from numpy.typing import NDArray
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 from starlette.concurrency import run_in_threadpool
 
-from monitor.daemon_state import DaemonState
-from monitor.image_header import read_image_header
-from monitor.pick_service import PickLogUnavailable
+from monitor.daemon.image_header import read_image_header
+from monitor.daemon.pick_service import PickLogUnavailable
+from monitor.daemon.state import DaemonState
 from monitor.picklog.errors import PickLogClosed
 from monitor.picklog.logger import LogOutcome
 from monitor.picklog.record import (

@@ -1,9 +1,9 @@
 """The daemon's pick log: one :class:`~monitor.picklog.PickLogger` over the configured cameras.
 
 Built from ``[picklog]`` and the calibration snapshot of each configured camera (the one its
-checks loaded, :func:`monitor.calibration.load_snapshot`: intrinsics, hand-eye X and grasps, with
-their versions). A camera without an
-active intrinsics or hand-eye version is not logged (its picks get :class:`PickLogUnavailable`);
+checks loaded, :func:`monitor.check.calibration.load_snapshot`: intrinsics, hand-eye X and grasps,
+with their versions). A camera without an active intrinsics or hand-eye version is not logged
+(its picks get :class:`PickLogUnavailable`);
 the logger starts once one camera has both. :meth:`PickLogService.update` follows activations
 and rollbacks (``PickLogger.set_calibrations``: the next pick starts a new file). Every fiducial
 check's frames are logged too, as picks of kind ``fiducial-check``
@@ -23,8 +23,8 @@ from typing import Any
 from prometheus_client import CollectorRegistry
 from sqlalchemy.exc import SQLAlchemyError
 
-from monitor.calibration import CalibrationSnapshot
-from monitor.checks import CheckCapture
+from monitor.check.calibration import CalibrationSnapshot
+from monitor.check.checks import CheckCapture
 from monitor.config import CameraConfig, PickLogSettings
 from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.encoder import FrameFormat
@@ -77,7 +77,7 @@ def pick_calibration(
     snapshot: CalibrationSnapshot, tf_frames: Mapping[str, str] | None = None
 ) -> PickCalibration | None:
     """The pick log's calibration of the camera of ``snapshot`` (the one loaded for its checks,
-    :func:`monitor.calibration.load_snapshot`): its active intrinsics and hand-eye with their
+    :func:`monitor.check.calibration.load_snapshot`): its active intrinsics and hand-eye with their
     versions and the active grasp offset of every part; ``None`` when intrinsics or hand-eye has
     no active version. An active version imported unmeasured is flagged in ``extra``
     (``unmeasured.<kind>``: the import record), which every pick file records with the set."""

@@ -3,9 +3,9 @@
 Every route needs ``Authorization: Bearer <token>`` when a token is configured (401 otherwise;
 the scheme in any case, the token compared in constant time); request bodies over
 ``max_request_bytes`` get 413 before they are read into memory, picks already over the largest
-frame a calibrated camera can send (:mod:`monitor.api_guard`); malformed bodies get 422. The virtual
-cell's fault injection (``POST /v1/sim/faults``) exists only for ``sim:`` cameras (404 for any
-other).
+frame a calibrated camera can send (:mod:`monitor.daemon.api_guard`); malformed bodies get 422.
+The virtual cell's fault injection (``POST /v1/sim/faults``) exists only for ``sim:`` cameras
+(404 for any other).
 """
 
 from __future__ import annotations
@@ -20,10 +20,10 @@ from fastapi.responses import JSONResponse, Response
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt
 
-from monitor.api_guard import BodyLimit, Guard, pick_body_limit
-from monitor.check_store import Trigger
-from monitor.daemon_state import DaemonState
-from monitor.pick_api import add_pick_route
+from monitor.check.store import Trigger
+from monitor.daemon.api_guard import BodyLimit, Guard, pick_body_limit
+from monitor.daemon.pick_api import add_pick_route
+from monitor.daemon.state import DaemonState
 from monitor.sim.cell import Fault, FaultKind
 from registry.core.drift import MAX_FRAMES_PER_CHECK, MIN_FRAMES_PER_CHECK
 from registry.core.frames import FramedTransform, T_from_R_t

@@ -30,7 +30,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from monitor.sources import CameraUnavailable, Clock, Frame
+from monitor.check.sources import CameraUnavailable, Clock, Frame
 from registry.errors import InvalidInput
 from registry.io.images import IMAGE_SUFFIXES, read_grey
 

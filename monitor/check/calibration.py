@@ -2,7 +2,7 @@
 grasp offsets, and the fiducial reference valid for them.
 
 A :class:`CalibrationSnapshot` is what one camera's checks use and what its pick log is built
-from (:func:`monitor.pick_service.pick_calibration`): the daemon loads it once per camera
+from (:func:`monitor.daemon.pick_service.pick_calibration`): the daemon loads it once per camera
 (:func:`load_snapshot`, one loader) and keeps the last one, so checks and picks go on with it
 while the database is unreachable, and both follow an activation together.
 """
