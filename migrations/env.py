@@ -11,7 +11,7 @@ from alembic import context
 from sqlalchemy import text
 from sqlalchemy.engine import Connection
 
-from registry.db.tables import metadata
+from registry.db.schema import metadata
 
 # Any constant shared by every calwatch migrator: "calwatch" in ASCII.
 MIGRATION_LOCK_KEY = 0x63616C7761746368

@@ -1,6 +1,7 @@
-"""Reading and writing the ``checks`` table (:mod:`registry.db.monitor_tables`).
+"""The one owner of the ``checks`` table (:mod:`registry.db.monitor_tables`): every read and write.
 
-One row per fiducial check, any verdict. Times are int ns UTC; drifts metres and radians.
+One row per fiducial check, any verdict, read back as its one row type :class:`CheckRecord`
+(the daemon, the CLI and review alike). Times are int ns UTC; drifts metres and radians.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from sqlalchemy import Engine, func, select
 from sqlalchemy.exc import SQLAlchemyError
 
 from registry.core.drift import FailureReason, Verdict
+from registry.db.engine import unavailable
 from registry.db.monitor_tables import checks
 from registry.errors import DatabaseUnavailable
 
@@ -21,8 +23,10 @@ __all__ = [
     "DB_ERRORS",
     "CheckRecord",
     "Trigger",
+    "checks_between",
     "insert_check",
     "last_check",
+    "last_check_before",
     "last_scheduled_ns",
     "last_success_ns",
     "list_checks",
@@ -130,3 +134,35 @@ def last_scheduled_ns(engine: Engine, camera: str) -> int | None:
     with engine.connect() as conn:
         value = conn.execute(query).scalar()
     return None if value is None else int(value)
+
+
+def last_check_before(engine: Engine, camera: str, t_ns: int) -> CheckRecord | None:
+    """The last check of ``camera`` finished at or before ``t_ns`` (ns UTC), or ``None``.
+
+    An unreachable database raises :class:`~registry.errors.DatabaseUnavailable`."""
+    query = (
+        select(checks)
+        .where(checks.c.camera == camera, checks.c.finished_ns <= t_ns)
+        .order_by(checks.c.finished_ns.desc())
+        .limit(1)
+    )
+    with unavailable(engine), engine.connect() as conn:
+        row = conn.execute(query).first()
+    return None if row is None else _record(row)
+
+
+def checks_between(
+    engine: Engine, since_ns: int | None, until_ns: int | None, camera: str | None
+) -> list[CheckRecord]:
+    """Checks finished in ``[since_ns, until_ns)`` (ns UTC; ``None``: unbounded), of ``camera``
+    or of every camera, oldest first. An unreachable database raises
+    :class:`~registry.errors.DatabaseUnavailable`."""
+    query = select(checks).order_by(checks.c.finished_ns)
+    if since_ns is not None:
+        query = query.where(checks.c.finished_ns >= since_ns)
+    if until_ns is not None:
+        query = query.where(checks.c.finished_ns < until_ns)
+    if camera is not None:
+        query = query.where(checks.c.camera == camera)
+    with unavailable(engine), engine.connect() as conn:
+        return [_record(r) for r in conn.execute(query)]

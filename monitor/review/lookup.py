@@ -9,7 +9,6 @@ selects it by its sequence.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import struct
 from datetime import UTC, datetime
@@ -18,8 +17,9 @@ from typing import Any
 
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
-from sqlalchemy import Engine, Row, select
+from sqlalchemy import Engine
 
+from monitor.check.store import last_check_before as stored_check_before
 from monitor.picklog.calibration import GraspOffset, PickCalibration, camera_from_record
 from monitor.picklog.errors import CorruptMcapFile, PickFileRemoved, PickNotFound
 from monitor.picklog.pick_rows import PickIndexEntry, list_picks, lookup_pick
@@ -27,8 +27,6 @@ from monitor.picklog.pickfile import ACTIVE_SUFFIX
 from monitor.picklog.reader import StoredPick, read_picks
 from monitor.review.seek import read_attachment, seek_pick
 from registry.core.frames import FramedTransform
-from registry.db.engine import unavailable
-from registry.db.monitor_tables import checks
 
 __all__ = [
     "file_calibration",
@@ -121,21 +119,7 @@ def file_calibration(path: Path, camera: str) -> PickCalibration:
 
 
 def last_check_before(engine: Engine, camera: str, t_ns: int) -> dict[str, Any] | None:
-    """The last fiducial check of ``camera`` finished at or before ``t_ns``, or ``None``."""
-    query = (
-        select(checks)
-        .where(checks.c.camera == camera, checks.c.finished_ns <= t_ns)
-        .order_by(checks.c.finished_ns.desc())
-        .limit(1)
-    )
-    with unavailable(engine), engine.connect() as conn:
-        row = conn.execute(query).first()
-    return None if row is None else check_dict(row)
-
-
-def check_dict(row: Row[Any]) -> dict[str, Any]:
-    """A ``checks`` row as JSON-ready fields (``detail`` parsed)."""
-    out = dict(row._mapping)
-    with contextlib.suppress(ValueError):  # else keep the text as stored
-        out["detail"] = json.loads(out.get("detail") or "{}")
-    return out
+    """The last fiducial check of ``camera`` finished at or before ``t_ns``, as JSON-ready fields
+    (:meth:`~monitor.check.store.CheckRecord.to_json`), or ``None``."""
+    record = stored_check_before(engine, camera, t_ns)
+    return None if record is None else record.to_json()

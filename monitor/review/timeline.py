@@ -11,11 +11,9 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
-from sqlalchemy import select
-
-from monitor.review.lookup import check_dict, list_picks
-from registry.db.engine import unavailable
-from registry.db.monitor_tables import checks
+from monitor.check.store import checks_between
+from monitor.review.lookup import list_picks
+from registry.core.drift import Verdict
 from registry.store import Registry
 
 __all__ = ["EventKind", "TimelineEvent", "timeline"]
@@ -83,33 +81,23 @@ def _calibration_events(
 def _check_events(
     registry: Registry, since_ns: int | None, until_ns: int | None, camera: str | None
 ) -> list[TimelineEvent]:
-    query = select(checks).order_by(checks.c.finished_ns)
-    if since_ns is not None:
-        query = query.where(checks.c.finished_ns >= since_ns)
-    if until_ns is not None:
-        query = query.where(checks.c.finished_ns < until_ns)
-    if camera is not None:
-        query = query.where(checks.c.camera == camera)
-    engine = registry.engine
-    with unavailable(engine), engine.connect() as conn:
-        rows = conn.execute(query).all()
     out = []
-    for r in rows:
-        kind = EventKind.ALARM if r.verdict == "alarm" else EventKind.CHECK
+    for r in checks_between(registry.engine, since_ns, until_ns, camera):
+        kind = EventKind.ALARM if r.verdict == Verdict.ALARM else EventKind.CHECK
         drift = ""
         if r.translation_drift_m is not None and r.rotation_drift_rad is not None:
             drift = (
                 f": drift {r.translation_drift_m * 1e3:.2f} mm "
                 f"{r.rotation_drift_rad * 57.29577951308232:.3f} deg"
             )
-        reason = f" ({r.reason})" if r.reason else ""
+        reason = "" if r.reason is None else f" ({r.reason.value})"
         out.append(
             TimelineEvent(
-                int(r.finished_ns),
+                r.finished_ns,
                 kind,
                 r.camera,
-                f"fiducial check {r.verdict}{reason}{drift} [{r.trigger}]",
-                check_dict(r),
+                f"fiducial check {r.verdict.value}{reason}{drift} [{r.trigger.value}]",
+                r.to_json(),
             )
         )
     return out

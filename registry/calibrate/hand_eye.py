@@ -17,7 +17,7 @@ from registry.artefacts import (
     Lineage,
     StreamKey,
 )
-from registry.batch_detect import ImageDetection, detect_images
+from registry.calibrate.batch_detect import ImageDetection, detect_images
 from registry.calibrate.dataset import dataset_hash
 from registry.calibrate.target_search import check_target_found
 from registry.core.camera import CameraModel

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from registry.batch_detect import ImageDetection
+from registry.calibrate.batch_detect import ImageDetection
 from registry.core.detect import detect_markers
 from registry.core.targets import ArucoGridSpec, ArucoSpec, CharucoSpec, ChessboardSpec, TargetSpec
 from registry.errors import InvalidInput

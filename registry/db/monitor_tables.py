@@ -1,6 +1,6 @@
 """The monitor's tables in the registry database: fiducial checks and the pick index.
 
-They live on the registry's :data:`~registry.db.tables.metadata` so that one Alembic chain
+They live on the registry's :data:`~registry.db.metadata.metadata` so that one Alembic chain
 migrates the whole database and ``alembic check`` sees every table; the code that reads and
 writes them is in :mod:`monitor`. Times are int nanoseconds UTC; lengths metres, angles radians.
 """
@@ -19,7 +19,7 @@ from sqlalchemy import (
     UniqueConstraint,
 )
 
-from registry.db.tables import metadata
+from registry.db.metadata import metadata
 
 __all__ = ["checks", "picks"]
 

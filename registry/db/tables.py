@@ -1,7 +1,7 @@
 """The registry schema: streams, versions (immutable) and events (append-only).
 
-SQLAlchemy Core tables on one :data:`metadata` with a naming convention, so Alembic's batch
-mode on SQLite and ``alembic check`` see stable constraint names. Times are int nanoseconds UTC
+SQLAlchemy Core tables on the shared :data:`~registry.db.metadata.metadata` (its naming
+convention gives Alembic stable constraint names). Times are int nanoseconds UTC
 (BigInteger). Optional key parts (``part``, ``gripper``) are stored as ``''`` so the unique key
 works the same on SQLite and PostgreSQL (NULLs are distinct in a UNIQUE constraint).
 """
@@ -15,24 +15,15 @@ from sqlalchemy import (
     ForeignKey,
     Index,
     Integer,
-    MetaData,
     String,
     Table,
     Text,
     UniqueConstraint,
 )
 
-__all__ = ["events", "metadata", "streams", "versions"]
+from registry.db.metadata import metadata
 
-NAMING_CONVENTION = {
-    "ix": "ix_%(column_0_label)s",
-    "uq": "uq_%(table_name)s_%(column_0_name)s",
-    "ck": "ck_%(table_name)s_%(constraint_name)s",
-    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
-    "pk": "pk_%(table_name)s",
-}
-
-metadata = MetaData(naming_convention=NAMING_CONVENTION)
+__all__ = ["events", "streams", "versions"]
 
 streams = Table(
     "streams",
@@ -88,7 +79,3 @@ events = Table(
 )
 # active_at(stream, t): the last event of the stream at or before t, one index probe.
 Index("ix_events_stream_at", events.c.stream_id, events.c.at_ns, events.c.id)
-
-# The monitor's tables share this metadata (one schema, one migration chain); importing them
-# here makes every user of `metadata` (Alembic's check included) see the whole database.
-from registry.db import monitor_tables as _monitor_tables  # noqa: E402, F401

@@ -20,7 +20,7 @@ import numpy as np
 
 from monitor.sim.dataset import generate_intrinsics_dataset
 from monitor.sim.presets import camera_preset
-from registry.batch_detect import ImageDetection, detect_images
+from registry.calibrate.batch_detect import ImageDetection, detect_images
 from registry.core.targets import TargetSpec, parse_target_spec
 from registry.detection_cache import DetectionCache
 from registry.io.images import list_images, read_grey

@@ -1,12 +1,17 @@
-"""The checks table on SQLite and the real PostgreSQL: insert, newest first, last success."""
+"""The checks table on SQLite and the real PostgreSQL: insert, newest first, last success, the
+last check before a time and the checks of a window (what review reads)."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 from monitor.check.store import (
     CheckRecord,
     Trigger,
+    checks_between,
     insert_check,
     last_check,
+    last_check_before,
     last_scheduled_ns,
     last_success_ns,
     list_checks,
@@ -48,5 +53,29 @@ def test_round_trip_and_queries(migrated_url: str) -> None:  # noqa: F811
         assert last_success_ns(engine, "CAM1") == t0  # the failed check does not count
         assert last_scheduled_ns(engine, "CAM1") == t0 + 40
         assert list_checks(engine, "OTHER") == []
+    finally:
+        engine.dispose()
+
+
+def test_last_check_before_and_the_half_open_window(migrated_url: str) -> None:  # noqa: F811
+    engine = make_engine(migrated_url)
+    try:
+        t0 = 1_800_000_000_000_000_000
+        for k, verdict in enumerate([Verdict.OK, Verdict.ALARM, Verdict.WARN]):
+            insert_check(engine, rec(t0 + 100 * k, verdict))
+        insert_check(engine, replace(rec(t0 + 50, Verdict.OK), camera="CAM2"))
+        assert last_check_before(engine, "CAM1", t0 - 1) is None
+        at = last_check_before(engine, "CAM1", t0 + 100)  # at or before: the one at t0 + 100
+        assert at is not None and at.verdict is Verdict.ALARM and at.finished_ns == t0 + 100
+        assert at.detail == {"message": "x", "T": [1.5, None]}
+        window = checks_between(engine, t0, t0 + 200, "CAM1")  # [since, until): t0 + 200 out
+        assert [r.finished_ns for r in window] == [t0, t0 + 100]
+        everyone = checks_between(engine, None, None, None)
+        assert [(r.camera, r.finished_ns) for r in everyone] == [
+            ("CAM1", t0),
+            ("CAM2", t0 + 50),
+            ("CAM1", t0 + 100),
+            ("CAM1", t0 + 200),
+        ]
     finally:
         engine.dispose()

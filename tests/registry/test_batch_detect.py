@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from registry.batch_detect import detect_images
+from registry.calibrate.batch_detect import detect_images
 from registry.core.targets import parse_target_spec
 from registry.errors import InvalidInput
 from registry.io.images import list_images, read_grey

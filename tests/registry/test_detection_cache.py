@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from registry import detection_cache as dc
-from registry.batch_detect import ImageDetection, detect_images
+from registry.calibrate.batch_detect import ImageDetection, detect_images
 from registry.core.camera import CameraModel
 from registry.core.detect import CornerRefinement, detect_target
 from registry.core.targets import parse_target_spec
