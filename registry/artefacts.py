@@ -26,19 +26,15 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import (
     BaseModel,
-    BeforeValidator,
     Field,
-    PlainSerializer,
     ValidationError,
     field_validator,
     model_validator,
 )
 
 from registry.core.distortion import DistortionModel
-from registry.core.frames import FramedTransform
 from registry.core.mount import Setup
-from registry.core.plausible import translation_problem
-from registry.errors import HandEyeFrameMismatch, InvalidArtefact, InvalidInput, InvalidTransform
+from registry.errors import HandEyeFrameMismatch, InvalidArtefact
 from registry.model_base import FROZEN as _FROZEN
 from registry.model_base import TOKEN as _TOKEN
 from registry.model_base import ArtefactKind, GraspSource
@@ -51,6 +47,7 @@ from registry.residuals import (
     Residuals,
     Unmeasured,
 )
+from registry.transform_field import PlausibleTransform
 
 __all__ = [
     "DISTORTION_COUNTS",
@@ -88,29 +85,6 @@ class Status(StrEnum):
     ACTIVE = "active"
     INACTIVE = "inactive"
     REJECTED = "rejected"
-
-
-def _to_transform(value: Any) -> FramedTransform:
-    if isinstance(value, FramedTransform):
-        T = value
-    elif isinstance(value, dict):
-        T = FramedTransform.from_dict(value)
-    else:
-        raise InvalidInput(f"expected a framed transform {{parent, child, matrix}}, got {value!r}")
-    implausible = translation_problem(T.t)
-    if implausible is not None:
-        raise InvalidTransform(T.name, implausible)
-    return T
-
-
-Transform = Annotated[
-    FramedTransform,
-    BeforeValidator(_to_transform),
-    PlainSerializer(lambda T: T.to_dict(), return_type=dict),
-]
-"""A :class:`FramedTransform` field, serialised as ``{parent, child, matrix}`` (row-major, m):
-finite, rigid (orthonormal rotation, checked by the transform) and no longer than a cell
-(:data:`~registry.core.plausible.MAX_TRANSLATION_M`)."""
 
 
 class StreamKey(BaseModel):
@@ -182,7 +156,7 @@ class HandEyePayload(BaseModel):
     model_config = _FROZEN
     kind: Literal[ArtefactKind.HAND_EYE] = ArtefactKind.HAND_EYE
     setup: Setup
-    transform: Transform
+    transform: PlausibleTransform
     robot: str
     cell: str
 
@@ -199,7 +173,7 @@ class GraspPayload(BaseModel):
 
     model_config = _FROZEN
     kind: Literal[ArtefactKind.GRASP] = ArtefactKind.GRASP
-    transform: Transform
+    transform: PlausibleTransform
     part: str
     gripper: str | None = None
 
@@ -218,9 +192,9 @@ class FiducialReferencePayload(BaseModel):
 
     model_config = _FROZEN
     kind: Literal[ArtefactKind.FIDUCIAL_REFERENCE] = ArtefactKind.FIDUCIAL_REFERENCE
-    transform: Transform
+    transform: PlausibleTransform
     fiducial_spec: str
-    check_pose: Transform | None = None
+    check_pose: PlausibleTransform | None = None
     covariance: tuple[tuple[float, ...], ...] | None = None
 
     @model_validator(mode="after")

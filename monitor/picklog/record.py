@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Annotated, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,13 +20,11 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
-    PlainSerializer,
-    PlainValidator,
-    WithJsonSchema,
 )
 
 from monitor.picklog.errors import InvalidPick
 from registry.core.frames import FramedTransform
+from registry.transform_field import Transform
 
 __all__ = [
     "INT32_MAX",
@@ -91,38 +89,6 @@ class PickOutcome(StrEnum):
     NO_DETECTION = "no-detection"
     ABORTED = "aborted"
     UNKNOWN = "unknown"
-
-
-def _transform_from_json(value: Any) -> FramedTransform:
-    if isinstance(value, FramedTransform):
-        return value
-    if isinstance(value, dict):
-        return FramedTransform.from_dict(value)
-    raise ValueError(f"expected a framed transform {{parent, child, matrix}}, got {type(value)}")
-
-
-Transform = Annotated[
-    FramedTransform,
-    PlainValidator(_transform_from_json),
-    PlainSerializer(lambda T: T.to_dict(), return_type=dict),
-    WithJsonSchema(
-        {
-            "type": "object",
-            "description": "T_parent_child: pose of frame child in frame parent (m)",
-            "properties": {
-                "parent": {"type": "string"},
-                "child": {"type": "string"},
-                "matrix": {
-                    "type": "array",
-                    "description": "4x4 homogeneous, row-major, metres",
-                    "items": {"type": "array", "items": {"type": "number"}},
-                },
-            },
-            "required": ["parent", "child", "matrix"],
-        }
-    ),
-]
-"""A :class:`FramedTransform` in a pydantic model: JSON ``{"parent", "child", "matrix"}``."""
 
 
 @dataclass(frozen=True)
