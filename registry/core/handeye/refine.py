@@ -38,7 +38,16 @@ from registry.core.handeye.bundle import Bundle, make_bundle
 from registry.core.handeye.model import Camera, RobotNoise, Setup
 from registry.core.handeye.projection import Corners, project, transform_points
 
-__all__ = ["Loss", "Refinement", "estimate_pixel_sigma", "estimate_view_sigmas", "refine"]
+__all__ = [
+    "Loss",
+    "Refinement",
+    "estimate_pixel_sigma",
+    "estimate_view_sigmas",
+    "package_refinement",
+    "refine",
+    "solve_bundle",
+    "start_bundle",
+]
 
 Array = NDArray[np.float64]
 
@@ -174,15 +183,49 @@ def refine(
     (M,) (:func:`estimate_view_sigmas`). ``analytic_jacobian=False`` uses finite differences on the
     same sparsity pattern (slower; kept to check the analytic one). ``corrections0`` (V, 6): a
     warm start of the robot corrections (rad, m), e.g. a previous refinement's.
+
+    Three stages, each usable alone: :func:`start_bundle`, :func:`solve_bundle`,
+    :func:`package_refinement`.
     """
+    bundle, sig, p0 = start_bundle(
+        setup, T_base_flange, X0, Y0, camera, corners, robot_noise, pixel_sigma_px, corrections0
+    )
+    sol = solve_bundle(bundle, p0, loss, f_scale, analytic_jacobian)
+    return package_refinement(bundle, sol, sig, corners.views, robot_noise, loss, f_scale)
+
+
+def start_bundle(
+    setup: Setup,
+    T_base_flange: Array,
+    X0: Array,
+    Y0: Array,
+    camera: Camera,
+    corners: Corners,
+    robot_noise: RobotNoise,
+    pixel_sigma_px: float | Array,
+    corrections0: Array | None = None,
+) -> tuple[Bundle, Array, Array]:
+    """Stage 1 of :func:`refine`: the problem and where it starts.
+
+    Returns the bundle, the pixel sigma of every corner (M,) and the start ``p0`` in the bundle's
+    scaled units (zero corrections, or ``corrections0`` (V, 6) rad, m). Raises ``ValueError``
+    for a sigma that is not finite and positive."""
     sig = np.broadcast_to(np.asarray(pixel_sigma_px, dtype=np.float64), (len(corners.uv),))
     if not np.all(np.isfinite(sig) & (sig > 0)):
         raise ValueError("pixel sigma must be finite and > 0 for every corner")
     bundle = make_bundle(setup, T_base_flange, X0, Y0, camera, corners, robot_noise, sig)
-    n, m_pix = bundle.n_views, bundle.m_pix
     p0 = np.zeros(bundle.shape[1])
     if corrections0 is not None:
         p0[12:] = np.asarray(corrections0).ravel() / bundle.scale[12:]
+    return bundle, sig, p0
+
+
+def solve_bundle(
+    bundle: Bundle, p0: Array, loss: Loss, f_scale: float, analytic_jacobian: bool = True
+) -> Any:
+    """Stage 2 of :func:`refine`: minimise the bundle's residuals from ``p0`` (trust-region
+    reflective, LSMR steps); the analytic sparse Jacobian or finite differences on its sparsity
+    pattern. Returns scipy's ``OptimizeResult``."""
     rows, cols = bundle.sparsity()
     if analytic_jacobian:
         jac_arg: Any = bundle.jac
@@ -190,7 +233,7 @@ def refine(
     else:
         jac_arg = "2-point"
         sparsity = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=bundle.shape)
-    sol = least_squares(
+    return least_squares(
         bundle.fun,
         p0,
         jac=jac_arg,
@@ -204,6 +247,21 @@ def refine(
         ftol=FTOL,
         max_nfev=MAX_NFEV,
     )
+
+
+def package_refinement(
+    bundle: Bundle,
+    sol: Any,
+    sig: Array,
+    views: NDArray[np.intp],
+    robot_noise: RobotNoise,
+    loss: Loss,
+    f_scale: float,
+) -> Refinement:
+    """Stage 3 of :func:`refine`: the :class:`Refinement` at the solution ``sol`` (scipy's
+    ``OptimizeResult`` of :func:`solve_bundle`): X, Y, corrected robot poses, RMS figures and
+    X's covariance, scaled up by the reduced chi-square when it is above 1."""
+    n, m_pix = bundle.n_views, bundle.m_pix
     X, Y, Tbf_c, _ = bundle.state(sol.x)
     r = bundle.fun(sol.x)
     info_inv = _info_inv(bundle.jac(sol.x))
@@ -215,7 +273,7 @@ def refine(
     return Refinement(
         X=X,
         Y=Y,
-        views=corners.views,
+        views=views,
         corrections=(sol.x * bundle.scale)[12:].reshape(n, 6),
         T_base_flange=Tbf_c,
         success=bool(sol.success),
