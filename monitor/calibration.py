@@ -27,7 +27,13 @@ from registry.core.fiducial_measurement import FiducialMeasurement
 from registry.core.frames import FramedTransform
 from registry.store import Registry
 
-__all__ = ["CalibrationSnapshot", "load_snapshot", "reference_measurement"]
+__all__ = [
+    "MAX_REANCHOR_CHAIN",
+    "CalibrationSnapshot",
+    "anchored_to",
+    "load_snapshot",
+    "reference_measurement",
+]
 
 
 @dataclass(frozen=True)
@@ -76,6 +82,31 @@ def reference_measurement(version: ArtefactVersion) -> FiducialMeasurement:
     )
 
 
+MAX_REANCHOR_CHAIN = 64
+"""Re-anchors of re-anchors followed back to the measured X (a guard against a cycle)."""
+
+
+def anchored_to(registry: Registry, hand_eye: ArtefactVersion, reference: ArtefactVersion) -> bool:
+    """Whether ``hand_eye`` was re-anchored (``fiducial-reanchor``, possibly through earlier
+    re-anchors) to ``reference`` from the hand-eye version the reference was measured through.
+
+    Such an X keeps the original reference valid: checks through it compare against the
+    reference it was anchored to, so a second move of the camera still shows as drift (a
+    reference re-measured through a provisional X would hide it)."""
+    wanted = reference.artefact.lineage.hand_eye_version
+    v = hand_eye
+    for _ in range(MAX_REANCHOR_CHAIN):
+        lin = v.artefact.lineage
+        if lin.previous_hand_eye_version is None:
+            return False
+        if lin.fiducial_reference_version != reference.version:
+            return False
+        if lin.previous_hand_eye_version == wanted:
+            return True
+        v = registry.get(v.key, lin.previous_hand_eye_version)
+    return False
+
+
 def _active(
     registry: Registry, kind: ArtefactKind, camera: str, lens: str
 ) -> ArtefactVersion | None:
@@ -106,7 +137,10 @@ def load_snapshot(registry: Registry, camera: str, lens: str, now_ns: int) -> Ca
     if vr is not None:
         ref = reference_measurement(vr)
         lin = vr.artefact.lineage
-        ref_set = CalibrationSet(f"v{lin.intrinsics_version}", f"v{lin.hand_eye_version}")
+        through = f"v{lin.hand_eye_version}"
+        if vh is not None and anchored_to(registry, vh, vr):
+            through = f"v{vh.version}"  # re-anchored to this reference: it stays the one
+        ref_set = CalibrationSet(f"v{lin.intrinsics_version}", through)
         pr = vr.artefact.payload
         assert isinstance(pr, FiducialReferencePayload)
         check_pose = pr.check_pose

@@ -32,14 +32,20 @@ from registry.core.drift import (
     predict_check_cov,
     threshold_warnings,
 )
-from registry.core.fiducial_check import base_from_camera, measure_in_base
-from registry.core.fiducial_measurement import FiducialMeasurement
+from registry.core.fiducial_check import base_from_camera, measure_with_focal_scale
+from registry.core.fiducial_measurement import FiducialMeasurement, to_base_frame
 from registry.errors import InvalidInput, RegistryRefused
 from registry.history import RegisterResult
 from registry.registration import register_solution
 from registry.store import Registry
 
-__all__ = ["Commissioned", "NotCalibrated", "commission", "predicted_floor"]
+__all__ = [
+    "Commissioned",
+    "NotCalibrated",
+    "ProvisionalHandEye",
+    "commission",
+    "predicted_floor",
+]
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +60,19 @@ class NotCalibrated(RegistryRefused):
         super().__init__(
             f"camera {camera} lens {lens} has no active {missing}: register and activate it "
             "before commissioning the fiducial"
+        )
+
+
+class ProvisionalHandEye(RegistryRefused):
+    """Commissioning through a provisional (re-anchored, unconfirmed) hand-eye is refused: a
+    reference measured through it would make the drift it corrected disappear."""
+
+    def __init__(self, camera: str, version: int, why: str) -> None:
+        self.camera = camera
+        self.version = version
+        super().__init__(
+            f"camera {camera}: hand-eye v{version} is provisional ({why}); the fiducial "
+            "reference stays the one it was anchored to until it is confirmed"
         )
 
 
@@ -97,10 +116,19 @@ def commission(
             T_base_flange = camera.robot.current_pose().T_base_flange
         else:
             T_base_flange = cfg.T_base_flange()
+    provisional = registry.provisional_reason(
+        registry.get(
+            StreamKey(kind=ArtefactKind.HAND_EYE, camera=cfg.serial, lens=cfg.lens),
+            snap.hand_eye_version,
+        )
+    )
+    if provisional is not None:
+        raise ProvisionalHandEye(cfg.serial, snap.hand_eye_version, provisional)
     T_base_cam = base_from_camera(snap.hand_eye, T_base_flange)
     images = [camera.frames.grab().image for _ in range(frames)]
     refuse_frozen(images)  # repeats would make the reference's noise (and so every floor) small
-    m = measure_in_base(images, cfg.fiducial_kind(), snap.intrinsics, T_base_cam)
+    m_cam, scale = measure_with_focal_scale(images, cfg.fiducial_kind(), snap.intrinsics)
+    m = to_base_frame(m_cam, T_base_cam)
     artefact = Artefact(
         key=StreamKey(kind=ArtefactKind.FIDUCIAL_REFERENCE, camera=cfg.serial, lens=cfg.lens),
         payload=FiducialReferencePayload(
@@ -113,6 +141,9 @@ def commission(
             noise_translation_mm=1000.0 * float(m.translation_sigma_m[-1]),
             noise_rotation_deg=math.degrees(float(m.rotation_sigma_rad[-1])),
             frames_used=m.n_frames,
+            reprojection_rms_px=m.rms_px,
+            focal_scale=scale.scale,
+            focal_scale_sigma=scale.sigma,
         ),
         lineage=Lineage(
             intrinsics_version=snap.intrinsics_version, hand_eye_version=snap.hand_eye_version

@@ -29,8 +29,10 @@ from pydantic import (
     BeforeValidator,
     Field,
     PlainSerializer,
+    SerializerFunctionWrapHandler,
     ValidationError,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -41,7 +43,7 @@ from registry.core.plausible import translation_problem
 from registry.errors import HandEyeFrameMismatch, InvalidArtefact, InvalidInput, InvalidTransform
 from registry.model_base import FROZEN as _FROZEN
 from registry.model_base import TOKEN as _TOKEN
-from registry.model_base import ArtefactKind, GraspSource
+from registry.model_base import ArtefactKind, GraspSource, omit_none
 from registry.residuals import (
     AnyResiduals,
     FiducialReferenceResiduals,
@@ -185,6 +187,15 @@ class HandEyePayload(BaseModel):
     transform: Transform
     robot: str
     cell: str
+    provisional: Literal[True] | None = Field(
+        None,
+        description="true for an X re-anchored from the fiducial (method fiducial-reanchor): "
+        "provisional until a verify, an explicit activation or a full recalibration confirms it",
+    )
+
+    @model_serializer(mode="wrap")
+    def _omit_absent(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return omit_none(handler(self), ("provisional",))
 
     @model_validator(mode="after")
     def _frames_fit_setup(self) -> HandEyePayload:
@@ -247,12 +258,25 @@ Payload = Annotated[
 # ---------------------------------------------------------------- artefact
 
 
+_LINEAGE_ADDED = ("previous_hand_eye_version", "fiducial_reference_version", "check_id")
+"""Lineage fields added after artefacts were registered: left out when absent."""
+
+
 class Lineage(BaseModel):
-    """Versions this artefact was made through (same camera and lens)."""
+    """Versions this artefact was made through (same camera and lens). A re-anchored hand-eye
+    (method ``fiducial-reanchor``) also names the X it corrects, the fiducial reference it was
+    anchored to and the check (``checks`` row id) that saw the drift."""
 
     model_config = _FROZEN
     intrinsics_version: Annotated[int, Field(ge=1)] | None = None
     hand_eye_version: Annotated[int, Field(ge=1)] | None = None
+    previous_hand_eye_version: Annotated[int, Field(ge=1)] | None = None
+    fiducial_reference_version: Annotated[int, Field(ge=1)] | None = None
+    check_id: Annotated[int, Field(ge=1)] | None = None
+
+    @model_serializer(mode="wrap")
+    def _omit_absent(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return omit_none(handler(self), _LINEAGE_ADDED)
 
 
 class Artefact(BaseModel):
@@ -301,6 +325,14 @@ class Artefact(BaseModel):
             lin.intrinsics_version is None or lin.hand_eye_version is not None
         ):
             raise ValueError("a hand-eye artefact's lineage is the intrinsics version it used")
+        reanchor = (lin.previous_hand_eye_version, lin.fiducial_reference_version)
+        if any(v is not None for v in (*reanchor, lin.check_id)) and (
+            kind is not ArtefactKind.HAND_EYE or None in reanchor
+        ):
+            raise ValueError(
+                "previous_hand_eye_version, fiducial_reference_version and check_id are the "
+                "lineage of a re-anchored hand-eye (the first two together)"
+            )
         if kind is ArtefactKind.FIDUCIAL_REFERENCE and (
             lin.intrinsics_version is None or lin.hand_eye_version is None
         ):

@@ -23,6 +23,8 @@ class Action(StrEnum):
     REGISTER = "register"
     ACTIVATE = "activate"
     ROLLBACK = "rollback"
+    CONFIRM = "confirm"
+    """A provisional version confirmed while active (the active pointer does not move)."""
 
 
 class Event(BaseModel):
@@ -58,6 +60,8 @@ class StreamStatus(BaseModel):
     stale: str | None
     unmeasured: str | None = None
     """Why the active version is flagged unmeasured (imported, nothing measured through it)."""
+    provisional: str | None = None
+    """Why the active version is provisional (re-anchored from the fiducial, not confirmed)."""
 
 
 def active_stack(past: Sequence[Event]) -> list[int]:

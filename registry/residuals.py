@@ -158,6 +158,19 @@ class FiducialReferenceResiduals(BaseModel):
     noise_translation_mm: NonNeg = Field(description="noise floor of the position, mm")
     noise_rotation_deg: NonNeg = Field(description="noise floor of the rotation, deg")
     frames_used: Annotated[int, Field(ge=1)] = Field(description="frames combined")
+    reprojection_rms_px: NonNeg | None = Field(
+        None, description="RMS reprojection error of the fiducial's corners, px"
+    )
+    focal_scale: NonNeg | None = Field(
+        None,
+        description="factor on fx, fy fitted with the pose (1: the registered focal length); "
+        "re-anchoring compares it to see a lens change",
+    )
+    focal_scale_sigma: NonNeg | None = Field(None, description="1-sigma of focal_scale")
+
+    @model_serializer(mode="wrap")
+    def _omit_absent(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return omit_none(handler(self), ("reprojection_rms_px", "focal_scale", "focal_scale_sigma"))
 
 
 Residuals = Annotated[

@@ -24,6 +24,7 @@ from registry.artefacts import (
     Artefact,
     ArtefactKind,
     ArtefactVersion,
+    HandEyePayload,
     StreamKey,
     canonical_json,
 )
@@ -191,6 +192,22 @@ class Registry:
             row = q.version_row(conn, sid, key, version)
             active = q.active_version(conn, sid, None)
             if active == version:
+                current = q.version_from_row(row, active, key)
+                if _provisional(current) and not _confirmed(q.event_rows(conn, sid, key), version):
+                    # Activating the active provisional X is its explicit confirmation.
+                    return self._append_event(
+                        conn,
+                        sid,
+                        key,
+                        Action.CONFIRM,
+                        version,
+                        active,
+                        active,
+                        forced=False,
+                        author=author,
+                        reason=reason,
+                        at=self._event_time(conn, sid),
+                    )
                 raise AlreadyActive(str(key), version)
             if row.gate_failures and not force:
                 raise AcceptanceGateFailed(
@@ -369,6 +386,58 @@ class Registry:
                     return None
         return record.describe()
 
+    def provisional_reason(self, version: ArtefactVersion) -> str | None:
+        """Why ``version`` is provisional: a hand-eye re-anchored from the fiducial that no
+        verify (``confirm``) or explicit activation has confirmed since (``None`` otherwise; a
+        full recalibration replaces it with a measured version, which is not provisional)."""
+        if not _provisional(version):
+            return None
+        with self._read() as conn:
+            sid = q.stream_id(conn, version.key)
+            past = q.event_rows(conn, sid, version.key)
+        if _confirmed(past, version.version):
+            return None
+        lin = version.artefact.lineage
+        check = "" if lin.check_id is None else f" after check #{lin.check_id}"
+        return (
+            f"re-anchored from fiducial reference v{lin.fiducial_reference_version}{check} "
+            f"(corrects hand-eye v{lin.previous_hand_eye_version}): confirm by `calwatch "
+            "monitor verify`, `activate --reason` or a full recalibration"
+        )
+
+    def confirm(
+        self, key: StreamKey, version: int, *, reason: str, author: str | None = None
+    ) -> Event:
+        """Confirm the active provisional ``version`` (a passing verify): a ``confirm`` event,
+        the active pointer unchanged. Raises :class:`InvalidInput` when ``version`` is not the
+        active version or not provisional."""
+        self._need_reason(reason)
+        with self._write() as conn:
+            sid = q.stream_id(conn, key, lock=True)
+            row = q.version_row(conn, sid, key, version)
+            active = q.active_version(conn, sid, None)
+            current = q.version_from_row(row, active, key)
+            if active != version:
+                raise InvalidInput(
+                    f"{key} version {version} is not the active version ({_v(active)}): only "
+                    "the active provisional version is confirmed"
+                )
+            if not _provisional(current) or _confirmed(q.event_rows(conn, sid, key), version):
+                raise InvalidInput(f"{key} version {version} is not provisional")
+            return self._append_event(
+                conn,
+                sid,
+                key,
+                Action.CONFIRM,
+                version,
+                active,
+                active,
+                forced=False,
+                author=author,
+                reason=reason,
+                at=self._event_time(conn, sid),
+            )
+
     def stale(self, t_ns: int | None = None) -> list[tuple[ArtefactVersion, str]]:
         """Every active hand-eye / fiducial reference that is stale, with the reason."""
         out = []
@@ -400,6 +469,7 @@ class Registry:
                     rejected=[v for v in rejected if v != number],
                     stale=None if active is None else self.stale_reason(active),
                     unmeasured=None if active is None else self.unmeasured_reason(active),
+                    provisional=None if active is None else self.provisional_reason(active),
                 )
             )
         return out
@@ -416,9 +486,12 @@ class Registry:
 
     def _check_lineage(self, conn: Connection, artefact: Artefact) -> None:
         key = artefact.key
+        lin = artefact.lineage
         for kind, number in (
-            (ArtefactKind.INTRINSICS, artefact.lineage.intrinsics_version),
-            (ArtefactKind.HAND_EYE, artefact.lineage.hand_eye_version),
+            (ArtefactKind.INTRINSICS, lin.intrinsics_version),
+            (ArtefactKind.HAND_EYE, lin.hand_eye_version),
+            (ArtefactKind.HAND_EYE, lin.previous_hand_eye_version),
+            (ArtefactKind.FIDUCIAL_REFERENCE, lin.fiducial_reference_version),
         ):
             if number is not None:
                 other = StreamKey(kind=kind, camera=key.camera, lens=key.lens)
@@ -465,6 +538,18 @@ class Registry:
             events.insert().values(stream_id=sid, **event.model_dump(mode="json", exclude={"key"}))
         )
         return event
+
+
+def _provisional(version: ArtefactVersion) -> bool:
+    payload = version.artefact.payload
+    return isinstance(payload, HandEyePayload) and payload.provisional is True
+
+
+def _confirmed(past: list[Event], version: int) -> bool:
+    """Whether ``version`` was confirmed: a ``confirm`` event, or an explicit ``activate``."""
+    return any(
+        e.version == version and e.action in (Action.CONFIRM, Action.ACTIVATE) for e in past
+    )
 
 
 def _v(number: int | None) -> str:

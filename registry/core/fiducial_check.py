@@ -27,18 +27,33 @@ from registry.core.drift import (
     failed_check,
     uncommissioned_check,
 )
-from registry.core.fiducial import CorruptFrame, FiducialNotFound, FrameSizeMismatch
+from registry.core.fiducial import (
+    CorruptFrame,
+    FiducialNotFound,
+    FrameSizeMismatch,
+    MarkerFiducial,
+)
 from registry.core.fiducial_kinds import Fiducial
 from registry.core.fiducial_measurement import (
     FiducialMeasurement,
     FiducialUnstable,
+    combine_frame_poses,
+    detect_frame_poses,
     measure_fiducial,
     to_base_frame,
 )
+from registry.core.focal_scale import FocalScale, fit_focal_scale
 from registry.core.frames import FramedTransform
 from registry.errors import CalibrationError, CalwatchError, InvalidInput
 
-__all__ = ["Intrinsics", "base_from_camera", "check_fiducial", "failure_for", "measure_in_base"]
+__all__ = [
+    "Intrinsics",
+    "base_from_camera",
+    "check_fiducial",
+    "failure_for",
+    "measure_in_base",
+    "measure_with_focal_scale",
+]
 
 Array = NDArray[np.float64]
 
@@ -102,6 +117,26 @@ def measure_in_base(
         fisheye=intrinsics.model.is_fisheye,
     )
     return to_base_frame(m, T_base_cam)
+
+
+def measure_with_focal_scale(
+    frames: Sequence[NDArray[np.uint8]],
+    fiducial: Fiducial,
+    intrinsics: Intrinsics,
+    prior_cam: FramedTransform | None = None,
+) -> tuple[FiducialMeasurement, FocalScale]:
+    """``T_cam_fid`` with its covariance (as :func:`measure_in_base`, in ``cam``) and the focal
+    scale its inlier frames imply (:mod:`registry.core.focal_scale`). ``prior_cam``:
+    ``T_cam_fid`` expected. Raises the fiducial errors."""
+    K, dist, fisheye = intrinsics.K, intrinsics.dist, intrinsics.model.is_fisheye
+    poses = detect_frame_poses(
+        frames, fiducial, K, dist, intrinsics.image_size_wh, prior_cam, fisheye=fisheye
+    )
+    m = combine_frame_poses(
+        poses, K, dist, anisotropic=isinstance(fiducial, MarkerFiducial), fisheye=fisheye
+    )
+    used = [p for p, ok in zip(poses, m.inliers, strict=True) if ok]
+    return m, fit_focal_scale(used, m.T, K, dist, m.corner_sigma_px, fisheye=fisheye)
 
 
 def failure_for(exc: CalwatchError) -> CheckOutcome:

@@ -54,6 +54,7 @@ __all__ = [
     "FiducialMeasurement",
     "FiducialUnstable",
     "combine_frame_poses",
+    "detect_frame_poses",
     "geometric_median",
     "measure_fiducial",
     "pose_jacobian",
@@ -361,7 +362,25 @@ def measure_fiducial(
     *,
     fisheye: bool = False,
 ) -> FiducialMeasurement:
-    """Detect, solve and combine any fiducial kind (:mod:`registry.core.fiducial_kinds`) in grey
+    """Detect, solve (:func:`detect_frame_poses`) and combine (:func:`combine_frame_poses`) any
+    fiducial kind in grey ``frames``; arguments and errors as :func:`detect_frame_poses`."""
+    poses = detect_frame_poses(frames, fiducial, K, dist, image_size_wh, prior, fisheye=fisheye)
+    return combine_frame_poses(
+        poses, K, dist, anisotropic=isinstance(fiducial, MarkerFiducial), fisheye=fisheye
+    )
+
+
+def detect_frame_poses(
+    frames: Sequence[NDArray[np.uint8]],
+    fiducial: Fiducial,
+    K: Array,
+    dist: Array,
+    image_size_wh: tuple[int, int],
+    prior: FramedTransform | None = None,
+    *,
+    fisheye: bool = False,
+) -> list[FramePose]:
+    """Detect and solve any fiducial kind (:mod:`registry.core.fiducial_kinds`) in grey
     ``frames`` (each (H, W) uint8).
 
     Every frame is validated first (:class:`~registry.core.fiducial.CorruptFrame`,
@@ -401,6 +420,4 @@ def measure_fiducial(
             roi = _roi_for(pts.uv, image_size_wh, margin)
     if missing is not None and 2 * len(poses) <= len(frames):
         raise missing
-    return combine_frame_poses(
-        poses, K, dist, anisotropic=isinstance(fiducial, MarkerFiducial), fisheye=fisheye
-    )
+    return poses
