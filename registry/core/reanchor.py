@@ -19,7 +19,8 @@ order, with ``R = R_X'`` (equally ``R_base_cam``) and ``t_B`` the fiducial's pos
     v = R^T a_t + [t_B]x R^T a_theta - [t_B]x b_theta - b_t
 
 so ``Cov_X' = J_A Cov_A J_A^T + J_B Cov_B J_B^T`` (the robot pose, exact, drops out of the
-right perturbation). ``A`` was measured through the previous X, so X' inherits that X's own
+right perturbation), each measurement's covariance widened by the misfit of its view
+(:func:`view_misfit_factor`). ``A`` was measured through the previous X, so X' inherits that X's own
 error: where the previous version states a 1-sigma, it is added (isotropic per block, moved to
 X' by the adjoint of ``inv(X') @ X``).
 """
@@ -43,6 +44,7 @@ __all__ = [
     "reanchor_hand_eye",
     "reanchor_jacobians",
     "skew",
+    "view_misfit_factor",
 ]
 
 Array = NDArray[np.float64]
@@ -68,6 +70,24 @@ def isotropic_cov(sigma_m: float, sigma_rad: float) -> Array:
     """(6, 6) covariance of ``(dtheta, dt)`` with ``sigma_rad`` per rotation axis and
     ``sigma_m`` per translation axis."""
     return np.diag([sigma_rad**2] * 3 + [sigma_m**2] * 3)
+
+
+def view_misfit_factor(measurement: FiducialMeasurement, n_frames: int) -> float:
+    """Variance factor (>= 1) that turns the covariance of the mean of ``n_frames`` frames of
+    one view into that of the pose from a *new* view.
+
+    The frame-to-frame corner noise (``corner_sigma_px``) averages over frames; the misfit of a
+    view (each corner's detector bias at its sub-pixel phase: ``rms_px`` beyond that noise)
+    does not, and a camera that moved by pixels sees other phases, so it is new noise of one
+    view: ``1 + n_frames * sigma_misfit^2 / sigma_corner^2`` for an isotropic corner noise.
+    A drift check leaves it out (reference and check see the same phases); re-anchoring after
+    a move cannot.
+    """
+    sigma = measurement.corner_sigma_px
+    if sigma <= 0.0:
+        return 1.0
+    misfit2 = max(measurement.rms_px**2 / 2.0 - sigma**2, 0.0)
+    return 1.0 + n_frames * misfit2 / sigma**2
 
 
 def reanchor_jacobians(R_base_cam: Array, t_cam_fid: Array) -> tuple[Array, Array]:
@@ -151,7 +171,11 @@ def reanchor_hand_eye(
     else:
         raise InvalidInput(f"hand-eye must be T_base_cam or T_flange_cam, got {previous.name}")
     J_A, J_B = reanchor_jacobians(T_base_cam.R, B.t)
-    cov_fid = J_A @ reference.cov @ J_A.T + J_B @ measured.cov @ J_B.T
+    # The reference's misfit is taken at the measurement's level (same fiducial and camera;
+    # a stored reference keeps no corner noise).
+    f_A = view_misfit_factor(measured, reference.n_frames)
+    f_B = view_misfit_factor(measured, measured.n_frames)
+    cov_fid = f_A * J_A @ reference.cov @ J_A.T + f_B * J_B @ measured.cov @ J_B.T
     correction = previous.inverse() @ X
     cov = cov_fid.copy()
     if previous_cov is not None:
