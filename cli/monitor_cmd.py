@@ -1,4 +1,5 @@
-"""``calwatch monitor commission|check|history``: the fiducial monitor at the command line."""
+"""``calwatch monitor commission|check|history|reanchor|verify``: the fiducial monitor at the
+command line (``reanchor`` and ``verify`` live in :mod:`cli.reanchor_cmd`)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import click
 
 from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP, code_for_verdict, exit_with
+from cli.reanchor_cmd import reanchor_command, verify_command
 from cli.registry_opts import open_registry
 from cli.render import emit, format_ns, json_option, table
 from monitor.calibration import load_snapshot
@@ -44,7 +46,12 @@ def _frames_option(default: int | None, note: str) -> Callable[[F], F]:
 
 @click.group()
 def monitor() -> None:
-    """Fiducial drift monitor: commission the reference, run checks, list them."""
+    """Fiducial drift monitor: commission the reference, run checks, list them, re-anchor X
+    after a drift and verify it."""
+
+
+monitor.add_command(reanchor_command)
+monitor.add_command(verify_command)
 
 
 @monitor.command()

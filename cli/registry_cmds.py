@@ -95,6 +95,12 @@ def _describe(v: ArtefactVersion, stale: str | None) -> str:
         lines.append(
             f"  lineage   intrinsics v{lin.intrinsics_version}"
             + (f", hand-eye v{lin.hand_eye_version}" if lin.hand_eye_version else "")
+            + (
+                f", re-anchors hand-eye v{lin.previous_hand_eye_version} to fiducial reference "
+                f"v{lin.fiducial_reference_version} (check #{lin.check_id})"
+                if lin.previous_hand_eye_version
+                else ""
+            )
         )
     if isinstance(p, IntrinsicsPayload):
         K = p.K
@@ -137,10 +143,12 @@ def show(
         v = reg.get(key, number)
         stale = reg.stale_reason(v) if v.status.value == "active" else None
         unmeasured = reg.unmeasured_reason(v)
+        provisional = reg.provisional_reason(v)
     emit(
-        {"version": v, "stale": stale, "unmeasured": unmeasured},
+        {"version": v, "stale": stale, "unmeasured": unmeasured, "provisional": provisional},
         as_json,
-        lambda: _describe(v, stale),
+        lambda: _describe(v, stale)
+        + (f"\n  PROVISIONAL: {provisional}" if provisional else ""),
     )
 
 
@@ -341,9 +349,15 @@ def export(
         click.echo(f"wrote {key} version {v.version} as {fmt} to {output}", err=True)
 
 
-def _flags(stale: str | None, unmeasured: str | None) -> str | None:
-    """The flags column: STALE and UNMEASURED with their reasons."""
-    flags = [f"STALE: {stale}" if stale else "", f"UNMEASURED: {unmeasured}" if unmeasured else ""]
+def _flags(
+    stale: str | None, unmeasured: str | None, provisional: str | None = None
+) -> str | None:
+    """The flags column: STALE, UNMEASURED and PROVISIONAL with their reasons."""
+    flags = [
+        f"STALE: {stale}" if stale else "",
+        f"UNMEASURED: {unmeasured}" if unmeasured else "",
+        f"PROVISIONAL: {provisional}" if provisional else "",
+    ]
     return "; ".join(f for f in flags if f) or None
 
 
@@ -407,7 +421,7 @@ def status(obj: CliContext, as_json: bool) -> None:
             s.active,
             s.latest,
             ",".join(map(str, s.rejected)) or None,
-            _flags(s.stale, s.unmeasured),
+            _flags(s.stale, s.unmeasured, s.provisional),
         ]
         for s in found
     ]

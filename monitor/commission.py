@@ -141,7 +141,7 @@ def commission(
             noise_translation_mm=1000.0 * float(m.translation_sigma_m[-1]),
             noise_rotation_deg=math.degrees(float(m.rotation_sigma_rad[-1])),
             frames_used=m.n_frames,
-            reprojection_rms_px=m.rms_px,
+            corner_rms_px=m.rms_px,
             focal_scale=scale.scale,
             focal_scale_sigma=scale.sigma,
         ),

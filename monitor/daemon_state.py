@@ -88,6 +88,7 @@ class DaemonState:
                             v.key.lens,
                             str(v.version),
                             self.registry.stale_reason(v) is not None,
+                            self.registry.provisional_reason(v) is not None,
                         )
                     )
         except DB_ERRORS as exc:

@@ -69,6 +69,8 @@ class CalibrationInfo:
     lens: str
     version: str
     stale: bool
+    provisional: bool = False
+    """A re-anchored hand-eye not yet confirmed (verify, activate --reason, recalibration)."""
 
 
 @dataclass(frozen=True)
@@ -103,8 +105,9 @@ class MonitorMetrics:
         self.build_info.labels(version, opencv, python).set(1)
         self.calibration_info = Gauge(
             "calwatch_calibration_info",
-            "Active calibration artefacts; stale=true when solved under other intrinsics (value 1)",
-            ["kind", "camera", "lens", "version", "stale"],
+            "Active calibration artefacts; stale=true when solved under other intrinsics, "
+            "provisional=true for a re-anchored hand-eye not yet confirmed (value 1)",
+            ["kind", "camera", "lens", "version", "stale", "provisional"],
             registry=r,
         )
         self.verdict = Gauge(
@@ -281,5 +284,10 @@ class MonitorMetrics:
         self.calibration_info.clear()
         for info in infos:
             self.calibration_info.labels(
-                info.kind, info.camera, info.lens, info.version, "true" if info.stale else "false"
+                info.kind,
+                info.camera,
+                info.lens,
+                info.version,
+                "true" if info.stale else "false",
+                "true" if info.provisional else "false",
             ).set(1)

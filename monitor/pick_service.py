@@ -91,8 +91,9 @@ def calibration_set(
     """The active intrinsics and hand-eye of ``serial`` + ``lens`` as the pick log's set, with
     the active grasp offset of every part (and gripper) registered for them, or ``None`` when
     intrinsics or hand-eye has no active version (raises on database errors). An active version
-    imported unmeasured is flagged in ``extra`` (``unmeasured.<kind>``: the import record), which
-    every pick file records with the set."""
+    imported unmeasured is flagged in ``extra`` (``unmeasured.<kind>``: the import record), and
+    a provisional (re-anchored, unconfirmed) hand-eye as ``provisional.hand-eye`` (why), which
+    every pick file records with the set (metadata and ``CameraCalibration``)."""
     found = {}
     for kind in (ArtefactKind.INTRINSICS, ArtefactKind.HAND_EYE):
         v = registry.active(StreamKey(kind=kind, camera=serial, lens=lens), missing_ok=True)
@@ -116,9 +117,16 @@ def calibration_set(
         lens=lens,
         grasps=_grasps(registry, serial, lens),
         extra={
-            f"unmeasured.{kind.value}": reason
-            for kind, v in found.items()
-            if (reason := registry.unmeasured_reason(v))
+            **{
+                f"unmeasured.{kind.value}": reason
+                for kind, v in found.items()
+                if (reason := registry.unmeasured_reason(v))
+            },
+            **(
+                {"provisional.hand-eye": provisional}
+                if (provisional := registry.provisional_reason(vh))
+                else {}
+            ),
         },
         tf_frames=dict(tf_frames or {}),
     )

@@ -190,7 +190,7 @@ def reanchor(
     assert isinstance(ref_res, FiducialReferenceResiduals)
     evidence = lens_change_evidence(
         m.rms_px,
-        ref_res.reprojection_rms_px,
+        ref_res.corner_rms_px,
         scale,
         ref_res.focal_scale,
         ref_res.focal_scale_sigma,

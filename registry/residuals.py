@@ -158,7 +158,7 @@ class FiducialReferenceResiduals(BaseModel):
     noise_translation_mm: NonNeg = Field(description="noise floor of the position, mm")
     noise_rotation_deg: NonNeg = Field(description="noise floor of the rotation, deg")
     frames_used: Annotated[int, Field(ge=1)] = Field(description="frames combined")
-    reprojection_rms_px: NonNeg | None = Field(
+    corner_rms_px: NonNeg | None = Field(
         None, description="RMS reprojection error of the fiducial's corners, px"
     )
     focal_scale: NonNeg | None = Field(
@@ -170,7 +170,7 @@ class FiducialReferenceResiduals(BaseModel):
 
     @model_serializer(mode="wrap")
     def _omit_absent(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
-        return omit_none(handler(self), ("reprojection_rms_px", "focal_scale", "focal_scale_sigma"))
+        return omit_none(handler(self), ("corner_rms_px", "focal_scale", "focal_scale_sigma"))
 
 
 Residuals = Annotated[

@@ -88,6 +88,21 @@ groups:
             (lens {{ $labels.lens }}) was solved under other intrinsics than the active ones.
           runbook: "docs/runbooks.md#calwatchcalibrationstale"
 
+      # A re-anchored X (calwatch monitor reanchor) is a correction measured from the fiducial
+      # alone: it should be verified (or recalibrated) within days, not run for weeks unconfirmed.
+      - alert: CalwatchCalibrationProvisional
+        expr: calwatch_calibration_info{provisional="true"} == 1
+        for: 3d
+        labels:
+          severity: warning
+        annotations:
+          summary: "Camera {{ $labels.camera }}: provisional {{ $labels.kind }} for 3 days"
+          description: >-
+            The active {{ $labels.kind }} version {{ $labels.version }} of camera {{ $labels.camera }}
+            (lens {{ $labels.lens }}) was re-anchored from the fiducial and has not been verified,
+            confirmed or replaced by a full recalibration for 3 days.
+          runbook: "docs/runbooks.md#calwatchcalibrationprovisional"
+
       # A counter series that appears with its first increment (a camera or reason the daemon
       # did not export at 0 at start-up) has no earlier sample, so increase() over it is empty
       # and a one-off burst would never fire: a series absent 10 minutes ago counts with its

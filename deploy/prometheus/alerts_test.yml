@@ -153,6 +153,29 @@ tests:
               description: "The active hand-eye version 4 of camera 24051234 (lens lm8hc) was solved under other intrinsics than the active ones."
               runbook: "docs/runbooks.md#calwatchcalibrationstale"
 
+  # Provisional hand-eye: re-anchored at 1 h, never confirmed; fires 3 days later, not before.
+  - interval: 4m
+    input_series:
+      - series: 'calwatch_calibration_info{job="calwatch",instance="cell1:9468",kind="hand-eye",camera="24051234",lens="lm8hc",version="5",stale="false",provisional="true"}'
+        values: '_x15 1+0x1200'
+      - series: 'calwatch_calibration_info{job="calwatch",instance="cell1:9468",kind="hand-eye",camera="24051234",lens="lm8hc",version="4",stale="false",provisional="false"}'
+        values: '1+0x15'
+    alert_rule_test:
+      - eval_time: 2d
+        alertname: CalwatchCalibrationProvisional
+        exp_alerts: []
+      - eval_time: 3d
+        alertname: CalwatchCalibrationProvisional
+        exp_alerts: []
+      - eval_time: 3d2h
+        alertname: CalwatchCalibrationProvisional
+        exp_alerts:
+          - exp_labels: {severity: warning, job: calwatch, instance: "cell1:9468", kind: hand-eye, camera: "24051234", lens: lm8hc, version: "5", stale: "false", provisional: "true"}
+            exp_annotations:
+              summary: "Camera 24051234: provisional hand-eye for 3 days"
+              description: "The active hand-eye version 5 of camera 24051234 (lens lm8hc) was re-anchored from the fiducial and has not been verified, confirmed or replaced by a full recalibration for 3 days."
+              runbook: "docs/runbooks.md#calwatchcalibrationprovisional"
+
   # Pick log: 5 frames dropped per minute from 20 to 30 min, none before or after.
   - interval: 1m
     input_series:

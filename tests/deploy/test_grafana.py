@@ -228,6 +228,10 @@ def test_the_brief_panels_are_there() -> None:
     assert table["type"] == "table" and table["targets"][0]["format"] == "table"
     stale = next(o for o in table["fieldConfig"]["overrides"] if o["matcher"]["options"] == "stale")
     assert "STALE" in json.dumps(stale)
+    provisional = next(
+        o for o in table["fieldConfig"]["overrides"] if o["matcher"]["options"] == "provisional"
+    )
+    assert "PROVISIONAL" in json.dumps(provisional)
 
 
 BUILTIN_PANELS = {"row", "stat", "timeseries", "state-timeline", "table"}

@@ -105,10 +105,16 @@ def test_calibration_info_replaces_old_versions_and_build_info() -> None:
     m.set_calibrations(
         [
             CalibrationInfo("intrinsics", CAM, "lm8hc", "4", False),
-            CalibrationInfo("hand-eye", CAM, "lm8hc", "2", True),
+            CalibrationInfo("hand-eye", CAM, "lm8hc", "2", True, provisional=True),
         ]
     )
-    labels = {"kind": "intrinsics", "camera": CAM, "lens": "lm8hc", "stale": "false"}
+    labels = {
+        "kind": "intrinsics",
+        "camera": CAM,
+        "lens": "lm8hc",
+        "stale": "false",
+        "provisional": "false",
+    }
     assert v(reg, "calwatch_calibration_info", **labels, version="3") is None
     assert v(reg, "calwatch_calibration_info", **labels, version="4") == 1.0
     assert (
@@ -120,6 +126,7 @@ def test_calibration_info_replaces_old_versions_and_build_info() -> None:
             lens="lm8hc",
             version="2",
             stale="true",
+            provisional="true",
         )
         == 1.0
     )
