@@ -147,8 +147,7 @@ def show(
     emit(
         {"version": v, "stale": stale, "unmeasured": unmeasured, "provisional": provisional},
         as_json,
-        lambda: _describe(v, stale)
-        + (f"\n  PROVISIONAL: {provisional}" if provisional else ""),
+        lambda: _describe(v, stale) + (f"\n  PROVISIONAL: {provisional}" if provisional else ""),
     )
 
 
@@ -349,9 +348,7 @@ def export(
         click.echo(f"wrote {key} version {v.version} as {fmt} to {output}", err=True)
 
 
-def _flags(
-    stale: str | None, unmeasured: str | None, provisional: str | None = None
-) -> str | None:
+def _flags(stale: str | None, unmeasured: str | None, provisional: str | None = None) -> str | None:
     """The flags column: STALE, UNMEASURED and PROVISIONAL with their reasons."""
     flags = [
         f"STALE: {stale}" if stale else "",

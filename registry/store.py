@@ -547,9 +547,7 @@ def _provisional(version: ArtefactVersion) -> bool:
 
 def _confirmed(past: list[Event], version: int) -> bool:
     """Whether ``version`` was confirmed: a ``confirm`` event, or an explicit ``activate``."""
-    return any(
-        e.version == version and e.action in (Action.CONFIRM, Action.ACTIVATE) for e in past
-    )
+    return any(e.version == version and e.action in (Action.CONFIRM, Action.ACTIVATE) for e in past)
 
 
 def _v(number: int | None) -> str:

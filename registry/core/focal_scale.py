@@ -76,7 +76,14 @@ def fit_focal_scale(
 
     def residual(p: Array) -> Array:
         # p: rotation vector (rad), translation (mm), focal scale offset (per mille): O(1) steps.
-        pred = project(P, p[:3], (t0 + p[3:6] / 1000.0).reshape(3, 1), _scaled(Km, 1.0 + p[6] / 1000.0), d, fisheye=fisheye)
+        pred = project(
+            P,
+            p[:3],
+            (t0 + p[3:6] / 1000.0).reshape(3, 1),
+            _scaled(Km, 1.0 + p[6] / 1000.0),
+            d,
+            fisheye=fisheye,
+        )
         return np.asarray((pred - uv).reshape(-1), dtype=np.float64)
 
     x0 = np.concatenate([rvec0, np.zeros(4)])

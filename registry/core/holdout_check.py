@@ -25,11 +25,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from registry.core.camera import CameraModel
+from registry.core.frames import FramedTransform
 from registry.core.handeye.model import ViewObservation, as_pinhole, robot_side
 from registry.core.handeye.projection import pack_corners
 from registry.core.handeye.residuals import compute_residuals
-from registry.core.camera import CameraModel
-from registry.core.frames import FramedTransform
 from registry.core.mount import Setup
 from registry.errors import InvalidInput
 

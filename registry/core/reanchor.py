@@ -166,7 +166,9 @@ def reanchor_hand_eye(
         X = T_base_cam
     elif (previous.parent, previous.child) == ("flange", "cam"):
         if T_base_flange is None:
-            raise InvalidInput("eye-in-hand re-anchoring needs the robot's check pose T_base_flange")
+            raise InvalidInput(
+                "eye-in-hand re-anchoring needs the robot's check pose T_base_flange"
+            )
         X = T_base_flange.inverse() @ T_base_cam
     else:
         raise InvalidInput(f"hand-eye must be T_base_cam or T_flange_cam, got {previous.name}")

@@ -19,10 +19,10 @@ from monitor.sim.dataset import HandEyeOptions, generate_hand_eye_dataset
 from monitor.sim.robot import Rig
 from monitor.sim.scenarios import register_truth
 from registry.calibrate.hand_eye import HandEyeInputs, inputs_from_files
-from registry.core.poses import PoseFormat, Units
-from registry.core.targets import parse_target_spec
 from registry.core.frames import FramedTransform, T_from_R_t
+from registry.core.poses import PoseFormat, Units
 from registry.core.rotations import R_from_rotvec
+from registry.core.targets import parse_target_spec
 from registry.store import Registry
 from tests.monitor.cellkit import T0_NS, camera_config, migrated_sqlite
 
@@ -32,7 +32,9 @@ NUDGE_MM = 2.0
 NUDGE_DEG = 0.5
 
 
-def random_nudge(rng: np.random.Generator, mm: float = NUDGE_MM, deg: float = NUDGE_DEG) -> FramedTransform:
+def random_nudge(
+    rng: np.random.Generator, mm: float = NUDGE_MM, deg: float = NUDGE_DEG
+) -> FramedTransform:
     """A knock of the camera: ``mm`` along and ``deg`` about random axes (``T_cam_camnew``)."""
     a = rng.normal(size=3)
     t = rng.normal(size=3)
@@ -109,6 +111,13 @@ def holdout_inputs(cell: Cell, out: Path, views: int = 3, seed: int = 5) -> Hand
     spec = parse_target_spec(HOLDOUT_TARGET)
     fmt = PoseFormat.from_name("ur")
     generate_hand_eye_dataset(
-        out, sim.camera, spec, HandEyeOptions(sim.rig.setup, views, fmt, Units.M, 0.02, 0.005), seed, rig=rig
+        out,
+        sim.camera,
+        spec,
+        HandEyeOptions(sim.rig.setup, views, fmt, Units.M, 0.02, 0.005),
+        seed,
+        rig=rig,
     )
-    return inputs_from_files(sim.rig.setup, out, out / "poses.csv", fmt, Units.M, spec, sim.camera.intrinsics)
+    return inputs_from_files(
+        sim.rig.setup, out, out / "poses.csv", fmt, Units.M, spec, sim.camera.intrinsics
+    )

@@ -10,7 +10,7 @@ import pytest
 from scipy.stats import chi2
 
 from monitor.commission import ProvisionalHandEye, commission
-from monitor.reanchor import METHOD, NoConfirmedDrift, hand_eye_key, reanchor
+from monitor.reanchor import METHOD, NoConfirmedDrift, hand_eye_key
 from monitor.verify import verify_holdout
 from registry.batch_detect import detect_images
 from registry.core.drift import Verdict
@@ -24,7 +24,9 @@ THREE_SIGMA_6DOF = float(chi2.ppf(0.9973, 6))
 
 @pytest.mark.parametrize("scenario", ["demo", "demo-eye-in-hand"])
 @pytest.mark.parametrize("seed", range(5))
-def test_reanchored_x_is_within_three_sigma_of_truth(tmp_path: Path, scenario: str, seed: int) -> None:
+def test_reanchored_x_is_within_three_sigma_of_truth(
+    tmp_path: Path, scenario: str, seed: int
+) -> None:
     cell = make_cell(tmp_path, scenario, seed)
     cell.add(nudge_fault(cell, random_nudge(np.random.default_rng(1000 + seed))))
     assert cell.check().outcome.verdict is Verdict.ALARM
@@ -62,7 +64,9 @@ def test_provisional_until_verified_and_a_second_move_still_alarms(tmp_path: Pat
         for d in detect_images(inputs.images, inputs.spec)
         if d.detection is not None
     ]
-    stale = check_holdout(inputs.setup, inputs.poses, obs, old_X, inputs.camera, Expected(0.2, 0.02, 0.15))
+    stale = check_holdout(
+        inputs.setup, inputs.poses, obs, old_X, inputs.camera, Expected(0.2, 0.02, 0.15)
+    )
     assert not stale.passed and stale.problems
     verified = verify_holdout(reg, cell.cfg.serial, cell.cfg.lens, inputs)
     assert verified.holdout.passed and verified.event is not None

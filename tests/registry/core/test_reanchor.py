@@ -23,11 +23,17 @@ def _left(T: FramedTransform, e: np.ndarray) -> FramedTransform:
 
 def test_propagated_covariance_matches_monte_carlo_both_setups() -> None:
     rng = np.random.default_rng(3)
-    A = FramedTransform("base", "fid", T_from_R_t(Rotation.random(random_state=1).as_matrix(), [0.6, -0.1, 0.0]))
-    B = FramedTransform("cam", "fid", T_from_R_t(Rotation.random(random_state=2).as_matrix(), [0.03, -0.02, 0.6]))
+    A = FramedTransform(
+        "base", "fid", T_from_R_t(Rotation.random(random_state=1).as_matrix(), [0.6, -0.1, 0.0])
+    )
+    B = FramedTransform(
+        "cam", "fid", T_from_R_t(Rotation.random(random_state=2).as_matrix(), [0.03, -0.02, 0.6])
+    )
     L = rng.normal(size=(6, 6)) * 1e-4
     cov_A, cov_B = L @ L.T, np.diag([2e-4, 1e-4, 3e-4, 1e-4, 2e-4, 5e-4]) ** 2
-    pose = FramedTransform("base", "flange", T_from_R_t(Rotation.random(random_state=4).as_matrix(), [0.4, 0.1, 0.5]))
+    pose = FramedTransform(
+        "base", "flange", T_from_R_t(Rotation.random(random_state=4).as_matrix(), [0.4, 0.1, 0.5])
+    )
     for previous in (A @ B.inverse(), pose.inverse() @ A @ B.inverse()):
         ra = reanchor_hand_eye(_m(A, cov_A), _m(B, cov_B), previous, T_base_flange=pose)
         samples = []
