@@ -32,7 +32,13 @@ from registry.core.frames import FramedTransform
 from registry.io.intrinsics_file import camera_model_from_payload
 from registry.store import Registry
 
-__all__ = ["CalibrationSnapshot", "load_snapshot", "reference_measurement"]
+__all__ = [
+    "MAX_REANCHOR_CHAIN",
+    "CalibrationSnapshot",
+    "anchored_to",
+    "load_snapshot",
+    "reference_measurement",
+]
 
 
 @dataclass(frozen=True)
@@ -40,7 +46,8 @@ class CalibrationSnapshot:
     """The active intrinsics and hand-eye of a camera+lens and the active fiducial reference
     (each with its version, ``None`` when the stream has no active version); the active grasp
     offset of every part (and gripper) registered for them; ``unmeasured``: artefact kind ->
-    the import record of an active intrinsics or hand-eye imported unmeasured."""
+    the import record of an active intrinsics or hand-eye imported unmeasured; ``provisional``:
+    why the active hand-eye is provisional (re-anchored, unconfirmed), else ``None``."""
 
     camera: str
     lens: str
@@ -55,6 +62,7 @@ class CalibrationSnapshot:
     loaded_ns: int = 0
     grasps: tuple[GraspOffset, ...] = ()
     unmeasured: dict[str, str] = field(default_factory=dict)
+    provisional: str | None = None
 
     @property
     def active_set(self) -> CalibrationVersions | None:
@@ -85,6 +93,31 @@ def reference_measurement(version: ArtefactVersion) -> FiducialMeasurement:
     )
 
 
+MAX_REANCHOR_CHAIN = 64
+"""Re-anchors of re-anchors followed back to the measured X (a guard against a cycle)."""
+
+
+def anchored_to(registry: Registry, hand_eye: ArtefactVersion, reference: ArtefactVersion) -> bool:
+    """Whether ``hand_eye`` was re-anchored (``fiducial-reanchor``, possibly through earlier
+    re-anchors) to ``reference`` from the hand-eye version the reference was measured through.
+
+    Such an X keeps the original reference valid: checks through it compare against the
+    reference it was anchored to, so a second move of the camera still shows as drift (a
+    reference re-measured through a provisional X would hide it)."""
+    wanted = reference.artefact.lineage.hand_eye_version
+    v = hand_eye
+    for _ in range(MAX_REANCHOR_CHAIN):
+        lin = v.artefact.lineage
+        if lin.previous_hand_eye_version is None:
+            return False
+        if lin.fiducial_reference_version != reference.version:
+            return False
+        if lin.previous_hand_eye_version == wanted:
+            return True
+        v = registry.get(v.key, lin.previous_hand_eye_version)
+    return False
+
+
 def _active(
     registry: Registry, kind: ArtefactKind, camera: str, lens: str
 ) -> ArtefactVersion | None:
@@ -110,7 +143,10 @@ def load_snapshot(registry: Registry, camera: str, lens: str, now_ns: int) -> Ca
     if vr is not None:
         ref = reference_measurement(vr)
         lin = vr.artefact.lineage
-        ref_set = CalibrationVersions(f"v{lin.intrinsics_version}", f"v{lin.hand_eye_version}")
+        through = f"v{lin.hand_eye_version}"
+        if vh is not None and anchored_to(registry, vh, vr):
+            through = f"v{vh.version}"  # re-anchored to this reference: it stays the one
+        ref_set = CalibrationVersions(f"v{lin.intrinsics_version}", through)
         pr = vr.artefact.payload
         assert isinstance(pr, FiducialReferencePayload)
         check_pose = pr.check_pose
@@ -132,6 +168,7 @@ def load_snapshot(registry: Registry, camera: str, lens: str, now_ns: int) -> Ca
             for v in (vi, vh)
             if v is not None and (reason := registry.unmeasured_reason(v))
         },
+        None if vh is None else registry.provisional_reason(vh),
     )
 
 

@@ -80,7 +80,9 @@ def pick_calibration(
     :func:`monitor.check.calibration.load_snapshot`): its active intrinsics and hand-eye with their
     versions and the active grasp offset of every part; ``None`` when intrinsics or hand-eye has
     no active version. An active version imported unmeasured is flagged in ``extra``
-    (``unmeasured.<kind>``: the import record), which every pick file records with the set."""
+    (``unmeasured.<kind>``: the import record), and a provisional (re-anchored, unconfirmed)
+    hand-eye as ``provisional.hand-eye`` (why), which every pick file records with the set
+    (metadata and ``CameraCalibration``)."""
     s = snapshot
     if (
         s.intrinsics is None
@@ -99,7 +101,10 @@ def pick_calibration(
         },
         lens=s.lens,
         grasps=s.grasps,
-        extra={f"unmeasured.{kind}": reason for kind, reason in s.unmeasured.items()},
+        extra={
+            **{f"unmeasured.{kind}": reason for kind, reason in s.unmeasured.items()},
+            **({"provisional.hand-eye": s.provisional} if s.provisional else {}),
+        },
         tf_frames=dict(tf_frames or {}),
     )
 

@@ -96,7 +96,8 @@ class Crop:
     ) -> FiducialMeasurement:
         frames = [add_noise(clean, rng) for _ in range(n)]
         p = None if prior is None else IDENTITY.inverse() @ prior.T
-        m = measure_fiducial(frames, self.fid, self.K, np.asarray(self.cam.dist), self.size, p)
+        crop = CameraModel(self.K, self.cam.dist, self.size, self.cam.model)
+        m = measure_fiducial(frames, self.fid, crop, p)
         return to_base_frame(m, IDENTITY)
 
 
