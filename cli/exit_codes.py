@@ -13,10 +13,12 @@ code  name            meaning
 1     error           a calwatch error: bad input, a refused operation, nothing could be solved
 2     usage           the command line does not parse (click)
 3     internal        an unexpected internal error (its type is printed; traceback with ``-vv``)
-10    warn            done, look at it: check ``warn``; ``status``: a stale active calibration
+10    warn            done, look at it: check ``warn``; ``status``: a stale active calibration;
+                      ``review show``: the pick's file is gone (answered from the index)
 11    alarm           a verdict against: check ``alarm``; a gate failed (``register`` stored it
                       as rejected; ``activate`` of such a version without ``--force``); a solve
-                      with error diagnostics (not registered); a file fails verification
+                      with error diagnostics (not registered); a file fails verification;
+                      ``monitor reanchor``: the lens changed; ``monitor verify``: it disagrees
 12    failed          no verdict could be reached: check ``failed`` (camera, fiducial, frames)
 13    uncommissioned  nothing valid to compare with: check ``uncommissioned`` (no reference for
                       the active calibration set)

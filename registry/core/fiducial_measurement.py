@@ -51,13 +51,19 @@ from registry.core.frames import FramedTransform, T_from_R_t, rotation_angle
 from registry.errors import CalibrationError, InvalidInput
 
 __all__ = [
+    "CornerNoise",
     "FiducialMeasurement",
     "FiducialUnstable",
     "combine_frame_poses",
+    "corner_noise",
     "detect_frame_poses",
+    "frame_information",
     "geometric_median",
+    "mean_pose",
     "measure_fiducial",
+    "pose_covariance",
     "pose_jacobian",
+    "reject_outlier_frames",
     "to_base_frame",
     "to_base_frame_eye_in_hand",
 ]
@@ -174,102 +180,146 @@ def combine_frame_poses(
 ) -> FiducialMeasurement:
     """Robust mean ``T_cam_fid`` of per-frame poses of one static fiducial, with its covariance.
 
-    ``camera``: the intrinsics the poses were solved with. Raises
+    Four stages, each its own function: :func:`frame_information` (each frame's J^T J, refused
+    when the pose is unobservable), :func:`reject_outlier_frames`, :func:`mean_pose` of the
+    inliers, :func:`corner_noise` from their scatter, and :func:`pose_covariance`. ``camera``:
+    the intrinsics the poses were solved with. ``anisotropic``: model a square marker's corner
+    noise along its radial/tangential axes (default: when every frame has 4 points). Raises
     :class:`FiducialUnstable` when fewer than a majority of frames are inliers.
     """
     if not frames:
         raise InvalidInput("no frames to combine: expected at least one fiducial pose")
-    n = len(frames)
-    infos = [_info(f, camera) for f in frames]  # J^T J per frame (6, 6), px^2 per unit
+    infos = frame_information(frames, camera)
+    inliers = reject_outlier_frames(frames, infos)
+    used = [f for f, ok in zip(frames, inliers, strict=True) if ok]
+    square = all(f.P_fid.shape[0] == 4 for f in used) if anisotropic is None else anisotropic
+    noise = corner_noise(used, square)
+    return FiducialMeasurement(
+        mean_pose(used),
+        pose_covariance(used, camera, noise),
+        float(np.sqrt(np.mean(noise.var_rt))),
+        (float(np.sqrt(noise.var_rt[0])), float(np.sqrt(noise.var_rt[1]))),
+        noise.dof,
+        float(np.sqrt(np.mean([f.rms_px**2 for f in used]))),
+        inliers,
+    )
+
+
+def frame_information(frames: Sequence[FramePose], camera: CameraModel) -> list[Array]:
+    """Each frame's pose information ``J^T J`` (6, 6), px^2 per unit of (rad, m); raises
+    :class:`CalibrationError` when a frame's pose is not observable from its points."""
+    infos = [_info(f, camera) for f in frames]
     for info in infos:
         if np.linalg.cond(info) > 1e12:
             raise CalibrationError("fiducial pose is not observable from the detected points")
-    inliers = [True] * n
-    if n >= 3:
-        t_med = geometric_median(np.array([f.T_cam_fid.t for f in frames]))
-        angles = np.array(
-            [[rotation_angle(a.T_cam_fid.R.T @ b.T_cam_fid.R) for b in frames] for a in frames]
-        )
-        R_med = frames[int(np.argmin(angles.sum(axis=1)))].T_cam_fid.R
-        rss = np.array([float(np.sum(f.residuals_px**2)) for f in frames])
-        dof_frames = np.array([max(2 * f.P_fid.shape[0] - 6, 1) for f in frames])
-        raw = np.array(
-            [
-                float(_delta(f.T_cam_fid, R_med, t_med) @ info @ _delta(f.T_cam_fid, R_med, t_med))
-                for f, info in zip(frames, infos, strict=True)
-            ]
-        )
-        # Corner variance (px^2), robustly, two ways: each frame's RSS / sigma^2 is
-        # chi-square(2M - 6), and each frame's distance from the centre, delta^T J^T J delta /
-        # sigma^2, is ~chi-square(6). The first cannot be inflated by frames that disagree, but
-        # is noisy and low for a single marker (its residuals see only 2 of the 8 noise
-        # directions); the larger of the two is used, so a frame is rejected only when it is far
-        # out under both. Frames scattered far beyond what the in-frame noise explains mean the
-        # camera or the fiducial moved during the check.
-        var_rss = max(float(np.median(rss / chi2.median(dof_frames))), 1e-8)
-        var_scatter = float(np.median(raw)) / chi2.median(6)
-        limit = chi2.isf(OUTLIER_PROBABILITY, 6)
-        if var_scatter > UNSTABLE_RATIO * var_rss:
-            raise FiducialUnstable(int(np.sum(raw / var_rss / 2.0 <= limit)), n)
-        var = max(var_rss, var_scatter)
-        # The factor 2 allows for the noise of the robust centre itself.
-        inliers = [bool(d2 / var / 2.0 <= limit) for d2 in raw]
-    used = [f for f, ok in zip(frames, inliers, strict=True) if ok]
-    if 2 * len(used) <= n and n >= 3:
-        raise FiducialUnstable(len(used), n)
-    t_mean = np.mean([f.T_cam_fid.t for f in used], axis=0)
-    R_mean = Rotation.from_matrix(np.array([f.T_cam_fid.R for f in used])).mean().as_matrix()
-    T = FramedTransform("cam", "fid", T_from_R_t(R_mean, t_mean))
-    n_used = len(used)
+    return infos
+
+
+def reject_outlier_frames(frames: Sequence[FramePose], infos: Sequence[Array]) -> tuple[bool, ...]:
+    """Which frames are inliers about the robust centre (geometric median of the translations,
+    medoid of the rotations); all of them with fewer than 3 frames. Raises
+    :class:`FiducialUnstable` when the frames scatter far beyond their in-frame noise (the camera
+    or the fiducial moved during the check) or fewer than a majority are inliers."""
+    n = len(frames)
+    if n < 3:
+        return (True,) * n
+    t_med = geometric_median(np.array([f.T_cam_fid.t for f in frames]))
+    angles = np.array(
+        [[rotation_angle(a.T_cam_fid.R.T @ b.T_cam_fid.R) for b in frames] for a in frames]
+    )
+    R_med = frames[int(np.argmin(angles.sum(axis=1)))].T_cam_fid.R
+    rss = np.array([float(np.sum(f.residuals_px**2)) for f in frames])
+    dof_frames = np.array([max(2 * f.P_fid.shape[0] - 6, 1) for f in frames])
+    raw = np.array(
+        [
+            float(_delta(f.T_cam_fid, R_med, t_med) @ info @ _delta(f.T_cam_fid, R_med, t_med))
+            for f, info in zip(frames, infos, strict=True)
+        ]
+    )
+    # Corner variance (px^2), robustly, two ways: each frame's RSS / sigma^2 is
+    # chi-square(2M - 6), and each frame's distance from the centre, delta^T J^T J delta /
+    # sigma^2, is ~chi-square(6). The first cannot be inflated by frames that disagree, but
+    # is noisy and low for a single marker (its residuals see only 2 of the 8 noise
+    # directions); the larger of the two is used, so a frame is rejected only when it is far
+    # out under both. Frames scattered far beyond what the in-frame noise explains mean the
+    # camera or the fiducial moved during the check.
+    var_rss = max(float(np.median(rss / chi2.median(dof_frames))), 1e-8)
+    var_scatter = float(np.median(raw)) / chi2.median(6)
+    limit = chi2.isf(OUTLIER_PROBABILITY, 6)
+    if var_scatter > UNSTABLE_RATIO * var_rss:
+        raise FiducialUnstable(int(np.sum(raw / var_rss / 2.0 <= limit)), n)
+    var = max(var_rss, var_scatter)
+    # The factor 2 allows for the noise of the robust centre itself.
+    inliers = tuple(bool(d2 / var / 2.0 <= limit) for d2 in raw)
+    if 2 * sum(inliers) <= n:
+        raise FiducialUnstable(sum(inliers), n)
+    return inliers
+
+
+def mean_pose(frames: Sequence[FramePose]) -> FramedTransform:
+    """``T_cam_fid``: the mean translation and the chordal mean rotation of ``frames``."""
+    t_mean = np.mean([f.T_cam_fid.t for f in frames], axis=0)
+    R_mean = Rotation.from_matrix(np.array([f.T_cam_fid.R for f in frames])).mean().as_matrix()
+    return FramedTransform("cam", "fid", T_from_R_t(R_mean, t_mean))
+
+
+@dataclass(frozen=True)
+class CornerNoise:
+    """Corner noise of the frames a pose is combined from: ``var_rt`` (2,) px^2, along each
+    corner's radial/tangential axes (``axes``: per frame (M, 2, 2), rows radial, tangential) or
+    isotropic (both equal, ``axes`` ``None``); ``dof``: its degrees of freedom (both axes)."""
+
+    var_rt: Array
+    dof: int
+    axes: list[Array] | None = None
+
+
+def corner_noise(frames: Sequence[FramePose], anisotropic: bool) -> CornerNoise:
+    """The corner noise a drift sees (px), from the frames' scatter (module docstring); raises
+    :class:`InvalidInput` when the points leave no residual to estimate it from."""
+    n_used = len(frames)
     if n_used >= 2:
         # Frame-to-frame scatter of each corner about its mean over the frames that see it: the
         # noise a drift sees. The static misfit (detector bias not representable by a pose) is
         # common to reference and check and is left out; sum over corners of (frames seeing it
         # - 1) degrees of freedom per axis (M (N - 1) when every frame sees every corner).
-        E, dof_axis = _scatter(used)
+        E, dof_axis = _scatter(frames)
     else:
         # One frame: the PnP reprojection residuals (M - 3 per axis; include the static misfit,
         # so conservative).
-        E = [used[0].residuals_px]
-        dof_axis = used[0].P_fid.shape[0] - 3
+        E = [frames[0].residuals_px]
+        dof_axis = frames[0].P_fid.shape[0] - 3
     if dof_axis <= 0:
         raise InvalidInput(
-            f"{sum(f.P_fid.shape[0] for f in used)} points in {n_used} frame(s) leave no "
+            f"{sum(f.P_fid.shape[0] for f in frames)} points in {n_used} frame(s) leave no "
             "residual to estimate noise"
         )
     dof = 2 * dof_axis
-    square = all(f.P_fid.shape[0] == 4 for f in used) if anisotropic is None else anisotropic
-    if square:
-        # Sub-pixel corners of a square are less noisy along the diagonal (radial) than across
-        # it (measured ~1.6x in sd): model each corner's noise in its radial/tangential axes.
-        D = [_corner_axes(f.uv) for f in used]  # each (M, 2, 2): rows radial, tangential
-        a = np.concatenate([np.einsum("mkc,mc->mk", Di, Ei) for Di, Ei in zip(D, E, strict=True)])
-        var_rt = np.sum(a**2, axis=0) / dof_axis
-    else:
-        var_rt = np.full(2, sum(float(np.sum(Ei**2)) for Ei in E) / dof)
+    if not anisotropic:
+        return CornerNoise(np.full(2, sum(float(np.sum(Ei**2)) for Ei in E) / dof), dof)
+    # Sub-pixel corners of a square are less noisy along the diagonal (radial) than across it
+    # (measured ~1.6x in sd): model each corner's noise in its radial/tangential axes.
+    D = [_corner_axes(f.uv) for f in frames]  # each (M, 2, 2): rows radial, tangential
+    a = np.concatenate([np.einsum("mkc,mc->mk", Di, Ei) for Di, Ei in zip(D, E, strict=True)])
+    return CornerNoise(np.sum(a**2, axis=0) / dof_axis, dof, D)
+
+
+def pose_covariance(frames: Sequence[FramePose], camera: CameraModel, noise: CornerNoise) -> Array:
+    """(6, 6) covariance of the mean pose of ``frames`` (right perturbation, rad and m): each
+    frame's least-squares sandwich under ``noise``, averaged over the frames."""
     cov = np.zeros((6, 6))
-    for k, f in enumerate(used):
+    for k, f in enumerate(frames):
         m = f.P_fid.shape[0]
         J = pose_jacobian(f.T_cam_fid, f.P_fid, camera).reshape(m, 2, 6)
         A_inv = np.linalg.inv(np.einsum("mki,mkj->ij", J, J))
-        if square:
-            S = np.einsum("mak,a,mal->mkl", D[k], var_rt, D[k])  # per-corner (2, 2) covariance
+        if noise.axes is not None:
+            D = noise.axes[k]
+            S = np.einsum("mak,a,mal->mkl", D, noise.var_rt, D)  # per-corner (2, 2) covariance
         else:
-            S = np.broadcast_to(var_rt[0] * np.eye(2), (m, 2, 2))
+            S = np.broadcast_to(noise.var_rt[0] * np.eye(2), (m, 2, 2))
         meat = np.einsum("mki,mkl,mlj->ij", J, S, J)
         cov += A_inv @ meat @ A_inv  # sandwich: LM is an unweighted least-squares fit
-    cov /= len(used) ** 2
-    rms = float(np.sqrt(np.mean([f.rms_px**2 for f in used])))
-    sigma = float(np.sqrt(np.mean(var_rt)))
-    return FiducialMeasurement(
-        T,
-        cov,
-        sigma,
-        (float(np.sqrt(var_rt[0])), float(np.sqrt(var_rt[1]))),
-        dof,
-        rms,
-        tuple(inliers),
-    )
+    return cov / len(frames) ** 2
 
 
 def _scatter(frames: Sequence[FramePose]) -> tuple[list[Array], int]:
