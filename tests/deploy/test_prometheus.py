@@ -32,6 +32,7 @@ REQUIRED = {
     "CalwatchCheckOverdue",
     "CalwatchUncommissioned",
     "CalwatchCalibrationStale",
+    "CalwatchCalibrationProvisional",
     "CalwatchPickLogDroppingFrames",
     "CalwatchPickLogLosingPicks",
     "CalwatchPickLogNearBudget",
