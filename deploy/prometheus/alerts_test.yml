@@ -160,6 +160,9 @@ tests:
         values: '_x15 1+0x1200'
       - series: 'calwatch_calibration_info{job="calwatch",instance="cell1:9468",kind="hand-eye",camera="24051234",lens="lm8hc",version="4",stale="false",provisional="false"}'
         values: '1+0x15'
+      # another camera's measured hand-eye, active all along: never provisional, never fires
+      - series: 'calwatch_calibration_info{job="calwatch",instance="cell1:9468",kind="hand-eye",camera="24059999",lens="lm8hc",version="2",stale="false",provisional="false"}'
+        values: '1+0x1215'
     alert_rule_test:
       - eval_time: 2d
         alertname: CalwatchCalibrationProvisional
