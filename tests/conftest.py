@@ -11,6 +11,11 @@ from pathlib import Path
 
 import pytest
 
+# BLAS threads fight over the CI machine's two cores and with the processes the tests start:
+# one thread per process solves a hand-eye in 2.0 s instead of 3.6 s here. Set before numpy is
+# first imported (pytest imports no numpy before this file), and inherited by subprocesses.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 REPO = Path(__file__).resolve().parent.parent
 SHARED_DATA = Path(os.environ.get("CALWATCH_SHARED_DATA", REPO.parent / "shared" / "data"))
 
