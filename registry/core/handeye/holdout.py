@@ -6,7 +6,8 @@ pose ``A_i @ X @ B_i`` against Y (target consistency, mm and deg). A closed-form
 on the other views (Y their robust mean, as :func:`~.methods.run_methods` scores it); the
 refinement is re-solved warm from the full solution with one Gauss-Newton step of the problem
 without view i's corners (the solution moves little when one view of many leaves, so one step
-from it is the re-solve to first order, at the cost of one small dense solve per view).
+from it is the re-solve to first order; a low-rank update of the full problem's inverse makes
+each step an 18x18 solve).
 """
 
 from __future__ import annotations
@@ -114,27 +115,45 @@ def holdout_method(method: Method, A: Array, B: Array, camera: Camera, corners: 
 
 def holdout_refined(ref: Refinement, A: Array, B: Array, corners: Corners) -> Holdout:
     """Leave-one-view-out figures of the refinement ``ref`` (its views are ``corners.views``;
-    ``A``, ``B`` (N, 4, 4) indexed like ``corners.view``)."""
+    ``A``, ``B`` (N, 4, 4) indexed like ``corners.view``).
+
+    Removing view i's pixel rows changes the (IRLS-weighted) normal matrix ``N`` only in the
+    18 columns of X, Y and view i's correction (``S``): ``N' = N - E D E^T``. With ``P = N^-1``
+    computed once, ``N'^-1 E = P E (I - D P_SS)^-1``, so each view costs one 18x18 solve
+    instead of a full one (the same step, to rounding).
+    """
     b = ref.bundle
-    J = b.jac(ref.p).toarray()
+    J = b.jac(ref.p)
     r = ref.residuals
     w = ref.loss.weights(r, ref.f_scale)
-    Jw = J * w[:, None]
-    N = Jw.T @ J
+    N = np.asarray((J.T @ J.multiply(w[:, None]).tocsr()).toarray())
+    try:
+        P = np.linalg.inv(N)
+    except np.linalg.LinAlgError:
+        return _summarise("refined", [None] * len(corners.views), _counts(b.view_local, b.n_views))
+    Jpix = J[: b.m_pix]
     row_view = np.repeat(b.view_local, 2)
-    n = np.bincount(b.view_local, minlength=b.n_views)
     rows: list[tuple[float, float, float] | None] = []
     for k, i in enumerate(corners.views):
         at_rows = np.flatnonzero(row_view == k)
-        Ji, Jwi, ri = J[at_rows], Jw[at_rows], r[at_rows]
+        S = np.concatenate([np.arange(12), 12 + 6 * k + np.arange(6)])
+        Ji = np.asarray(Jpix[at_rows][:, S].toarray())
+        Jwi = Ji * w[at_rows, None]
+        D = Jwi.T @ Ji
         try:
             # The solution is stationary for the full (IRLS-weighted) problem, J^T W r = 0, so
             # removing view i's rows leaves the gradient -Ji^T Wi ri.
-            step = np.linalg.solve(N - Jwi.T @ Ji, Jwi.T @ ri)
+            u = np.linalg.solve(np.eye(len(S)) - D @ P[np.ix_(S, S)], Jwi.T @ r[at_rows])
         except np.linalg.LinAlgError:
             rows.append(None)
             continue
+        step = np.zeros(len(ref.p))
+        step[:12] = P[:12, S] @ u
         X, Y, _, _ = b.state(ref.p + step)
         at = corners.view == i
         rows.append(_predict_view(A[i], B[i], X, Y, b.camera, corners.P_target[at], corners.uv[at]))
-    return _summarise("refined", rows, n)
+    return _summarise("refined", rows, _counts(b.view_local, b.n_views))
+
+
+def _counts(view_local: NDArray[np.intp], n_views: int) -> NDArray[np.intp]:
+    return np.bincount(view_local, minlength=n_views)

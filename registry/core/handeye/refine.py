@@ -239,10 +239,9 @@ def _info_inv(J: csr_matrix) -> Array:
     """Inverse of the information matrix ``J^T J`` of the normalised residuals (unweighted by
     the loss: the noise model's information), in parameter units; infinite where singular.
 
-    The information matrix is small (12 + 6 V square): dense.
+    The information matrix is small (12 + 6 V square): formed sparse, inverted dense.
     """
-    Jd = J.toarray()
-    info = Jd.T @ Jd
+    info = np.asarray((J.T @ J).toarray())
     try:
         return np.asarray(np.linalg.inv(info))
     except np.linalg.LinAlgError:
