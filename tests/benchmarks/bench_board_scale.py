@@ -12,6 +12,16 @@ camera=...)``). Per view the corner errors against the projected true corners ar
 ``e = s * (uv - centre) + t`` (a scale about the board's centre in the image, and a shift);
 the table prints the mean ``s`` over the views (1e-4) with its standard error, the RMS corner
 error and the corners found (refined in the image).
+
+The rows of one camera and square size share their views, so their scales are not independent:
+a value repeated across blur levels is that view sample's, not a property of the refinement
+until it outlives other seeds and more views. The ~-0.3e-4 of the ChArUco rows with ``opencv``
+at 32 px squares (pinhole, 16 views, seed 7: -0.34, -0.27, -0.35 at blur 0 / 0.7 / 1.2, s.e.
+0.12-0.18) is such a sample: at blur 0.7 with 48-64 views it is -0.09 +- 0.09 (seed 7),
++0.06 +- 0.09 (seed 11) and -0.17 +- 0.07 (seed 23): |s| below ~0.1e-4 (5 um along the
+optical axis at 0.5 m). A fixed image-aligned ``cornerSubPix`` window that reaches the
+markers is biased (+0.75 to +1.4e-4 at 11 px, -0.5 to -0.9e-4 at 8 px, on the same views);
+OpenCV's ChArUco window (the distance to the nearest marker corner less 2 px) stays clear.
 """
 
 from __future__ import annotations

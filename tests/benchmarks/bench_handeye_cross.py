@@ -13,7 +13,11 @@ covariance predicts; see ``bench_handeye``), calwatch/best and calwatch/bound; t
 calwatch's covariance tells the truth: median(|error| / sqrt(trace of the predicted
 covariance)) per rotation and translation (an honest 3-D sigma gives ~0.89), median(error) /
 median(predicted), and the fraction of seeds whose error lies inside the 95 % ellipsoid (6-dof
-chi-square 12.59).
+chi-square 12.59). Each cell ends with the ratios the targets are stated in and their bootstrap
+standard errors over the seeds (the best method re-chosen with hindsight in every resample),
+and the seeds on which calwatch beat that method; the run ends with one summary table of every
+cell. With 20 seeds a median ratio scatters by ~0.1: a ratio within one standard error of its
+target is not a miss the data can show.
 Corners are refined in the image, as ``calibrate hand-eye`` does by default; ``--corner-space
 undistorted`` refines them in locally undistorted patches (``detect_target(..., camera=...)``,
 the CLI's ``--corner-space undistorted``).
@@ -31,12 +35,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from registry.core.handeye import HandEyeResult, Setup, solve_hand_eye
-from tests.benchmarks.bench_handeye import NOISES, collect, print_table
+from tests.benchmarks.bench_handeye import BOUND_SAMPLES, NOISES, collect, print_table
 from tests.benchmarks.cross_data import RENDERERS, CrossSet
 
 Arr = NDArray[np.float64]
 CHI2_6_95 = 12.592
 CHI2_6_99 = 16.812
+BOOTSTRAP = 2000
+"""Resamples of the seeds for the standard errors of the ratios."""
 
 
 def error_vector(X_est: Arr, X_true: Arr) -> Arr:
@@ -86,12 +92,67 @@ class Honesty:
         )
 
 
-def run(renderer: str, seeds: int, undistorted: bool = False) -> None:
+@dataclass
+class Cell:
+    """Per seed of one renderer x noise level: (mm, deg) error of every method and of calwatch,
+    draws of the error the refinement's covariance predicts (for the bound)."""
+
+    methods: list[dict[str, tuple[float, float]]] = field(default_factory=list)
+    calwatch: list[tuple[float, float]] = field(default_factory=list)
+    bound: list[Arr] = field(default_factory=list)
+
+    def add(self, res: HandEyeResult, errs: dict[str, list[tuple[float, float]]]) -> None:
+        """The seed ``collect`` just added to ``errs`` (its last entries)."""
+        self.methods.append(
+            {m.method: errs[m.method][-1] for m in res.methods if m.transform is not None}
+        )
+        self.calwatch.append(errs["calwatch"][-1])
+        n = BOUND_SAMPLES if res.refinement is not None else 0
+        self.bound.append(np.array(errs["bound"][len(errs["bound"]) - n :]).reshape(-1, 2))
+
+    def ratios(self, idx: NDArray[np.intp]) -> Arr:
+        """(calwatch/best t, r, calwatch/bound t, r) over the seeds ``idx``."""
+        cw = np.median(np.array(self.calwatch)[idx], axis=0)
+        names = {k for m in self.methods for k in m}
+        med = []
+        for k in names:
+            v = [self.methods[i][k] for i in idx if k in self.methods[i]]
+            if len(v) >= len(idx) // 2:
+                med.append(np.median(np.array(v), axis=0))
+        best = np.min(np.array(med), axis=0)
+        bound = np.median(np.concatenate([self.bound[i] for i in idx]), axis=0)
+        return np.concatenate([cw / best, cw / bound])
+
+    def summary(self, rng: np.random.Generator) -> tuple[Arr, Arr]:
+        """The four ratios on every seed and their bootstrap standard errors."""
+        n = len(self.calwatch)
+        full = self.ratios(np.arange(n))
+        boot = np.array([self.ratios(rng.integers(0, n, n)) for _ in range(BOOTSTRAP)])
+        return full, boot.std(axis=0, ddof=1)
+
+    def wins(self) -> tuple[int, int, int]:
+        """Seeds on which calwatch beat the best method by median (translation, rotation)."""
+        names = {k for m in self.methods for k in m}
+        med = {k: np.median([m[k] for m in self.methods if k in m], axis=0) for k in names}
+        bt = min(med, key=lambda k: med[k][0])
+        br = min(med, key=lambda k: med[k][1])
+        cw = self.calwatch
+        t = sum(c[0] < m[bt][0] for c, m in zip(cw, self.methods, strict=True) if bt in m)
+        r = sum(c[1] < m[br][1] for c, m in zip(cw, self.methods, strict=True) if br in m)
+        return t, r, len(cw)
+
+
+SummaryRow = tuple[str, Arr, Arr, "Honesty", tuple[int, int, int]]
+
+
+def run(renderer: str, seeds: int, undistorted: bool = False) -> list[SummaryRow]:
     errs: dict[tuple[float, float], dict[str, list[tuple[float, float]]]] = {n: {} for n in NOISES}
     honesty = {n: Honesty() for n in NOISES}
+    cells = {n: Cell() for n in NOISES}
     selected: dict[tuple[float, float], dict[str, int]] = {n: {} for n in NOISES}
     t0 = time.perf_counter()
     name = renderer
+    rows: list[SummaryRow] = []
     for seed in range(seeds):
         data: CrossSet = RENDERERS[renderer](seed)
         name = data.name
@@ -108,6 +169,7 @@ def run(renderer: str, seeds: int, undistorted: bool = False) -> None:
             noise = (sigma_mm, sigma_deg)
             collect(errs[noise], res, data.X, np.random.default_rng(seed))
             honesty[noise].add(res, data.X)
+            cells[noise].add(res, errs[noise])
             sel = selected[noise]
             sel[res.selected.method] = sel.get(res.selected.method, 0) + 1
     where = "undistorted patches" if undistorted else "the distorted image"
@@ -121,6 +183,35 @@ def run(renderer: str, seeds: int, undistorted: bool = False) -> None:
         honesty[noise].print(errs[noise])
         picks = ", ".join(f"{k} {v}" for k, v in sorted(selected[noise].items()))
         print(f"  selected: {picks}")
+        full, se = cells[noise].summary(np.random.default_rng(0))
+        wins = cells[noise].wins()
+        print(
+            f"  targets: calwatch/best translation {full[0]:.2f} +- {se[0]:.2f}, rotation "
+            f"{full[1]:.2f} +- {se[1]:.2f}; calwatch/bound translation {full[2]:.2f} +- "
+            f"{se[2]:.2f}, rotation {full[3]:.2f} +- {se[3]:.2f} (bootstrap s.e.); calwatch "
+            f"beat the best method on {wins[0]} / {wins[1]} of {wins[2]} seeds (t / r)"
+        )
+        rows.append((f"{name} {noise[0]} mm/{noise[1]} deg", full, se, honesty[noise], wins))
+    return rows
+
+
+def print_summary(rows: list[SummaryRow]) -> None:
+    """One line per renderer x noise level: the target ratios (with bootstrap s.e.; calwatch/bound
+    is also median(error)/median(predicted)), median |error|/sigma (honest ~0.89), the fraction
+    of seeds inside the 95 % ellipsoid and the seeds calwatch beat the best method on."""
+    print(
+        f"\n{'cell':<34} {'cw/best t':>11} {'cw/best r':>11} {'cw/bound t':>11} "
+        f"{'cw/bound r':>11} {'|e|/sig t':>10} {'|e|/sig r':>10} {'in 95%':>6} {'wins t/r':>9}"
+    )
+    for name, full, se, hon, wins in rows:
+        t = float(np.median(hon.z_trans)) if hon.z_trans else float("nan")
+        r = float(np.median(hon.z_rot)) if hon.z_rot else float("nan")
+        inside = np.mean(np.array(hon.maha2) <= CHI2_6_95) if hon.maha2 else float("nan")
+        print(
+            f"{name:<34} {full[0]:5.2f}+-{se[0]:4.2f} {full[1]:5.2f}+-{se[1]:4.2f} "
+            f"{full[2]:5.2f}+-{se[2]:4.2f} {full[3]:5.2f}+-{se[3]:4.2f} {t:10.2f} {r:10.2f} "
+            f"{inside:6.0%} {wins[0]:>3}/{wins[1]:<3}"
+        )
 
 
 def main() -> None:
@@ -134,8 +225,10 @@ def main() -> None:
         help="where corners are refined (the CLI's --corner-space; default image, as the CLI)",
     )
     args = parser.parse_args()
+    rows = []
     for renderer in args.renderers.split(","):
-        run(renderer, args.seeds, args.corner_space == "undistorted")
+        rows += run(renderer, args.seeds, args.corner_space == "undistorted")
+    print_summary(rows)
 
 
 if __name__ == "__main__":

@@ -1,12 +1,19 @@
 """X's predicted covariance (from the bundle adjustment) against the truth of synthetic scenes.
 
 With the noise model right, the squared Mahalanobis distance of the true X from the estimate
-under the predicted covariance is chi-square with 6 degrees of freedom: mean 6. Over 12 seeds
-the mean has a standard deviation of 1, so a covariance off by a factor of 1.5 in sigma (mean
+under the predicted covariance is chi-square with 6 degrees of freedom: mean 6. Over 20 seeds
+the mean has a standard deviation of 0.77, so a covariance off by a factor of 1.5 in sigma (mean
 2.7 or 13.5) fails. The noise is estimated from the data, so the covariance must be right with
 the default options (which state 0.1 mm / 0.02 deg whatever the robot) and with a stated noise
 that is wrong either way; before the estimate, the default options on a 0.5 mm / 0.1 deg robot
 gave a sigma 4-5x too small (mean Mahalanobis^2 ~ 100).
+
+12 seeds were too few: on seeds 300-311, eye-in-hand at 0.5 mm / 0.1 deg, even the exact noise
+pinned with a linear loss and the true pixel sigma gives a mean of 8.5 (a 2.5-sigma draw), and
+the estimate's 9.4 failed the bound as if it were ~25 % optimistic. With the exact noise seeds
+312-359 give 5.7; the estimate gives 6.3 on seeds 500-539, and 7.4 on 300-319 where the exact
+noise gives 6.9 (the estimated robot levels are 2-4 % low: half of it the weak prior's pull
+toward the stated 0.1 mm / 0.02 deg).
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ from scipy.spatial.transform import Rotation
 from registry.core.handeye import RobotNoise, Setup, solve_hand_eye
 from tests.registry.core.handeye.scenes import Array, make_scene
 
-SEEDS = 12
+SEEDS = 20
 
 
 def _mahalanobis2(X_est: Array, X_true: Array, cov: Array) -> float:
@@ -37,21 +44,12 @@ EXACT_K = [0.0] * 9
 """The synthetic camera is known exactly: no intrinsics share."""
 
 
-ROTATION_OPTIMISTIC = pytest.mark.xfail(
-    strict=True,
-    reason="eye-in-hand at 0.5 mm / 0.1 deg the estimated covariance is ~25 % optimistic in "
-    "sigma (mean Mahalanobis^2 9.1-9.4; rotation: bench_handeye median(error)/median(predicted) "
-    "1.48): the robot rotation level comes out 5-10 % low, likely the robust loss's weights, "
-    "which the redundancy does not account for; open",
-)
-
-
 @pytest.mark.parametrize(
     ("setup", "sigma_mm", "sigma_deg"),
     [
         (Setup.EYE_IN_HAND, 0.05, 0.01),
         (Setup.EYE_TO_HAND, 0.05, 0.01),
-        pytest.param(Setup.EYE_IN_HAND, 0.5, 0.1, marks=ROTATION_OPTIMISTIC),
+        (Setup.EYE_IN_HAND, 0.5, 0.1),
         (Setup.EYE_TO_HAND, 0.5, 0.1),
     ],
 )
