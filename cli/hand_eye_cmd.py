@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import click
+import numpy as np
+from numpy.typing import NDArray
 
 from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP
@@ -23,7 +26,7 @@ from cli.solved import (
     solve_options,
     start_report,
 )
-from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
+from registry.artefacts import ArtefactKind, IntrinsicsPayload, IntrinsicsResiduals, StreamKey
 from registry.calibrate.hand_eye import (
     HandEyeInputs,
     HandEyeRun,
@@ -38,8 +41,9 @@ from registry.core.detect import CornerRefinement
 from registry.core.handeye import RobotNoise, Setup
 from registry.core.poses import PoseFormat
 from registry.core.targets import parse_target_spec
-from registry.errors import InvalidInput, StreamNotFound
+from registry.errors import InvalidInput
 from registry.io.intrinsics_file import camera_model_from_payload, load_intrinsics_file
+from registry.registration import check_force_reason
 from registry.report.hand_eye import (
     HOLDOUT_HEADER,
     METHOD_HEADER,
@@ -64,19 +68,19 @@ def _no_intrinsics(camera: str, lens: str) -> InvalidInput:
 
 def _registered_intrinsics(
     obj: CliContext, camera: str, lens: str, which: str
-) -> tuple[CameraModel, int]:
-    """The registered intrinsics (``active`` or a version) for ``camera``/``lens``; a fresh
-    machine (no embedded registry yet) or a camera without intrinsics gets the same advice."""
+) -> tuple[CameraModel, int, NDArray[np.float64] | None]:
+    """The registered intrinsics (``active`` or a version) for ``camera``/``lens``, with the
+    covariance stored with them (None when they have none); a fresh machine (no embedded
+    registry yet) or a camera without intrinsics gets the same advice."""
     target, _ = db_target(obj)
     path = sqlite_path(target.url)
     if target.embedded_default and path is not None and not path.exists():
         raise _no_intrinsics(camera, lens)
     key = StreamKey(kind=ArtefactKind.INTRINSICS, camera=camera, lens=lens)
     with open_registry(obj) as reg:
-        try:
-            v = reg.active(key) if which == "active" else reg.get(key, int(which))
-        except StreamNotFound:
-            raise _no_intrinsics(camera, lens) from None
+        if key not in reg.streams(camera=camera, kind=ArtefactKind.INTRINSICS):
+            raise _no_intrinsics(camera, lens)
+        v = reg.active(key) if which == "active" else reg.get(key, int(which))
     if v is None:
         raise InvalidInput(
             f"no active intrinsics for camera {camera} lens {lens} (versions exist, none is "
@@ -84,7 +88,11 @@ def _registered_intrinsics(
             "--version N --reason TEXT`, or pass `--intrinsics VERSION` or `--intrinsics FILE`"
         )
     assert isinstance(v.artefact.payload, IntrinsicsPayload)
-    return camera_model_from_payload(v.artefact.payload), v.version
+    res = v.artefact.measured
+    cov = None
+    if isinstance(res, IntrinsicsResiduals) and res.covariance is not None:
+        cov = np.array(res.covariance, dtype=np.float64)
+    return camera_model_from_payload(v.artefact.payload), v.version, cov
 
 
 def _missing(names: list[str]) -> str:
@@ -241,13 +249,13 @@ def hand_eye(
     """Solve the hand-eye transform X with every OpenCV method, refine it, and diagnose it."""
     if do_register and not (camera and lens):
         raise InvalidInput("--register needs --camera and --lens")
-    if force and not (reason and reason.strip()):
-        raise InvalidInput("--force needs a --reason saying why the diagnostics are overridden")
+    check_force_reason(force, reason)
     if dataset is None:
         _check_file_options(setup, target_text, images, poses_file, pose_format)
     check_report_path(report_path)
     intr_version: int | None = None
     camera_model: CameraModel | None = None
+    intr_cov: NDArray[np.float64] | None = None
     src = intrinsics_src or (None if dataset else "active")
     if src is not None and (src == "active" or src.isdigit()):
         if not (camera and lens):
@@ -255,14 +263,14 @@ def hand_eye(
                 "the target is detected with the camera's intrinsics: pass --camera and --lens "
                 "to use the registered ones, or --intrinsics FILE"
             )
-        camera_model, intr_version = _registered_intrinsics(obj, camera, lens, src)
+        camera_model, intr_version, intr_cov = _registered_intrinsics(obj, camera, lens, src)
     elif src is not None:
         camera_model = load_intrinsics_file(Path(src))
     inputs: HandEyeInputs
     if dataset is not None:
         inputs = inputs_from_ros_industrial(dataset)
         if camera_model is not None:
-            inputs = HandEyeInputs(**{**inputs.__dict__, "camera": camera_model})
+            inputs = replace(inputs, camera=camera_model)
     else:
         assert camera_model is not None and poses_file is not None and images is not None
         assert setup is not None
@@ -275,6 +283,7 @@ def hand_eye(
             parse_target_spec(str(target_text)),
             camera_model,
         )
+    inputs = replace(inputs, intrinsics_covariance=intr_cov)
     if do_register and intr_version is None:
         raise InvalidInput(
             "--register needs registered intrinsics (lineage): register them and pass "
@@ -302,19 +311,24 @@ def hand_eye(
         "poses_paired": inputs.pairing.value,
     }
     cache_report(cache, out, as_json)
+    diagnostics = [d.to_dict() for d in r.diagnostics]
     refused = None
-    if do_register and (r.ok or force):
+    if do_register:
         assert camera and lens and intr_version is not None
-        out["registered"], refused = register_solved(
+        registered, refused = register_solved(
             obj,
             hand_eye_artefact(
                 run, camera, lens, robot=robot, cell=cell, intrinsics_version=intr_version
             ),
-            reason=reason or f"solved from {len(inputs.poses)} poses",
+            diagnostics,
+            reason=reason,
+            default_reason=f"solved from {len(inputs.poses)} poses",
             no_activate=no_activate,
             force=force,
             dataset_hash=run.dataset_hash,
         )
+        if registered is not None:
+            out["registered"] = registered
     if report_path is not None:  # after registering: the report names the version
         if intr_version is not None:
             used = f"intrinsics version {intr_version} of {camera}/{lens} (registry)"
@@ -340,7 +354,6 @@ def hand_eye(
         lambda: _text(run),
         kind="hand-eye",
         refused=refused,
-        error_codes=[d.code.value for d in r.errors],
-        registered_asked=do_register,
+        diagnostics=diagnostics,
         force=force,
     )

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -16,9 +16,10 @@ from registry.artefacts import Artefact
 from registry.core.corner_space import CornerSpace
 from registry.core.detect import CornerRefinement
 from registry.detection_cache import DetectionCache
-from registry.errors import AcceptanceGateFailed, CalibrationRefused, InvalidInput
+from registry.errors import CalibrationRefused, CalwatchError, InvalidInput
 from registry.gates import GateThresholds
 from registry.provenance import opencv_version, software_version
+from registry.registration import error_codes, register_solution, screen_solution
 from registry.report.html import HtmlReport
 from registry.report.provenance import ReportProvenance, add_provenance
 from registry.settings import load_registry_settings, resolve_data_dir
@@ -54,7 +55,7 @@ def solve_options(fn: F) -> F:
                 "calwatch (choose it for ChArUco intrinsics when the focal length matters most): "
                 "saddle refinement, lower corner noise (0.024 vs 0.037 px) and a third of the "
                 "focal-length error, but it shrinks each board's image by ~1e-4, which doubles "
-                "X's translation error (see README).",
+                "X's translation error (see docs/accuracy.md).",
             ),
             click.option(
                 "--workers", type=int, default=None, help="Detection threads (default: cores)."
@@ -91,7 +92,8 @@ def solve_options(fn: F) -> F:
 
 
 DEFAULT_CORNER_SPACE = CornerSpace.IMAGE
-"""The hand-eye default, chosen by ``tests/benchmarks/bench_corner_space`` (see README)."""
+"""The hand-eye default, chosen by ``tests/benchmarks/bench_corner_space``
+(see docs/accuracy.md)."""
 
 
 def corner_space_option(fn: F) -> F:
@@ -104,7 +106,8 @@ def corner_space_option(fn: F) -> F:
         help="Where corners are refined. image: in the distorted image, where lens distortion "
         "bends the board's edges and both refinements push corners outward (barrel: the board's "
         "image grows ~0.5e-4 at k1 = -0.35). undistorted: in small patches resampled into "
-        "undistorted coordinates with the intrinsics, which removes that bias (see README).",
+        "undistorted coordinates with the intrinsics, which removes that bias "
+        "(see docs/accuracy.md).",
     )(fn)
 
 
@@ -189,39 +192,41 @@ def start_report(
 def register_solved(
     obj: CliContext,
     artefact: Artefact,
+    diagnostics: Sequence[Mapping[str, str]],
     *,
-    reason: str,
+    reason: str | None,
+    default_reason: str,
     no_activate: bool,
     force: bool,
     dataset_hash: str,
-) -> tuple[dict[str, Any], AcceptanceGateFailed | None]:
-    """Register ``artefact``; returns what to print and, when an acceptance gate stored it as
-    rejected, the error to raise after the output is shown (the user needs to see why)."""
+) -> tuple[dict[str, Any] | None, CalwatchError | None]:
+    """Register ``artefact`` under the policy (:func:`registry.registration.register_solution`);
+    returns what to print (``None``: nothing stored) and the refusal to raise after the output
+    is shown (the user needs to see why). A refused solution does not open the registry."""
+    if (refused := screen_solution(diagnostics, force=force, reason=reason)) is not None:
+        return None, refused
     with open_registry(obj, create_default=True) as reg:
-        result = reg.register(
+        done = register_solution(
+            reg,
             artefact,
+            diagnostics,
             reason=reason,
-            activate=not no_activate,
             force=force,
+            default_reason=default_reason,
+            activate=not no_activate,
             dataset_hash=dataset_hash,
         )
-    v = result.version
+    if done.stored is None:
+        return None, done.refusal
+    v = done.stored.version
     shown = {
         "version": v.version,
         "content_hash": v.content_hash,
         "status": v.status.value,
-        "activated": result.activated,
-        "gate_failures": list(result.report.failures),
+        "activated": done.stored.activated,
+        "gate_failures": list(done.stored.report.failures),
     }
-    refused = None
-    if not result.report.passed and not no_activate and not force:
-        refused = AcceptanceGateFailed(
-            str(artefact.key),
-            v.version,
-            list(result.report.failures),
-            "stored as rejected, not activated (activate --force --reason TEXT to use it)",
-        )
-    return shown, refused
+    return shown, done.refusal
 
 
 def finish(
@@ -230,13 +235,12 @@ def finish(
     summary: Callable[[], str],
     *,
     kind: str,
-    refused: AcceptanceGateFailed | None,
-    error_codes: list[str],
-    registered_asked: bool,
+    refused: CalwatchError | None,
+    diagnostics: Sequence[Mapping[str, str]],
     force: bool,
 ) -> None:
     """Print the result (then what was registered and the report path), and only then raise:
-    a gate that stored the version as rejected, or error diagnostics without ``--force``."""
+    the registration's refusal, or (not registering) error diagnostics without ``--force``."""
 
     def human() -> str:
         text = summary()
@@ -253,7 +257,5 @@ def finish(
     emit(out, as_json, human)
     if refused is not None:
         raise refused
-    if error_codes and not force:
-        raise CalibrationRefused(
-            error_codes, "nothing registered" if registered_asked else "not trustworthy"
-        )
+    if (codes := error_codes(diagnostics)) and not force:
+        raise CalibrationRefused(codes, "not trustworthy")

@@ -111,6 +111,28 @@ def test_unmeasured_flag_stays_after_a_commissioning_through_another_version(
     assert status["intrinsics"]["unmeasured"] is None
 
 
+def test_import_registers_through_the_policy_lineage_and_reason(
+    migrated_url: str, tmp_path: Path
+) -> None:
+    db = ["--db", migrated_url]
+    calib = tmp_path / "my_eih_calib.calib"
+    calib.write_text(EASY_HANDEYE2_EIH)
+    he = [*db, "import", "hand-eye", *KEY, *HE, "--format", "easy-handeye", str(calib)]
+    r = calwatch(*he)  # a hand-eye descends from the active intrinsics: there are none
+    assert r.code == 1 and "no active intrinsics for camera" in r.err
+    assert "--intrinsics-version" in r.err
+    assert snapshot(migrated_url) == (0, 0, 0)
+    (tmp_path / "camera.yaml").write_text(CAMERA_INFO)
+    ok(*db, "import", "intrinsics", *KEY, "--format", "camera-info", str(tmp_path / "camera.yaml"))
+    ok(*he)
+    ok(*he, "--reason", "from the integrator's laptop")
+    with Registry.open(migrated_url) as reg:
+        first, second = reg.versions(f.key("hand-eye"))
+    assert first.provenance.reason == "imported from my_eih_calib.calib (easy-handeye)"
+    assert second.provenance.reason == "from the integrator's laptop"
+    assert first.artefact.lineage.intrinsics_version == 1
+
+
 def test_register_still_refuses_a_camera_info_without_residuals(
     migrated_url: str, tmp_path: Path
 ) -> None:
@@ -198,6 +220,17 @@ def test_exports_name_frames_by_config_and_options(migrated_url: str, tmp_path: 
     np.testing.assert_allclose(R_from_q_xyzw([qx, qy, qz, qw]) @ [1, 0, 0], [0, 1, 0], atol=1e-15)
     launch = ok(*db, "--config", str(config), "export", "hand-eye", *KEY, "--format", "moveit")
     assert "base_link" not in launch and "tool0 camera_color_optical_frame" in launch
+    per_camera = tmp_path / "cameras.toml"
+    per_camera.write_text(
+        f'[registry]\ntf_cam_frame = "cam_default"\n'
+        f'[registry.tf_cam_frames]\n"{f.CAMERA}" = "left_optical"\nother = "right_optical"\n'
+    )
+    line = ok(*db, "--config", str(per_camera), "export", "hand-eye", *KEY, "--format", "tf")
+    assert line.split()[7:] == ["flange", "left_optical"]
+    twice = tmp_path / "twice.toml"
+    twice.write_text(f'[registry.tf_cam_frames]\n"{f.CAMERA}" = "cam"\nother = "cam"\n')
+    r = calwatch(*db, "--config", str(twice), "export", "hand-eye", *KEY, "--format", "tf")
+    assert r.code == 1 and "named for several cameras" in r.err
     bad = tmp_path / "bad.toml"
     bad.write_text('[registry]\ntf_cam_frame = "camera optical"\n')
     r = calwatch(*db, "--config", str(bad), "export", "hand-eye", *KEY, "--format", "tf")
