@@ -126,11 +126,12 @@ def holdout_refined(ref: Refinement, A: Array, B: Array, corners: Corners) -> Ho
     J = b.jac(ref.p)
     r = ref.residuals
     w = ref.loss.weights(r, ref.f_scale)
+    n = np.bincount(b.view_local, minlength=b.n_views)
     N = np.asarray((J.T @ J.multiply(w[:, None]).tocsr()).toarray())
     try:
         P = np.linalg.inv(N)
     except np.linalg.LinAlgError:
-        return _summarise("refined", [None] * len(corners.views), _counts(b.view_local, b.n_views))
+        return _summarise("refined", [None] * len(corners.views), n)
     Jpix = J[: b.m_pix]
     row_view = np.repeat(b.view_local, 2)
     rows: list[tuple[float, float, float] | None] = []
@@ -152,8 +153,4 @@ def holdout_refined(ref: Refinement, A: Array, B: Array, corners: Corners) -> Ho
         X, Y, _, _ = b.state(ref.p + step)
         at = corners.view == i
         rows.append(_predict_view(A[i], B[i], X, Y, b.camera, corners.P_target[at], corners.uv[at]))
-    return _summarise("refined", rows, _counts(b.view_local, b.n_views))
-
-
-def _counts(view_local: NDArray[np.intp], n_views: int) -> NDArray[np.intp]:
-    return np.bincount(view_local, minlength=n_views)
+    return _summarise("refined", rows, n)
