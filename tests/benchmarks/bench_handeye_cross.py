@@ -1,6 +1,6 @@
 """Hand-eye on two independent renderers: calwatch (default options) against every OpenCV method.
 
-    python -m tests.benchmarks.bench_handeye_cross [--seeds 20] [--renderers sim,render2]
+    python -m tests.benchmarks.bench_handeye_cross [--seeds 40] [--renderers sim,render2]
         [--intrinsics exact|calibrated]
 
 Renderers: the virtual cell (``monitor.sim``: webcam-640, ChArUco 7x5 30/22 mm, 20 views) and the
@@ -17,8 +17,8 @@ median(predicted), and the fraction of seeds whose error lies inside the 95 % el
 chi-square 12.59). Each cell ends with the ratios the targets are stated in and their bootstrap
 standard errors over the seeds (the best method re-chosen with hindsight in every resample),
 and the seeds on which calwatch beat that method; the run ends with one summary table of every
-cell. With 20 seeds a median ratio scatters by ~0.1: a ratio within one standard error of its
-target is not a miss the data can show.
+cell. With 20 seeds a median ratio scatters by ~0.1, so the default is 40 (~11 min here): a
+ratio within one standard error of its target is not a miss the data can show.
 Corners are refined in the image, as ``calibrate hand-eye`` does by default; ``--corner-space
 undistorted`` refines them in locally undistorted patches (``detect_target(..., camera=...)``,
 the CLI's ``--corner-space undistorted``).
@@ -269,7 +269,7 @@ def print_summary(rows: list[SummaryRow]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--seeds", type=int, default=40)
     parser.add_argument("--renderers", default=",".join(RENDERERS))
     parser.add_argument(
         "--corner-space",
