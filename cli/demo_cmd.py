@@ -19,7 +19,8 @@ __all__ = ["demo"]
 )
 @click.option("--serve", is_flag=True, help="Keep the daemon running at the end (Ctrl-C stops).")
 def demo(workdir: Path, serve: bool) -> None:
-    """Calibrate, register, commission, monitor, log picks, nudge, alarm, recalibrate."""
+    """Calibrate, register, commission, monitor, log picks, nudge, alarm, re-anchor, verify,
+    recalibrate."""
     from monitor.demo.run import run_demo  # noqa: PLC0415 (renderer and daemon only for the demo)
 
     s = run_demo(workdir, click.echo, serve=serve)

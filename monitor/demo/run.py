@@ -6,11 +6,17 @@
 2. Commission the cell's fixed fiducial through that calibration.
 3. Start the real daemon (a subprocess: scheduler, /metrics, HTTP API) with accelerated shifts
    and see the checks come back ``ok``; log simulated picks to MCAP through the pick logger.
-4. Nudge the camera (0.8 mm, 0.1 deg) in the daemon's virtual cell: the next check alarms and
+4. Nudge the camera (2 mm, 0.5 deg) in the daemon's virtual cell: the next check alarms and
    /metrics shows it.
-5. Recalibrate the hand-eye under the nudged camera and register it: the monitor reports
-   ``uncommissioned`` (never a false drift alarm), re-commissioning brings it back to ``ok``;
-   the registry still answers which calibration was active before the nudge.
+5. Re-anchor X from the fiducial (a provisional hand-eye version, in seconds instead of a
+   stopped cell): the next check, through the re-anchored X against the original reference, is
+   ``ok`` again.
+6. Verify the re-anchored X with evidence it did not use: a hold-out check from 3 robot poses of
+   the calibration board; it passes and confirms the version.
+7. Optionally, at the next planned stop: recalibrate the hand-eye under the moved camera and
+   register it: the monitor reports ``uncommissioned`` (never a false drift alarm),
+   re-commissioning brings it back to ``ok``; the registry still answers which calibration was
+   active before the recalibration.
 
 Everything is written under one work directory: the SQLite registry, datasets, reports, MCAP
 pick logs and the daemon's config and log.
@@ -39,10 +45,12 @@ from prometheus_client import CollectorRegistry
 from monitor.check.calibration import load_snapshot
 from monitor.check.capture import open_camera
 from monitor.check.commission import commission
+from monitor.check.store import list_checks
 from monitor.config import MonitorSettings, load_section
 from monitor.daemon.pick_service import pick_calibration
 from monitor.demo.interrupts import signals_ignored, stop_signals_interrupt
 from monitor.demo.picks import log_demo_picks
+from monitor.demo.quick_fix import HOLDOUT_VIEWS, reanchor_step, verify_step
 from monitor.picklog.index import PickIndex
 from monitor.sim.cell import Fault, FaultKind
 from monitor.sim.dataset import (
@@ -383,11 +391,36 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
         summary.verdicts.append(v)
         say(f'   next check: {v} (calwatch_check_verdict{{verdict="{v}"}} = 1 on /metrics)')
 
-        say("5. recalibrating the hand-eye under the nudged camera")
         nudge = _nudge_fault()
         assert nudge.delta is not None
         nudged_X = cell.rig.X.matrix @ nudge.delta.matrix  # T_base_cam @ T_cam_camnew
         new_rig = Rig(Setup.EYE_TO_HAND, FramedTransform("base", "cam", nudged_X), rig.T_fixed)
+        cfg = load_section(MonitorSettings, config).cameras[0]
+        say("5. re-anchoring X from the fiducial (calwatch monitor reanchor)")
+        with Registry.open(db_url) as reg:
+            reanchor_step(reg, cfg, [nudge], new_rig.X, say)
+            v = daemon.wait_verdict({"ok"}, 60)
+            summary.verdicts.append(v)
+            last = list_checks(reg.engine, SERIAL, 1)[0]
+            say(
+                f"   next check through hand-eye v{last.hand_eye_version} against fiducial "
+                f"reference v{last.reference_version}: {v}"
+            )
+            say(
+                f"6. verifying it from {HOLDOUT_VIEWS} robot poses it did not see "
+                "(calwatch monitor verify)"
+            )
+            verify_step(
+                reg,
+                cfg,
+                work / "datasets" / "holdout",
+                cell.camera,
+                new_rig,
+                parse_target_spec(BOARD),
+                31,
+                say,
+            )
+        say("7. optional, at the next planned stop: the full hand-eye recalibration")
         before_ns = time.time_ns()
         with Registry.open(db_url) as reg:
             _calibrate(reg, work, new_rig, cell.camera, say, "after-nudge", 21, False, summary)
@@ -401,7 +434,10 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
             old = reg.active_at(
                 StreamKey(kind=ArtefactKind.HAND_EYE, camera=SERIAL, lens=LENS), before_ns
             )
-            say(f"   hand-eye active before the recalibration: v{old.version if old else '-'}")
+            say(
+                f"   hand-eye active before the recalibration: v{old.version if old else '-'} "
+                "(the verified re-anchor)"
+            )
         if serve:
             with contextlib.suppress(KeyboardInterrupt):  # the way to stop serving: exit 0
                 say(f"serving: {summary.metrics_url} (Ctrl-C or SIGTERM stops the daemon)")

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from monitor.check.reanchor import METHOD
 from registry.artefacts import ArtefactKind, StreamKey
+from registry.history import Action
 from registry.store import Registry
 from tests.conftest import REPO
 
@@ -26,13 +29,40 @@ def test_demo_tells_the_whole_story(tmp_path: Path) -> None:
         check=False,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "verdicts seen      ok -> alarm -> uncommissioned -> ok" in proc.stdout
+    out = proc.stdout
+    # nudge -> alarm -> re-anchor -> a check through it ok -> verify confirms, before the
+    # (optional) full recalibration -> uncommissioned -> re-commissioned ok
+    assert "verdicts seen      ok -> alarm -> ok -> uncommissioned -> ok" in out
+    steps = [
+        "4. nudging the camera",
+        "   next check: alarm",
+        "5. re-anchoring X from the fiducial",
+        "   hand-eye v2 (PROVISIONAL, active): re-anchored from fiducial reference v1",
+        "   next check through hand-eye v2 against fiducial reference v1: ok",
+        "6. verifying it from 3 robot poses",
+        "   3 hold-out views: consistency",
+        "   hand-eye v2: verified, confirmed",
+        "7. optional, at the next planned stop: the full hand-eye recalibration",
+        "   after re-commissioning: ok",
+        "   hand-eye active before the recalibration: v2",
+    ]
+    at = [out.find(s) for s in steps]
+    assert -1 not in at and at == sorted(at), out
+    assert re.search(r"X changed by \d+\.\d\d mm, 0\.[456]\d\d deg; 1-sigma \d+\.\d\d mm", out), out
     with Registry.open(f"sqlite:///{work / 'calwatch.db'}") as reg:
         he = StreamKey(kind=ArtefactKind.HAND_EYE, camera="SIM-DEMO-01", lens="c270-fixed-focus")
         versions = reg.versions(he)
-        assert [v.version for v in versions] == [1, 2]
+        assert [v.version for v in versions] == [1, 2, 3]
         assert all(v.artefact.residuals is not None for v in versions)
-        assert versions[1].artefact.lineage.intrinsics_version == 1
+        reanchored = versions[1].artefact
+        assert reanchored.payload.provisional is True  # type: ignore[union-attr]
+        assert reanchored.measured.method == METHOD  # type: ignore[union-attr]
+        assert reanchored.lineage.previous_hand_eye_version == 1
+        assert reanchored.lineage.fiducial_reference_version == 1
+        confirms = [e for e in reg.history(he) if e.action is Action.CONFIRM]
+        assert [e.version for e in confirms] == [2] and confirms[0].reason.startswith("verified:")
+        assert reg.provisional_reason(versions[1]) is None
+        assert versions[2].artefact.lineage.intrinsics_version == 1
     for name in ("report-intrinsics.html", "report-hand-eye-initial.html"):
         assert "data:image/png;base64," in (work / name).read_text()
     verify = subprocess.run(
