@@ -30,7 +30,9 @@ from registry.store import Registry
 
 __all__ = ["HOLDOUT_VIEWS", "reanchor_step", "verify_step"]
 
-REANCHOR_FRAMES = 10
+REANCHOR_FRAMES = 5
+"""As many as a check takes (the demo config's frames_per_check): rendering them is most of the
+step's time."""
 HOLDOUT_VIEWS = 3
 """Robot poses of the hold-out check (verify takes 2-4)."""
 
