@@ -398,7 +398,7 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
         cfg = load_section(MonitorSettings, config).cameras[0]
         say("5. re-anchoring X from the fiducial (calwatch monitor reanchor)")
         with Registry.open(db_url) as reg:
-            reanchor_step(reg, cfg, [nudge], new_rig.X, say)
+            fix = reanchor_step(reg, cfg, [nudge], new_rig.X, say)
             v = daemon.wait_verdict({"ok"}, 60)
             summary.verdicts.append(v)
             last = list_checks(reg.engine, SERIAL, 1)[0]
@@ -410,7 +410,7 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
                 f"6. verifying it from {HOLDOUT_VIEWS} robot poses it did not see "
                 "(calwatch monitor verify)"
             )
-            verify_step(
+            verified = verify_step(
                 reg,
                 cfg,
                 work / "datasets" / "holdout",
@@ -434,9 +434,11 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
             old = reg.active_at(
                 StreamKey(kind=ArtefactKind.HAND_EYE, camera=SERIAL, lens=LENS), before_ns
             )
+            what = ""
+            if old is not None and old.version == fix.result.version.version:
+                what = " (the verified re-anchor)" if verified.holdout.passed else " (re-anchored)"
             say(
-                f"   hand-eye active before the recalibration: v{old.version if old else '-'} "
-                "(the verified re-anchor)"
+                f"   hand-eye active before the recalibration: v{old.version if old else '-'}{what}"
             )
         if serve:
             with contextlib.suppress(KeyboardInterrupt):  # the way to stop serving: exit 0

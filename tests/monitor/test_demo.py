@@ -44,7 +44,7 @@ def test_demo_tells_the_whole_story(tmp_path: Path) -> None:
         "   hand-eye v2: verified, confirmed",
         "7. optional, at the next planned stop: the full hand-eye recalibration",
         "   after re-commissioning: ok",
-        "   hand-eye active before the recalibration: v2",
+        "   hand-eye active before the recalibration: v2 (the verified re-anchor)",
     ]
     at = [out.find(s) for s in steps]
     assert -1 not in at and at == sorted(at), out
