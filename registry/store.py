@@ -195,19 +195,7 @@ class Registry:
                 current = q.version_from_row(row, active, key)
                 if _provisional(current) and not _confirmed(q.event_rows(conn, sid, key), version):
                     # Activating the active provisional X is its explicit confirmation.
-                    return self._append_event(
-                        conn,
-                        sid,
-                        key,
-                        Action.CONFIRM,
-                        version,
-                        active,
-                        active,
-                        forced=False,
-                        author=author,
-                        reason=reason,
-                        at=self._event_time(conn, sid),
-                    )
+                    return self._append_confirm(conn, sid, key, version, author, reason)
                 raise AlreadyActive(str(key), version)
             if row.gate_failures and not force:
                 raise AcceptanceGateFailed(
@@ -424,19 +412,7 @@ class Registry:
                 )
             if not _provisional(current) or _confirmed(q.event_rows(conn, sid, key), version):
                 raise InvalidInput(f"{key} version {version} is not provisional")
-            return self._append_event(
-                conn,
-                sid,
-                key,
-                Action.CONFIRM,
-                version,
-                active,
-                active,
-                forced=False,
-                author=author,
-                reason=reason,
-                at=self._event_time(conn, sid),
-            )
+            return self._append_confirm(conn, sid, key, version, author, reason)
 
     def stale(self, t_ns: int | None = None) -> list[tuple[ArtefactVersion, str]]:
         """Every active hand-eye / fiducial reference that is stale, with the reason."""
@@ -507,6 +483,30 @@ class Registry:
         self, conn: Connection, sid: int, key: StreamKey, number: int, active: int | None
     ) -> ArtefactVersion:
         return q.version_from_row(q.version_row(conn, sid, key, number), active, key)
+
+    def _append_confirm(
+        self,
+        conn: Connection,
+        sid: int,
+        key: StreamKey,
+        version: int,
+        author: str | None,
+        reason: str,
+    ) -> Event:
+        """The ``confirm`` event of the active provisional ``version`` (pointer unchanged)."""
+        return self._append_event(
+            conn,
+            sid,
+            key,
+            Action.CONFIRM,
+            version,
+            version,
+            version,
+            forced=False,
+            author=author,
+            reason=reason,
+            at=self._event_time(conn, sid),
+        )
 
     def _append_event(
         self,
