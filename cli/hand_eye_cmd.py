@@ -26,7 +26,7 @@ from cli.solved import (
     solve_options,
     start_report,
 )
-from registry.artefacts import ArtefactKind, IntrinsicsPayload, IntrinsicsResiduals, StreamKey
+from registry.artefacts import ArtefactKind, IntrinsicsPayload, StreamKey
 from registry.calibrate.hand_eye import (
     HandEyeInputs,
     HandEyeRun,
@@ -42,7 +42,11 @@ from registry.core.handeye import RobotNoise, Setup
 from registry.core.poses import PoseFormat
 from registry.core.targets import parse_target_spec
 from registry.errors import InvalidInput
-from registry.io.intrinsics_file import camera_model_from_payload, load_intrinsics_file
+from registry.io.intrinsics_file import (
+    camera_model_from_payload,
+    load_intrinsics,
+    stored_covariance,
+)
 from registry.registration import check_force_reason
 from registry.report.hand_eye import (
     HOLDOUT_HEADER,
@@ -88,11 +92,7 @@ def _registered_intrinsics(
             "--version N --reason TEXT`, or pass `--intrinsics VERSION` or `--intrinsics FILE`"
         )
     assert isinstance(v.artefact.payload, IntrinsicsPayload)
-    res = v.artefact.measured
-    cov = None
-    if isinstance(res, IntrinsicsResiduals) and res.covariance is not None:
-        cov = np.array(res.covariance, dtype=np.float64)
-    return camera_model_from_payload(v.artefact.payload), v.version, cov
+    return camera_model_from_payload(v.artefact.payload), v.version, stored_covariance(v.artefact)
 
 
 def _missing(names: list[str]) -> str:
@@ -265,7 +265,8 @@ def hand_eye(
             )
         camera_model, intr_version, intr_cov = _registered_intrinsics(obj, camera, lens, src)
     elif src is not None:
-        camera_model = load_intrinsics_file(Path(src))
+        loaded = load_intrinsics(Path(src))  # a calwatch JSON carries its covariance
+        camera_model, intr_cov = loaded.camera, loaded.covariance
     inputs: HandEyeInputs
     if dataset is not None:
         inputs = inputs_from_ros_industrial(dataset)

@@ -7,17 +7,20 @@ Renderers: the virtual cell (``monitor.sim``: webcam-640, ChArUco 7x5 30/22 mm, 
 second, independent renderer ``tests.render2`` (strong radtan k1 = -0.35, ChArUco 9x6 25/18 mm
 DICT_4X4_50 legacy, 18 views, poses as KUKA rows in mm/deg); see ``tests/benchmarks/cross_data``.
 Eye-in-hand; per renderer and robot noise level (0.05 mm / 0.01 deg and 0.5 mm / 0.1 deg) the
-median rotation and translation error of calwatch's ``solve_hand_eye`` with *default options*
-(no noise stated; the true intrinsics given as exact), of each OpenCV method, the best single
-method (lowest median, with hindsight), the bound (the median error the refinement's
-covariance predicts; see ``bench_handeye``), calwatch/best and calwatch/bound; then whether
-calwatch's covariance tells the truth: median(|error| / sqrt(trace of the predicted
-covariance)) per rotation and translation (an honest 3-D sigma gives ~0.89), median(error) /
-median(predicted), and the fraction of seeds whose error lies inside the 95 % ellipsoid (6-dof
-chi-square 12.59). Each cell ends with the ratios the targets are stated in and their bootstrap
-standard errors over the seeds (the best method re-chosen with hindsight in every resample),
-and the seeds on which calwatch beat that method; the run ends with one summary table of every
-cell. With 20 seeds a median ratio scatters by ~0.1, so the default is 40 (~11 min here): a
+median rotation and translation error of calwatch's ``solve_hand_eye`` with *default options* (no
+noise stated; the true intrinsics given as exact), of each OpenCV method, the best single method
+(lowest median, with hindsight), the bound (the median error the refinement's covariance predicts;
+see ``bench_handeye``), calwatch/best and calwatch/bound; then whether calwatch's covariance tells
+the truth: median(error) / median(predicted) (the target's statistic, = calwatch/bound), per seed
+|error| / the median |error| that seed's covariance predicts (an honest covariance gives a median
+of 1.00 over seeds whatever its shape), the older median(|error| / sqrt(trace C)) next to the value
+an honest C of each seed's shape gives (~0.89 only for an isotropic sigma; a translation sigma
+dominated by the optical axis gives ~0.7, so that figure alone reads an honest sigma as cautious),
+the fraction of seeds whose error lies inside the 95 % ellipsoid (6-dof chi-square 12.59) and the
+mean Mahalanobis^2 (honest 6). Each cell ends with the ratios the targets are stated in and their
+bootstrap standard errors over the seeds (the best method re-chosen with hindsight in every
+resample), and the seeds on which calwatch beat that method; the run ends with one summary table of
+every cell. With 20 seeds a median ratio scatters by ~0.1, so the default is 40 (~11 min here): a
 ratio within one standard error of its target is not a miss the data can show.
 Corners are refined in the image, as ``calibrate hand-eye`` does by default; ``--corner-space
 undistorted`` refines them in locally undistorted patches (``detect_target(..., camera=...)``,
@@ -71,22 +74,41 @@ def error_vector(X_est: Arr, X_true: Arr) -> Arr:
     return np.concatenate([rv, X_est[:3, :3].T @ (X_true[:3, 3] - X_est[:3, 3])])
 
 
+HONEST_DRAWS = 4000
+"""Draws from each seed's covariance for the error it predicts (the per-seed honest values)."""
+
+
 @dataclass
 class Honesty:
-    """Per seed: |error| / sqrt(trace C) for rotation and translation, and the 6-dof
-    Mahalanobis distance squared of the error under calwatch's covariance."""
+    """Per seed: |error| / the median |error| the covariance C predicts (an honest C gives a
+    median of exactly 1 over seeds, whatever its shape), the older |error| / sqrt(trace C) with
+    the value an honest C of that shape gives (0.89 only for an isotropic 3-D sigma; towards
+    0.67 for one dominant axis), for rotation and translation, and the 6-dof Mahalanobis
+    distance squared of the error under C."""
 
     z_rot: list[float] = field(default_factory=list)
     z_trans: list[float] = field(default_factory=list)
+    trace_rot: list[float] = field(default_factory=list)
+    trace_trans: list[float] = field(default_factory=list)
+    trace_honest_rot: list[float] = field(default_factory=list)
+    trace_honest_trans: list[float] = field(default_factory=list)
     maha2: list[float] = field(default_factory=list)
 
-    def add(self, res: HandEyeResult, X_true: Arr) -> None:
+    def add(self, res: HandEyeResult, X_true: Arr, rng: np.random.Generator) -> None:
         if res.refinement is None or res.selected.method != "refined":
             return  # no covariance for a closed-form selection
         C = np.array(res.refinement.x_covariance)
         e = error_vector(res.transform.matrix, X_true)
-        self.z_rot.append(float(np.linalg.norm(e[:3]) / np.sqrt(np.trace(C[:3, :3]))))
-        self.z_trans.append(float(np.linalg.norm(e[3:]) / np.sqrt(np.trace(C[3:, 3:]))))
+        draws = rng.multivariate_normal(np.zeros(6), C, HONEST_DRAWS)
+        for sl, z, tr, honest in (
+            (slice(0, 3), self.z_rot, self.trace_rot, self.trace_honest_rot),
+            (slice(3, 6), self.z_trans, self.trace_trans, self.trace_honest_trans),
+        ):
+            predicted = np.linalg.norm(draws[:, sl], axis=1)
+            scale = np.sqrt(np.trace(C[sl, sl]))
+            z.append(float(np.linalg.norm(e[sl]) / np.median(predicted)))
+            tr.append(float(np.linalg.norm(e[sl]) / scale))
+            honest.append(float(np.median(predicted) / scale))
         self.maha2.append(float(e @ np.linalg.solve(C, e)))
 
     def print(self, errs: dict[str, list[tuple[float, float]]]) -> None:
@@ -98,13 +120,19 @@ class Honesty:
         bound = np.median(np.array(errs["bound"]), axis=0)
         inside = np.mean(np.array(self.maha2) <= CHI2_6_95)
         print(
-            f"  honesty ({n} seeds with a covariance): median |e|/sigma rotation "
+            f"  honesty ({n} seeds with a covariance): median |e|/predicted median |e| rotation "
             f"{np.median(self.z_rot):.2f}, translation {np.median(self.z_trans):.2f} "
-            "(honest ~0.89)"
+            "(honest 1.00)"
+        )
+        print(
+            f"  median |e|/sqrt(trace C): rotation {np.median(self.trace_rot):.2f} (honest for "
+            f"these covariances {np.median(self.trace_honest_rot):.2f}), translation "
+            f"{np.median(self.trace_trans):.2f} (honest {np.median(self.trace_honest_trans):.2f})"
         )
         print(
             f"  median(error)/median(predicted): rotation {cw[1] / bound[1]:.2f}, "
-            f"translation {cw[0] / bound[0]:.2f}; inside the 95 % ellipsoid: {inside:.0%}"
+            f"translation {cw[0] / bound[0]:.2f}; inside the 95 % ellipsoid: {inside:.0%}; "
+            f"mean Mahalanobis^2 {np.mean(self.maha2):.2f} (honest 6)"
         )
 
 
@@ -220,7 +248,7 @@ def run(
             )
             noise = (sigma_mm, sigma_deg)
             collect(errs[noise], res, data.X, np.random.default_rng(seed))
-            honesty[noise].add(res, data.X)
+            honesty[noise].add(res, data.X, np.random.default_rng(77 + seed))
             cells[noise].add(res, errs[noise])
             sel = selected[noise]
             sel[res.selected.method] = sel.get(res.selected.method, 0) + 1
@@ -250,20 +278,23 @@ def run(
 
 def print_summary(rows: list[SummaryRow]) -> None:
     """One line per renderer x noise level: the target ratios (with bootstrap s.e.; calwatch/bound
-    is also median(error)/median(predicted)), median |error|/sigma (honest ~0.89), the fraction
-    of seeds inside the 95 % ellipsoid and the seeds calwatch beat the best method on."""
+    is also median(error)/median(predicted)), median |error|/predicted median per seed (honest
+    1.00), the fraction of seeds inside the 95 % ellipsoid, the mean Mahalanobis^2 (honest 6) and
+    the seeds calwatch beat the best method on."""
     print(
         f"\n{'cell':<34} {'cw/best t':>11} {'cw/best r':>11} {'cw/bound t':>11} "
-        f"{'cw/bound r':>11} {'|e|/sig t':>10} {'|e|/sig r':>10} {'in 95%':>6} {'wins t/r':>9}"
+        f"{'cw/bound r':>11} {'|e|/pred t':>10} {'|e|/pred r':>10} {'in 95%':>6} {'M2':>5} "
+        f"{'wins t/r':>9}"
     )
     for name, full, se, hon, wins in rows:
         t = float(np.median(hon.z_trans)) if hon.z_trans else float("nan")
         r = float(np.median(hon.z_rot)) if hon.z_rot else float("nan")
         inside = np.mean(np.array(hon.maha2) <= CHI2_6_95) if hon.maha2 else float("nan")
+        m2 = float(np.mean(hon.maha2)) if hon.maha2 else float("nan")
         print(
             f"{name:<34} {full[0]:5.2f}+-{se[0]:4.2f} {full[1]:5.2f}+-{se[1]:4.2f} "
             f"{full[2]:5.2f}+-{se[2]:4.2f} {full[3]:5.2f}+-{se[3]:4.2f} {t:10.2f} {r:10.2f} "
-            f"{inside:6.0%} {wins[0]:>3}/{wins[1]:<3}"
+            f"{inside:6.0%} {m2:5.2f} {wins[0]:>3}/{wins[1]:<3}"
         )
 
 

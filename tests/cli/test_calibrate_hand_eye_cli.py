@@ -179,6 +179,51 @@ def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
         assert res.x_sigma_bound_mm is not None and res.x_sigma_bound_mm <= res.x_sigma_mm  # type: ignore[operator]
     intr_cov = json.loads(intr.out)["covariance"]
     assert len(intr_cov) == 9 and intr_cov[0][0] > 0
+    # The same intrinsics as a calwatch JSON file carry their covariance: --intrinsics FILE
+    # gives the same sigma as the registered version (not a K with no share in X's sigma).
+    exported = tmp_path / "intrinsics.json"
+    e = calwatch(
+        "--db",
+        migrated_url,
+        "export",
+        "intrinsics",
+        "--camera",
+        "SIM",
+        "--lens",
+        "L",
+        "--format",
+        "calwatch-json",
+        "-o",
+        str(exported),
+    )
+    assert e.code == 0, e.err
+    f = calwatch(
+        "calibrate",
+        "hand-eye",
+        "--setup",
+        "eye-in-hand",
+        "--target",
+        CHARUCO,
+        "--images",
+        str(he),
+        "--poses",
+        str(he / "poses.csv"),
+        "--pose-format",
+        "kuka",
+        "--units",
+        "mm",
+        "--robot-noise-mm",
+        "0.05",
+        "--robot-noise-deg",
+        "0.01",
+        "--intrinsics",
+        str(exported),
+        "--json",
+    )
+    assert f.code == 0, f.err
+    from_file = json.loads(f.out)["refinement"]
+    assert from_file["intrinsics_source"] == "stored"
+    np.testing.assert_allclose(from_file["x_sigma_mm"], out["refinement"]["x_sigma_mm"], rtol=1e-9)
     html = (tmp_path / "he.html").read_text()
     assert "bound without intrinsics" in html and "intrinsics covariance stored" in html
     b = calwatch(
