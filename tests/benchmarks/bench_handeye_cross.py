@@ -14,10 +14,10 @@ see ``bench_handeye``), calwatch/best and calwatch/bound; then whether calwatch'
 the truth: median(error) / median(predicted) (the target's statistic, = calwatch/bound), per seed
 |error| / the median |error| that seed's covariance predicts (an honest covariance gives a median
 of 1.00 over seeds whatever its shape), the older median(|error| / sqrt(trace C)) next to the value
-an honest C of each seed's shape gives (~0.89 only for an isotropic sigma; a translation sigma
-dominated by the optical axis gives ~0.7, so that figure alone reads an honest sigma as cautious),
-the fraction of seeds whose error lies inside the 95 % ellipsoid (6-dof chi-square 12.59) and the
-mean Mahalanobis^2 (honest 6). Each cell ends with the ratios the targets are stated in and their
+an honest C of each seed's shape gives (~0.89 for an isotropic sigma, lower for an elongated one,
+down to 0.67 for one dominant axis: that figure alone can read an honest sigma as cautious), the
+fraction of seeds whose error lies inside the 95 % ellipsoid (6-dof chi-square 12.59) and the mean
+Mahalanobis^2 (honest 6). Each cell ends with the ratios the targets are stated in and their
 bootstrap standard errors over the seeds (the best method re-chosen with hindsight in every
 resample), and the seeds on which calwatch beat that method; the run ends with one summary table of
 every cell. With 20 seeds a median ratio scatters by ~0.1, so the default is 40 (~11 min here): a
