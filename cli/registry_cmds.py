@@ -21,6 +21,12 @@ from registry.io.exporter import ExportOptions, export_text
 from registry.io.formats import FileFormat
 from registry.io.output import write_text_atomic
 from registry.io.tf import format_static_transform
+from registry.version_flags import (
+    provisional_reason,
+    stale_reason,
+    stream_status,
+    unmeasured_reason,
+)
 
 __all__ = [
     "activate",
@@ -141,9 +147,9 @@ def show(
     """Show one version in full."""
     with open_registry(obj) as reg:
         v = reg.get(key, number)
-        stale = reg.stale_reason(v) if v.status.value == "active" else None
-        unmeasured = reg.unmeasured_reason(v)
-        provisional = reg.provisional_reason(v)
+        stale = stale_reason(reg, v) if v.status.value == "active" else None
+        unmeasured = unmeasured_reason(reg, v)
+        provisional = provisional_reason(reg, v)
     emit(
         {"version": v, "stale": stale, "unmeasured": unmeasured, "provisional": provisional},
         as_json,
@@ -368,8 +374,8 @@ def active(obj: CliContext, camera: str, at: str | None, as_json: bool) -> None:
     t_ns = parse_iso_ns(at) if at else None
     with open_registry(obj) as reg:
         found = reg.active_set_at(camera, t_ns)
-        stale = {v.key: reg.stale_reason(v, t_ns) for v in found}
-        unmeasured = {v.key: reg.unmeasured_reason(v) for v in found}
+        stale = {v.key: stale_reason(reg, v, t_ns) for v in found}
+        unmeasured = {v.key: unmeasured_reason(reg, v) for v in found}
     rows = [
         [
             v.key.kind.value,
@@ -408,7 +414,7 @@ def status(obj: CliContext, as_json: bool) -> None:
     Exits 10 (warn) when an active calibration is stale (solved under other intrinsics than the
     active ones), else 0."""
     with open_registry(obj) as reg:
-        found = reg.status()
+        found = stream_status(reg)
     rows = [
         [
             s.key.kind.value,

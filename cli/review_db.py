@@ -34,6 +34,7 @@ from registry.db.engine import unavailable
 from registry.errors import InvalidInput
 from registry.gates import Grade
 from registry.grasp_selection import select_grasp
+from registry.version_flags import unmeasured_reason
 
 __all__ = ["export_cmd", "list_cmd", "reindex_cmd", "replay_cmd", "show_cmd", "timeline_cmd"]
 
@@ -163,7 +164,7 @@ def show_cmd(ctx: CliContext, pick_id: str, camera: str | None, as_json: bool) -
             v.key.kind.value: {
                 "version": v.version,
                 "grade": Grade.IMPORTED_UNMEASURED.value,
-                "still_unmeasured": reg.unmeasured_reason(v) is not None,
+                "still_unmeasured": unmeasured_reason(reg, v) is not None,
             }
             for v in active
             if v.artefact.unmeasured is not None

@@ -7,6 +7,8 @@ with the same code as ``active(key)``. Nothing is updated or deleted.
 
 Writes run in one transaction each (SQLite ``BEGIN IMMEDIATE``; PostgreSQL locks the stream row),
 so two processes registering into one stream get versions N and N+1, never a duplicate.
+The flags derived on read (stale, unmeasured, provisional) and the status lines are in
+:mod:`registry.version_flags`.
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ from registry.artefacts import (
     Artefact,
     ArtefactKind,
     ArtefactVersion,
-    HandEyePayload,
     StreamKey,
     canonical_json,
 )
@@ -41,8 +42,9 @@ from registry.errors import (
     StreamNotFound,
 )
 from registry.gates import GateThresholds, evaluate_gates
-from registry.history import Action, Event, RegisterResult, StreamStatus, rollback_target
+from registry.history import Action, Event, RegisterResult, rollback_target
 from registry.provenance import default_author, opencv_version, software_version
+from registry.version_flags import is_confirmed, is_provisional
 
 __all__ = ["Registry"]
 
@@ -193,7 +195,9 @@ class Registry:
             active = q.active_version(conn, sid, None)
             if active == version:
                 current = q.version_from_row(row, active, key)
-                if _provisional(current) and not _confirmed(q.event_rows(conn, sid, key), version):
+                if is_provisional(current) and not is_confirmed(
+                    q.event_rows(conn, sid, key), version
+                ):
                     # Activating the active provisional X is its explicit confirmation.
                     return self._append_confirm(conn, sid, key, version, author, reason)
                 raise AlreadyActive(str(key), version)
@@ -331,68 +335,6 @@ class Registry:
         with self._read() as conn:
             return [q.key_from_row(r) for r in conn.execute(query)]
 
-    def stale_reason(self, version: ArtefactVersion, t_ns: int | None = None) -> str | None:
-        """Why an active hand-eye or fiducial reference no longer fits the active calibration
-        of its camera+lens at ``t_ns`` (``None`` when it fits)."""
-        key, lineage = version.key, version.artefact.lineage
-        if key.kind not in (ArtefactKind.HAND_EYE, ArtefactKind.FIDUCIAL_REFERENCE):
-            return None
-        reasons = []
-        for kind, wanted in (
-            (ArtefactKind.INTRINSICS, lineage.intrinsics_version),
-            (ArtefactKind.HAND_EYE, lineage.hand_eye_version),
-        ):
-            if wanted is None:
-                continue
-            other = StreamKey(kind=kind, camera=key.camera, lens=key.lens)
-            with self._read() as conn:
-                sid = q.find_stream_id(conn, other)
-                now = None if sid is None else q.active_version(conn, sid, t_ns)
-            if now != wanted:
-                reasons.append(f"solved with {kind} v{wanted}, active is {_v(now)}")
-        return "; ".join(reasons) or None
-
-    def unmeasured_reason(self, version: ArtefactVersion) -> str | None:
-        """Why ``version`` is flagged unmeasured: imported without residuals and no fiducial
-        reference commissioned through it since (``None`` when measured)."""
-        record = version.artefact.unmeasured
-        if record is None:
-            return None
-        key = version.key
-        ref = StreamKey(kind=ArtefactKind.FIDUCIAL_REFERENCE, camera=key.camera, lens=key.lens)
-        if key.kind in (ArtefactKind.INTRINSICS, ArtefactKind.HAND_EYE) and ref in self.streams(
-            camera=key.camera, kind=ArtefactKind.FIDUCIAL_REFERENCE
-        ):
-            for r in self.versions(ref):
-                lin = r.artefact.lineage
-                used = (
-                    lin.hand_eye_version
-                    if key.kind is ArtefactKind.HAND_EYE
-                    else lin.intrinsics_version
-                )
-                if used == version.version:
-                    return None
-        return record.describe()
-
-    def provisional_reason(self, version: ArtefactVersion) -> str | None:
-        """Why ``version`` is provisional: a hand-eye re-anchored from the fiducial that no
-        verify (``confirm``) or explicit activation has confirmed since (``None`` otherwise; a
-        full recalibration replaces it with a measured version, which is not provisional)."""
-        if not _provisional(version):
-            return None
-        with self._read() as conn:
-            sid = q.stream_id(conn, version.key)
-            past = q.event_rows(conn, sid, version.key)
-        if _confirmed(past, version.version):
-            return None
-        lin = version.artefact.lineage
-        check = "" if lin.check_id is None else f" after check #{lin.check_id}"
-        return (
-            f"re-anchored from fiducial reference v{lin.fiducial_reference_version}{check} "
-            f"(corrects hand-eye v{lin.previous_hand_eye_version}): confirm by `calwatch "
-            "monitor verify`, `activate --reason` or a full recalibration"
-        )
-
     def confirm(
         self, key: StreamKey, version: int, *, reason: str, author: str | None = None
     ) -> Event:
@@ -410,45 +352,9 @@ class Registry:
                     f"{key} version {version} is not the active version ({_v(active)}): only "
                     "the active provisional version is confirmed"
                 )
-            if not _provisional(current) or _confirmed(q.event_rows(conn, sid, key), version):
+            if not is_provisional(current) or is_confirmed(q.event_rows(conn, sid, key), version):
                 raise InvalidInput(f"{key} version {version} is not provisional")
             return self._append_confirm(conn, sid, key, version, author, reason)
-
-    def stale(self, t_ns: int | None = None) -> list[tuple[ArtefactVersion, str]]:
-        """Every active hand-eye / fiducial reference that is stale, with the reason."""
-        out = []
-        for kind in (ArtefactKind.HAND_EYE, ArtefactKind.FIDUCIAL_REFERENCE):
-            for key in self.streams(kind=kind):
-                v = self.active_at(key, t_ns)
-                reason = None if v is None else self.stale_reason(v, t_ns)
-                if v is not None and reason:
-                    out.append((v, reason))
-        return out
-
-    def status(self) -> list[StreamStatus]:
-        """One line per stream: versions, active, latest, rejected count, stale reason."""
-        out = []
-        for key in self.streams():
-            # Only the active version's body is parsed: status stays cheap with 10,000 versions.
-            with self._read() as conn:
-                sid = q.stream_id(conn, key)
-                latest = q.latest_version(conn, sid)
-                rejected = q.rejected_versions(conn, sid)
-                number = q.active_version(conn, sid, None)
-                active = None if number is None else self._version(conn, sid, key, number, number)
-            out.append(
-                StreamStatus(
-                    key=key,
-                    versions=latest,  # numbered 1..latest without gaps (never deleted)
-                    latest=latest,
-                    active=number,
-                    rejected=[v for v in rejected if v != number],
-                    stale=None if active is None else self.stale_reason(active),
-                    unmeasured=None if active is None else self.unmeasured_reason(active),
-                    provisional=None if active is None else self.provisional_reason(active),
-                )
-            )
-        return out
 
     # ------------------------------------------------------------ internals
 
@@ -538,16 +444,6 @@ class Registry:
             events.insert().values(stream_id=sid, **event.model_dump(mode="json", exclude={"key"}))
         )
         return event
-
-
-def _provisional(version: ArtefactVersion) -> bool:
-    payload = version.artefact.payload
-    return isinstance(payload, HandEyePayload) and payload.provisional is True
-
-
-def _confirmed(past: list[Event], version: int) -> bool:
-    """Whether ``version`` was confirmed: a ``confirm`` event, or an explicit ``activate``."""
-    return any(e.version == version and e.action in (Action.CONFIRM, Action.ACTIVATE) for e in past)
 
 
 def _v(number: int | None) -> str:

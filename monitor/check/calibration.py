@@ -31,6 +31,7 @@ from registry.core.fiducial_measurement import FiducialMeasurement
 from registry.core.frames import FramedTransform
 from registry.io.intrinsics_file import camera_model_from_payload
 from registry.store import Registry
+from registry.version_flags import provisional_reason, unmeasured_reason
 
 __all__ = [
     "MAX_REANCHOR_CHAIN",
@@ -166,9 +167,9 @@ def load_snapshot(registry: Registry, camera: str, lens: str, now_ns: int) -> Ca
         {
             v.key.kind.value: reason
             for v in (vi, vh)
-            if v is not None and (reason := registry.unmeasured_reason(v))
+            if v is not None and (reason := unmeasured_reason(registry, v))
         },
-        None if vh is None else registry.provisional_reason(vh),
+        None if vh is None else provisional_reason(registry, vh),
     )
 
 

@@ -38,6 +38,7 @@ from registry.errors import InvalidInput, RegistryRefused
 from registry.history import RegisterResult
 from registry.registration import register_solution
 from registry.store import Registry
+from registry.version_flags import provisional_reason
 
 __all__ = [
     "Commissioned",
@@ -116,11 +117,12 @@ def commission(
             T_base_flange = camera.robot.current_pose().T_base_flange
         else:
             T_base_flange = cfg.T_base_flange()
-    provisional = registry.provisional_reason(
+    provisional = provisional_reason(
+        registry,
         registry.get(
             StreamKey(kind=ArtefactKind.HAND_EYE, camera=cfg.serial, lens=cfg.lens),
             snap.hand_eye_version,
-        )
+        ),
     )
     if provisional is not None:
         raise ProvisionalHandEye(cfg.serial, snap.hand_eye_version, provisional)

@@ -25,6 +25,7 @@ from registry.core.holdout_check import Expected, HoldoutResult, check_holdout
 from registry.errors import InvalidInput
 from registry.history import Event
 from registry.store import Registry
+from registry.version_flags import provisional_reason
 
 __all__ = ["Verified", "provisional_hand_eye", "verify_holdout"]
 
@@ -47,7 +48,7 @@ def provisional_hand_eye(registry: Registry, camera: str, lens: str) -> Artefact
     v = registry.active(key, missing_ok=True)
     if v is None:
         raise InvalidInput(f"camera {camera} lens {lens} has no active hand-eye to verify")
-    if registry.provisional_reason(v) is None:
+    if provisional_reason(registry, v) is None:
         raise InvalidInput(
             f"{key} version {v.version} is not provisional: nothing to verify (verify confirms "
             "a re-anchored X)"

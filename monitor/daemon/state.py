@@ -23,6 +23,7 @@ from monitor.check.store import DB_ERRORS, last_check
 from monitor.daemon.pick_service import PickLogService
 from monitor.picklog.errors import PickLogError
 from registry.store import Registry
+from registry.version_flags import provisional_reason, stale_reason
 
 __all__ = ["DaemonState"]
 
@@ -90,8 +91,8 @@ class DaemonState:
                             v.key.camera,
                             v.key.lens,
                             str(v.version),
-                            self.registry.stale_reason(v) is not None,
-                            self.registry.provisional_reason(v) is not None,
+                            stale_reason(self.registry, v) is not None,
+                            provisional_reason(self.registry, v) is not None,
                         )
                     )
         except DB_ERRORS as exc:

@@ -14,6 +14,7 @@ from monitor.check.reanchor import METHOD
 from registry.artefacts import ArtefactKind, StreamKey
 from registry.history import Action
 from registry.store import Registry
+from registry.version_flags import provisional_reason
 from tests.conftest import REPO
 
 
@@ -61,7 +62,7 @@ def test_demo_tells_the_whole_story(tmp_path: Path) -> None:
         assert reanchored.lineage.fiducial_reference_version == 1
         confirms = [e for e in reg.history(he) if e.action is Action.CONFIRM]
         assert [e.version for e in confirms] == [2] and confirms[0].reason.startswith("verified:")
-        assert reg.provisional_reason(versions[1]) is None
+        assert provisional_reason(reg, versions[1]) is None
         assert versions[2].artefact.lineage.intrinsics_version == 1
     for name in ("report-intrinsics.html", "report-hand-eye-initial.html"):
         assert "data:image/png;base64," in (work / name).read_text()

@@ -17,6 +17,7 @@ from registry.core.drift import Verdict
 from registry.core.handeye import observation_from_corners
 from registry.core.holdout_check import Expected, check_holdout
 from registry.history import Action
+from registry.version_flags import provisional_reason, stream_status
 from tests.monitor.reanchorkit import holdout_inputs, make_cell, nudge_fault, random_nudge
 
 THREE_SIGMA_6DOF = float(chi2.ppf(0.9973, 6))
@@ -53,8 +54,8 @@ def test_provisional_until_verified_and_a_second_move_still_alarms(tmp_path: Pat
     cell.check()
     done = cell.reanchor()
     reg = cell.registry
-    assert reg.provisional_reason(done.result.version) is not None
-    assert any(s.provisional for s in reg.status() if s.key == key)
+    assert provisional_reason(reg, done.result.version) is not None
+    assert any(s.provisional for s in stream_status(reg) if s.key == key)
     with pytest.raises(ProvisionalHandEye):  # a reference through it would hide the drift
         commission(cell.cfg, cell.camera, reg, cell.clock(), frames=3)
     # The un-corrected X fails the same hold-out views the corrected one passes.
@@ -71,7 +72,7 @@ def test_provisional_until_verified_and_a_second_move_still_alarms(tmp_path: Pat
     verified = verify_holdout(reg, cell.cfg.serial, cell.cfg.lens, inputs)
     assert verified.holdout.passed and verified.event is not None
     assert verified.event.action is Action.CONFIRM and verified.event.reason.startswith("verified:")
-    assert reg.provisional_reason(reg.active(key)) is None  # type: ignore[arg-type]
+    assert provisional_reason(reg, reg.active(key)) is None  # type: ignore[arg-type]
     # A second knock after re-anchoring is still seen against the original reference.
     cell.add(nudge_fault(cell, random_nudge(np.random.default_rng(6))))
     assert cell.check().outcome.verdict is Verdict.ALARM
@@ -94,5 +95,5 @@ def test_activate_with_reason_confirms_the_active_provisional_version(tmp_path: 
     v = cell.reanchor().result.version
     event = cell.registry.activate(v.key, v.version, reason="checked with a touch probe")
     assert event.action is Action.CONFIRM and event.from_version == event.to_version == v.version
-    assert cell.registry.provisional_reason(cell.registry.active(v.key)) is None  # type: ignore[arg-type]
+    assert provisional_reason(cell.registry, cell.registry.active(v.key)) is None  # type: ignore[arg-type]
     cell.registry.close()

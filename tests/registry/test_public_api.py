@@ -9,7 +9,7 @@ import pytest
 MODULES = [
     "registry.artefacts", "registry.errors", "registry.gates", "registry.history",
     "registry.settings", "registry.store", "registry.connect", "registry.diff",
-    "registry.provenance", "registry.registration",
+    "registry.provenance", "registry.registration", "registry.version_flags",
     "registry.db.tables", "registry.db.engine", "registry.db.migrate", "registry.db.queries",
     "registry.io",
     "registry.io.camera_info", "registry.io.opencv_storage", "registry.io.calwatch_json",

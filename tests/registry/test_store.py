@@ -20,6 +20,7 @@ from registry.errors import (
 from registry.gates import GateThresholds, Grade
 from registry.history import Action
 from registry.store import Registry
+from registry.version_flags import stale_versions, stream_status
 from tests.registry import factories as f
 from tests.registry.dbs import snapshot
 
@@ -170,15 +171,15 @@ def test_hand_eye_is_stale_when_the_active_intrinsics_change(reg: Registry) -> N
     reg.register(f.intrinsics(1200.0))
     reg.register(f.hand_eye(intrinsics_version=1))
     reg.register(f.fiducial_reference(1, 1))
-    assert reg.stale() == []
+    assert stale_versions(reg) == []
     reg.register(f.intrinsics(1201.0))
-    stale = {v.key.kind: why for v, why in reg.stale()}
+    stale = {v.key.kind: why for v, why in stale_versions(reg)}
     assert stale[ArtefactKind.HAND_EYE] == "solved with intrinsics v1, active is v2"
     assert "intrinsics v1, active is v2" in stale[ArtefactKind.FIDUCIAL_REFERENCE]
-    status = {s.key.kind: s for s in reg.status()}
+    status = {s.key.kind: s for s in stream_status(reg)}
     assert status[ArtefactKind.HAND_EYE].stale and not status[ArtefactKind.INTRINSICS].stale
     reg.rollback(f.key("intrinsics"), reason="back")
-    assert reg.stale() == []
+    assert stale_versions(reg) == []
 
 
 def test_lineage_must_exist(reg: Registry, engine: Engine) -> None:

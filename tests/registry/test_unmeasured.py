@@ -11,6 +11,7 @@ from registry.artefacts import Artefact, ArtefactKind, Unmeasured
 from registry.gates import GateThresholds, Grade, evaluate_gates
 from registry.io.calwatch_json import dump_artefact, load_calwatch_json
 from registry.store import Registry
+from registry.version_flags import unmeasured_reason
 from tests.registry import factories as f
 
 
@@ -58,8 +59,8 @@ def test_unmeasured_survives_json_and_the_registry(migrated_url: str) -> None:
         assert result.activated and result.report.grade is Grade.IMPORTED_UNMEASURED
         stored = reg.get(art.key)
         assert stored.artefact == art
-        assert "imported from easy_handeye2 (x.calib)" in (reg.unmeasured_reason(stored) or "")
-        assert reg.unmeasured_reason(reg.get(f.key("intrinsics"))) is None
+        assert "imported from easy_handeye2 (x.calib)" in (unmeasured_reason(reg, stored) or "")
+        assert unmeasured_reason(reg, reg.get(f.key("intrinsics"))) is None
 
 
 def test_a_measured_artefact_dumps_as_before() -> None:
