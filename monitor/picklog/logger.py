@@ -1,8 +1,10 @@
 """``PickLogger``: the in-process API that vision apps (and the daemon's HTTP ingest) log through.
 
 ``log(pick)`` validates, computes the base-frame poses through the camera's calibration set and
-enqueues; it never waits for encoding or disk. One writer thread drains the queue in order, hands
-frames to the encoder pool a few picks ahead, and writes each pick as one chunk. Overload drops
+enqueues; it never waits for encoding or disk. One writer thread
+(:mod:`monitor.picklog.writer_thread`) drains the queue in order, hands frames to the encoder
+pool a few picks ahead, and writes each pick as one chunk into files that
+:mod:`monitor.picklog.writer` rotates and finishes. Overload drops
 the *frame* of new picks first (metadata is kept) once ``max_queued_frames`` are pending, writes a
 pick without its frame when the frame is not encoded ``max_frame_wait_s`` after ``log()`` (so
 metadata reaches the file, and the fsync, within a bounded time), and drops whole picks only when
@@ -25,36 +27,31 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import shutil
 import threading
 import time
-from collections import OrderedDict, deque
 from collections.abc import Callable, Iterable
-from concurrent.futures import BrokenExecutor, Future
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-import cv2
-from numpy.typing import NDArray
 from prometheus_client import CollectorRegistry
 
 from monitor.picklog.budget import RetentionRunner
 from monitor.picklog.calibration import PickCalibration
-from monitor.picklog.encoder import EncodedFrame, EncoderKind, FrameEncoder, FrameFormat
-from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError, PickNotWritten
+from monitor.picklog.encoder import EncoderKind, FrameFormat
+from monitor.picklog.errors import InvalidPick, PickLogClosed, PickLogWriteError
 from monitor.picklog.frame_policy import FrameChoice, FramePolicy, FrameSampler
 from monitor.picklog.lock import DirectoryLock
-from monitor.picklog.messages import ResolvedPick, pick_messages, resolve_pick
+from monitor.picklog.messages import ResolvedPick, resolve_pick
 from monitor.picklog.metrics import DropReason, PickLogMetrics
 from monitor.picklog.outcome import LogOutcome
+from monitor.picklog.pick_queue import PickQueue, QueuedPick
 from monitor.picklog.pick_rows import PickIndexEntry
 from monitor.picklog.pickfile import FileHeader, software_versions
 from monitor.picklog.record import Pick
 from monitor.picklog.repair import repair_leftovers
 from monitor.picklog.retention import DiskUsage, Retention
 from monitor.picklog.writer import PickLogWriter, Rotation
+from monitor.picklog.writer_thread import WriterThread
 from registry.errors import InvalidInput
 
 __all__ = ["LogOutcome", "PickIndexEntry", "PickLogger"]
@@ -62,19 +59,6 @@ __all__ = ["LogOutcome", "PickIndexEntry", "PickLogger"]
 log = logging.getLogger(__name__)
 
 _NO_FRAME = FrameChoice(False)
-
-
-@dataclass
-class _Item:
-    resolved: ResolvedPick
-    frame_dropped: bool
-    enqueued_s: float  # time.monotonic() at log()
-    choice: FrameChoice  # the frame policy's answer (how a kept frame is encoded)
-    frame_skipped: bool = False  # not kept by the frame policy (not a drop)
-
-    @property
-    def pick(self) -> Pick:
-        return self.resolved.pick
 
 
 class PickLogger:
@@ -137,18 +121,14 @@ class PickLogger:
         self._clock = clock
         self._max_frames = max_queued_frames
         self._max_picks = max_queued_picks
-        self._max_frame_wait_s = max_frame_wait_s
-        self._retry_ns = int(retry_interval_s * 1e9)
         self._max_ahead_ns = int(max_clock_ahead_s * 1e9)
-        self._idle_s = min(fsync_interval_s, retry_interval_s)
-        self._retention = (
+        retention_runner = (
             None
             if retention is None
             else RetentionRunner(
                 self.directory, retention, self.metrics, clock, removal_sink, disk_usage
             )
         )
-        self._index_sink = index_sink
         self._check_directory()
         self._lock = DirectoryLock(self.directory)
         try:
@@ -156,36 +136,37 @@ class PickLogger:
         except BaseException:
             self._lock.release()
             raise
-        self._writer = PickLogWriter(
+        self._cell = cell
+        self._software = software_versions()
+        writer = PickLogWriter(
             self.directory,
-            FileHeader(cell, dict(self._cals), software_versions()),
+            FileHeader(cell, dict(self._cals), self._software),
             prefix=prefix,
             rotation=rotation,
             fsync_interval_s=fsync_interval_s,
             clock=clock,
         )
-        self._cell = cell
-        self._fsync_s = fsync_interval_s
-        self._encoder_args = (frame_format, encoder_kind, encoder_workers, jpeg_quality)
+        self._queue = PickQueue(recent_ids)
         try:
-            self._encoder = FrameEncoder(*self._encoder_args)
+            self._writer_thread = WriterThread(
+                self._queue,
+                writer,
+                (frame_format, encoder_kind, encoder_workers, jpeg_quality),
+                self.metrics,
+                clock=clock,
+                max_frame_wait_s=max_frame_wait_s,
+                fsync_interval_s=fsync_interval_s,
+                retry_interval_s=retry_interval_s,
+                retention=retention_runner,
+                index_sink=index_sink,
+            )
         except BaseException:
-            self._writer.close()
+            writer.close()
             self._lock.release()
             raise
-        self._cond = threading.Condition()
-        self._queue: deque[_Item | FileHeader] = deque()
-        self._frames_pending = 0
-        self._recent: OrderedDict[tuple[str, str], None] = OrderedDict()
-        self._recent_max = max(int(recent_ids), 1)
-        self._closing = False
         self._closed = False
-        self._failed_at_ns: int | None = None
-        self._unwritable = False  # log() refuses picks until the writer writes again
-        self.last_error: PickLogWriteError | None = None
-        self._apply_retention()
-        self._thread = threading.Thread(target=self._run, name="picklog-writer", daemon=True)
-        self._thread.start()
+        self._writer_thread.apply_retention()
+        self._writer_thread.start()
 
     @staticmethod
     def _check_cals(calibrations: Iterable[PickCalibration]) -> dict[str, PickCalibration]:
@@ -241,19 +222,15 @@ class PickLogger:
                     f"{cw}x{ch} px",
                 )
             resolved = resolve_pick(pick, cal)
-            with self._cond:
+            with self._queue.cond:
                 if self._cals.get(pick.camera_serial) is cal:  # no calibration change meanwhile
                     return self._enqueue(resolved)
 
     def remember(self, keys: Iterable[tuple[str, str]]) -> None:
         """Treat these (camera, pick id) as logged (oldest first): a daemon restarting seeds
         them from the pick index, so a client's retry across the restart is a duplicate."""
-        with self._cond:
-            for key in keys:
-                self._recent[key] = None
-                self._recent.move_to_end(key)
-            while len(self._recent) > self._recent_max:
-                self._recent.popitem(last=False)
+        with self._queue.cond:
+            self._queue.remember(keys)
 
     def image_size_px(self, camera_serial: str) -> tuple[int, int] | None:
         """(width, height) the camera is calibrated for, or ``None`` for an unknown camera."""
@@ -263,36 +240,35 @@ class PickLogger:
     @property
     def retry_interval_s(self) -> float:
         """How often the writer tries again after a write error (a client's Retry-After)."""
-        return self._retry_ns / 1e9
+        return self._writer_thread.retry_ns / 1e9
 
     @property
     def recent_ids(self) -> int:
         """How many (camera, pick id) the duplicate check remembers."""
-        return self._recent_max
+        return self._queue.recent_max
 
     def _enqueue(self, resolved: ResolvedPick) -> LogOutcome:
-        """Append to the queue (``self._cond`` held) or drop and count."""
+        """Append to the queue (its cond held) or drop and count."""
+        q = self._queue
         pick = resolved.pick
         serial = pick.camera_serial
-        if self._closing:
+        if q.closing:
             raise PickLogClosed()
         key = (serial, pick.pick_id)
-        if key in self._recent:
+        if key in q.recent:
             self.metrics.picks_duplicate.labels(serial).inc()
             return LogOutcome.DUPLICATE
-        if self._unwritable:
+        if q.unwritable:
             self.metrics.picks_dropped.labels(serial, DropReason.WRITE_ERROR).inc()
             if pick.frame is not None:
                 self.metrics.frames_dropped.labels(serial, DropReason.WRITE_ERROR).inc()
             return LogOutcome.NOT_WRITABLE
-        if len(self._queue) >= self._max_picks:
+        if len(q.items) >= self._max_picks:
             self.metrics.picks_dropped.labels(serial, DropReason.OVERLOAD).inc()
             if pick.frame is not None:
                 self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
             return LogOutcome.DROPPED
-        self._recent[key] = None
-        if len(self._recent) > self._recent_max:
-            self._recent.popitem(last=False)
+        q.remember([key])
         choice = _NO_FRAME
         skipped = False
         if pick.frame is not None:
@@ -302,16 +278,16 @@ class PickLogger:
                 self.metrics.frames_skipped.labels(serial).inc()
                 resolved = dataclasses.replace(resolved, pick=dataclasses.replace(pick, frame=None))
                 pick = resolved.pick
-        drop = pick.frame is not None and self._frames_pending >= self._max_frames
+        drop = pick.frame is not None and q.frames_pending >= self._max_frames
         if drop:
             self.metrics.frames_dropped.labels(serial, DropReason.OVERLOAD).inc()
             # keep no reference: a queue of dropped 5 MP frames would hold gigabytes
             resolved = dataclasses.replace(resolved, pick=dataclasses.replace(pick, frame=None))
         elif pick.frame is not None:
-            self._frames_pending += 1
-        self._queue.append(_Item(resolved, drop, time.monotonic(), choice, skipped))
-        self.metrics.queue_depth.set(len(self._queue))
-        self._cond.notify()
+            q.frames_pending += 1
+        q.items.append(QueuedPick(resolved, drop, time.monotonic(), choice, skipped))
+        self.metrics.queue_depth.set(len(q.items))
+        q.cond.notify()
         return LogOutcome.FRAME_DROPPED if drop else LogOutcome.QUEUED
 
     def set_calibrations(self, calibrations: Iterable[PickCalibration]) -> None:
@@ -319,30 +295,30 @@ class PickLogger:
         next pick starts a new file whose header records it."""
         cals = self._check_cals(calibrations)
         self.metrics.add_cameras(cals)
-        with self._cond:
+        with self._queue.cond:
             self._cals = cals
-            software = self._writer.header.software
-            self._queue.append(FileHeader(self._cell, dict(cals), software))
-            self._cond.notify()
+            self._queue.items.append(FileHeader(self._cell, dict(cals), self._software))
+            self._queue.cond.notify()
 
     @property
     def queue_depth(self) -> int:
-        with self._cond:
-            return len(self._queue)
+        with self._queue.cond:
+            return len(self._queue.items)
+
+    @property
+    def last_error(self) -> PickLogWriteError | None:
+        """The last write error (``None`` before the first one)."""
+        return self._writer_thread.last_error
 
     def close(self) -> None:
         """Drain the queue, finish the open file and stop. Idempotent."""
-        with self._cond:
+        with self._queue.cond:
             if self._closed:
                 return
-            self._closing = True
-            self._cond.notify_all()
-        self._thread.join()
-        self._encoder.close()
+            self._queue.closing = True
+            self._queue.cond.notify_all()
         try:
-            self._writer.close()
-        except PickLogWriteError as exc:
-            self._on_write_error(exc)
+            self._writer_thread.stop()
         finally:
             self._lock.release()
         self._closed = True
@@ -352,187 +328,3 @@ class PickLogger:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-    # -- the writer thread ------------------------------------------------------------------
-
-    def _run(self) -> None:
-        inflight: deque[tuple[_Item | FileHeader, Future[EncodedFrame] | None]] = deque()
-        lookahead = self._encoder.workers + 1
-        while True:
-            with self._cond:
-                while not self._queue and not inflight and not self._closing:
-                    # while failing, wake often enough to try again every retry interval
-                    self._cond.wait(self._idle_s if self._unwritable else self._fsync_s)
-                    if not self._queue:
-                        break
-                self._fill(inflight, lookahead)
-                self.metrics.queue_depth.set(len(self._queue))
-                done = self._closing and not self._queue and not inflight
-            if inflight:
-                # no local keeps the pick: its frame is freed once written, not at the next pick
-                try:
-                    self._write_one(*inflight.popleft())
-                except Exception:  # last resort: the writer thread must outlive any one pick
-                    log.exception("pick log: unexpected error writing a pick; pick dropped")
-                    self.metrics.write_errors.inc()
-            else:
-                self._tick()
-            if done:
-                return
-
-    def _fill(
-        self,
-        inflight: deque[tuple[_Item | FileHeader, Future[EncodedFrame] | None]],
-        lookahead: int,
-    ) -> None:
-        """Move queued picks to ``inflight``, handing their frames to the encoder (cond held)."""
-        while self._queue and len(inflight) < lookahead:
-            item = self._queue.popleft()
-            fut = None
-            if isinstance(item, _Item) and item.pick.frame is not None and not item.frame_dropped:
-                fut = self._submit(item.pick.frame, item.choice)
-            inflight.append((item, fut))
-
-    def _submit(self, frame: NDArray[Any], choice: FrameChoice) -> Future[EncodedFrame]:
-        """Hand ``frame`` to the encoder; a broken pool (a worker died) is replaced once."""
-        try:
-            return self._encoder.submit(frame, choice.fmt, choice.scale)
-        except (BrokenExecutor, RuntimeError) as exc:
-            log.error("pick log: encoder pool broken (%s); starting a new one", exc)
-            self._encoder = FrameEncoder(*self._encoder_args)
-        try:
-            return self._encoder.submit(frame, choice.fmt, choice.scale)
-        except (BrokenExecutor, RuntimeError) as exc:
-            failed: Future[EncodedFrame] = Future()
-            failed.set_exception(exc)
-            return failed
-
-    def _tick(self) -> None:
-        try:
-            self._writer.check_sync()
-        except PickLogWriteError as exc:
-            self._on_write_error(exc)
-            return
-        failed = self._failed_at_ns
-        if failed is None or self._clock() - failed < self._retry_ns:
-            return
-        self._apply_retention()  # a disk filled by anything: free what the budget says
-        try:  # no pick comes while log() refuses them: try a new file without one
-            self._writer.probe()
-        except PickLogWriteError as exc:
-            self._on_write_error(exc)
-            return
-        self._recovered()
-
-    def _recovered(self) -> None:
-        log.warning("pick log: writing again after an error")
-        self._failed_at_ns = None
-        self.metrics.writable.set(1)
-        with self._cond:
-            self._unwritable = False
-
-    def _write_one(self, item: _Item | FileHeader, fut: Future[EncodedFrame] | None) -> None:
-        if isinstance(item, FileHeader):
-            self._writer.set_header(item)
-            return
-        pick = item.pick
-        serial = pick.camera_serial
-        encoded: EncodedFrame | None = None
-        if fut is not None:
-            wait = None
-            if self._max_frame_wait_s is not None:
-                wait = max(0.0, item.enqueued_s + self._max_frame_wait_s - time.monotonic())
-            try:
-                encoded = fut.result(wait)
-            except TimeoutError:
-                # the metadata's deadline: write the pick now, without its frame
-                self.metrics.frames_dropped.labels(serial, DropReason.LATE).inc()
-            except (ValueError, cv2.error, BrokenExecutor, RuntimeError) as exc:
-                log.error("pick %s: frame not encoded: %s", pick.pick_id, exc)
-                self.metrics.frames_dropped.labels(serial, DropReason.ENCODE_ERROR).inc()
-            fut.add_done_callback(self._release_frame)
-        now = self._clock()
-        if self._failed_at_ns is not None and now - self._failed_at_ns < self._retry_ns:
-            self._count_lost(pick, encoded)
-            return
-        messages = pick_messages(
-            item.resolved,
-            encoded,
-            frame_dropped=item.frame_dropped,
-            frame_skipped=item.frame_skipped,
-        )
-        try:
-            path, seq = self._writer.write_pick(pick.time_ns, messages, serial)
-        except PickLogWriteError as exc:
-            self._on_write_error(exc)
-            self._count_lost(pick, encoded)
-            return
-        except PickNotWritten as exc:
-            log.error("pick %r dropped: %s; the next pick starts a new file", pick.pick_id, exc)
-            self.metrics.write_errors.inc()
-            self._count_lost(pick, encoded, DropReason.INVALID)
-            if self._writer.finished:
-                self._after_rotation()
-            return
-        if self._failed_at_ns is not None:
-            self._recovered()
-        self.metrics.picks_logged.labels(serial).inc()
-        current = self._writer.current
-        if self._retention is not None:
-            self._retention.set_open_bytes(current.size_bytes if current is not None else 0)
-        if encoded is not None:
-            self.metrics.frames_kept.labels(serial).inc()
-        if self._writer.finished:
-            self._after_rotation()
-        if self._index_sink is not None:
-            rms = pick.reprojection_rms_px
-            entry = PickIndexEntry(
-                pick_id=pick.pick_id,
-                camera=serial,
-                time_ns=pick.time_ns,
-                outcome=pick.outcome.value,
-                inliers=pick.inliers,
-                file=path,
-                sequence=seq,
-                reprojection_rms_px=None if math.isnan(rms) else float(rms),  # NaN: not given
-            )
-            try:
-                self._index_sink(entry)
-            except Exception:  # the index is rebuilt from the files; the pick is written
-                log.exception("pick log: index sink failed for pick %s", pick.pick_id)
-
-    def _release_frame(self, _: Future[EncodedFrame]) -> None:
-        with self._cond:
-            self._frames_pending -= 1
-
-    def _count_lost(
-        self,
-        pick: Pick,
-        encoded: EncodedFrame | None,
-        reason: DropReason = DropReason.WRITE_ERROR,
-    ) -> None:
-        with self._cond:  # not written: a retry of this pick must be
-            self._recent.pop((pick.camera_serial, pick.pick_id), None)
-        self.metrics.picks_dropped.labels(pick.camera_serial, reason).inc()
-        if encoded is not None:
-            self.metrics.frames_dropped.labels(pick.camera_serial, reason).inc()
-
-    def _on_write_error(self, exc: PickLogWriteError) -> None:
-        self.metrics.write_errors.inc()
-        self.metrics.writable.set(0)
-        if self._failed_at_ns is None:
-            log.error(
-                "pick log: %s; dropping picks, retrying every %.1f s", exc, self._retry_ns / 1e9
-            )
-        self._failed_at_ns = self._clock()
-        self.last_error = exc
-        with self._cond:
-            self._unwritable = True
-
-    def _after_rotation(self) -> None:
-        self._writer.finished.clear()
-        self._apply_retention()
-
-    def _apply_retention(self) -> None:
-        if self._retention is not None:
-            self._retention.run()

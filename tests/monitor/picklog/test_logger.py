@@ -191,8 +191,8 @@ def test_overload_drops_frames_first_keeps_metadata_and_counts(tmp_path: Path) -
         max_queued_picks=20,
         max_frame_wait_s=None,
     )
-    lg._encoder.close()
-    lg._encoder = _GatedEncoder(gate)  # the encoder is stuck: frames pile up
+    lg._writer_thread.encoder.close()
+    lg._writer_thread.encoder = _GatedEncoder(gate)  # the encoder is stuck: frames pile up
     latencies, outcomes = [], []
     for i in range(30):
         t = time.perf_counter()
@@ -207,8 +207,8 @@ def test_overload_drops_frames_first_keeps_metadata_and_counts(tmp_path: Path) -
     frames = metric(reg, "calwatch_pick_frames_dropped_total", camera="cam0", reason="overload")
     assert outcomes.count(LogOutcome.FRAME_DROPPED) == frames - dropped_picks
     assert outcomes[:3] == [LogOutcome.QUEUED] * 3
-    with lg._cond:  # queued picks whose frame was dropped hold no reference to it (memory)
-        queued = [it for it in lg._queue if not isinstance(it, FileHeader)]
+    with lg._queue.cond:  # queued picks whose frame was dropped hold no reference to it (memory)
+        queued = [it for it in lg._queue.items if not isinstance(it, FileHeader)]
         assert queued and all(it.pick.frame is None for it in queued if it.frame_dropped)
     gate.set()
     lg.close()
@@ -396,10 +396,10 @@ def test_late_frames_are_dropped_so_metadata_meets_its_deadline(tmp_path: Path) 
     rng = np.random.default_rng(14)
     gate = threading.Event()
     lg = PickLogger(tmp_path, [synth.calibration()], registry=reg, max_frame_wait_s=0.05)
-    lg._encoder.close()
-    lg._encoder = _GatedEncoder(gate)
+    lg._writer_thread.encoder.close()
+    lg._writer_thread.encoder = _GatedEncoder(gate)
     written: list[float] = []
-    lg._index_sink = lambda e: written.append(time.monotonic())
+    lg._writer_thread.index_sink = lambda e: written.append(time.monotonic())
     t0 = time.monotonic()
     lg.log(synth.pick(0, rng))
     deadline = time.monotonic() + 5
@@ -484,7 +484,7 @@ def test_a_dead_encoder_process_costs_frames_not_the_log(tmp_path: Path) -> None
         encoder_workers=1,
         max_frame_wait_s=5.0,
     )
-    pool = lg._encoder._pool
+    pool = lg._writer_thread.encoder._pool
     for pid in list(pool._processes):  # type: ignore[attr-defined]
         os.kill(pid, signal.SIGKILL)  # the pool's own worker, started by this test
     time.sleep(0.5)
@@ -495,7 +495,7 @@ def test_a_dead_encoder_process_costs_frames_not_the_log(tmp_path: Path) -> None
     stored = list(read_picks(files(tmp_path)[0]))
     assert [s.record.pick_id for s in stored] == [f"p{i:06d}" for i in range(4)]
     assert all(s.complete for s in stored)
-    assert lg._encoder._pool is not pool  # a new pool took over
+    assert lg._writer_thread.encoder._pool is not pool  # a new pool took over
     lost = metric(reg, "calwatch_pick_frames_dropped_total", camera="cam0", reason="encode_error")
     encoded = [s for s in stored if s.record.frame.encoding == "png"]
     assert len(encoded) + lost == 4 and len(encoded) >= 3
