@@ -322,6 +322,13 @@ class Registry:
         out = [self.active_at(k, t_ns) for k in found]
         return [v for v in out if v is not None]
 
+    def last_event_id(self) -> int | None:
+        """The id of the newest event of any stream (``None`` before the first): it moves on
+        every register, activate, rollback and confirm, so a cache of active versions compares
+        it to know whether to reload (one lookup in the primary key's index)."""
+        with self._read() as conn:
+            return q.last_event_id(conn)
+
     def streams(
         self, *, camera: str | None = None, kind: ArtefactKind | None = None
     ) -> list[StreamKey]:

@@ -179,13 +179,18 @@ class CheckRunner:
     """Receives every finished check's frames (the daemon's pick log); must not raise."""
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
+    def load(self) -> CalibrationSnapshot:
+        """Reload the active calibration and keep it; raises on database errors (the last one
+        loaded stays)."""
+        snap = load_snapshot(self.registry, self.cfg.serial, self.cfg.lens, self.clock())
+        self.snapshot = snap
+        self.db_fault = None
+        return snap
+
     def refresh(self) -> CalibrationSnapshot | None:
         """Reload the active calibration; on a database error keep the last one loaded."""
         try:
-            self.snapshot = load_snapshot(
-                self.registry, self.cfg.serial, self.cfg.lens, self.clock()
-            )
-            self.db_fault = None
+            self.load()
         except DB_ERRORS as exc:
             self.db_fault = f"database unreachable: {type(exc).__name__}"
             log.warning(

@@ -166,15 +166,19 @@ def add_pick_route(app: FastAPI, state: DaemonState) -> None:
             raise HTTPException(422, f"record: {describe_validation_error(exc)}") from exc
         data = None if frame is None else await frame.read()
 
-        def build(size_px: tuple[int, int]) -> Pick:
-            return pick_from_post(post, None if data is None else decode_frame(data, size_px))
-
-        try:
+        def ingest() -> LogOutcome:
+            # On a worker thread: following the calibration asks the database (never on the
+            # event loop), and it comes first so the frame is checked against the size of the
+            # intrinsics active now.
+            service.follow()
             size_px = service.image_size_px(post.camera)
             if size_px is None:  # unknown camera: refused before the frame is decoded
-                outcome = service.log(pick_from_post(post, None))  # raises InvalidPick
-            else:
-                outcome = service.log(await run_in_threadpool(build, size_px))
+                return service.log(pick_from_post(post, None), follow=False)  # InvalidPick
+            frame_px = None if data is None else decode_frame(data, size_px)
+            return service.log(pick_from_post(post, frame_px), follow=False)
+
+        try:
+            outcome = await run_in_threadpool(ingest)
             retry_after = str(service.retry_after_s)
         except (PickLogUnavailable, PickLogClosed) as exc:
             raise HTTPException(503, str(exc)) from exc

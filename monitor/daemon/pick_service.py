@@ -4,8 +4,11 @@ Built from ``[picklog]`` and the calibration snapshot of each configured camera 
 checks loaded, :func:`monitor.check.calibration.load_snapshot`: intrinsics, hand-eye X and grasps,
 with their versions). A camera without an active intrinsics or hand-eye version is not logged
 (its picks get :class:`PickLogUnavailable`);
-the logger starts once one camera has both. :meth:`PickLogService.update` follows activations
-and rollbacks (``PickLogger.set_calibrations``: the next pick starts a new file). Every fiducial
+the logger starts once one camera has both. Before each pick the service asks the registry
+whether the calibration changed (:mod:`monitor.daemon.calibration_follower`: one indexed query)
+and reloads it at once when it did, so a pick is logged with the calibration active when it is
+logged; :meth:`PickLogService.update` switches the logger (``PickLogger.set_calibrations``: the
+next pick starts a new file). Every fiducial
 check's frames are logged too, as picks of kind ``fiducial-check``
 (:meth:`PickLogService.log_check`): the observed object is the fiducial (``obj`` = ``fid``).
 """
@@ -23,9 +26,10 @@ from typing import Any
 from prometheus_client import CollectorRegistry
 from sqlalchemy.exc import SQLAlchemyError
 
-from monitor.check.calibration import CalibrationSnapshot
+from monitor.check.calibration import CalibrationSnapshot, load_snapshot
 from monitor.check.checks import CheckCapture
 from monitor.config import CameraConfig, PickLogSettings
+from monitor.daemon.calibration_follower import CalibrationFollower
 from monitor.picklog.calibration import PickCalibration
 from monitor.picklog.encoder import FrameFormat
 from monitor.picklog.errors import InvalidPick, PickLogError
@@ -119,6 +123,9 @@ class PickLogService:
     """The daemon's pick logger and what it logs through; thread-safe.
 
     ``directory``: the resolved ``[picklog] directory``. ``clock``: int ns UTC.
+    ``load_snapshots`` loads the calibration snapshot of every configured camera (raising on
+    database errors); the daemon's loads them through its check runners (one cache), the
+    default calls :func:`~monitor.check.calibration.load_snapshot` per camera.
     """
 
     def __init__(
@@ -134,6 +141,7 @@ class PickLogService:
         tf_frames: Mapping[str, str] | None = None,
         removal_sink: Callable[[list[Path], int], None] | None = None,
         tf_cam_frames: Mapping[str, str] | None = None,
+        load_snapshots: Callable[[], Sequence[CalibrationSnapshot]] | None = None,
     ) -> None:
         self.settings = settings
         self.tf_frames = dict(tf_frames or {})
@@ -151,6 +159,27 @@ class PickLogService:
         self._sets: dict[str, PickCalibration] = {}
         self._lock = threading.Lock()
         self._closed = False
+        self._load_snapshots = load_snapshots or self._load_each
+        self._follower = CalibrationFollower(
+            registry, lambda: self.update(self._load_snapshots()), metrics_registry
+        )
+
+    def _load_each(self) -> list[CalibrationSnapshot]:
+        return [load_snapshot(self.registry, c.serial, c.lens, self.clock()) for c in self.cameras]
+
+    def follow(self, *, force: bool = False, strict: bool = False) -> bool:
+        """Reload the calibration if the registry's changed (``force``: in any case) and
+        switch the logger to it; ``False`` when the registry could not be asked (the last
+        calibration stays). ``strict`` (start-up) raises database errors and a pick log that
+        cannot write (the daemon exits 1); otherwise that is logged and reported in health."""
+        try:
+            return self._follower.follow(force=force, strict=strict)
+        except PickLogError as exc:  # e.g. the directory became unwritable: keep serving
+            if strict:
+                raise
+            log.error("pick log not started: %s", exc)
+            self.error = str(exc)
+            return True
 
     def _open(self, sets: list[PickCalibration]) -> PickLogger:
         s = self.settings
@@ -254,9 +283,13 @@ class PickLogService:
             )
         return logger
 
-    def log(self, pick: Pick) -> LogOutcome:
-        """Enqueue ``pick`` (returns at once, saying what it did); InvalidPick /
-        PickLogUnavailable otherwise."""
+    def log(self, pick: Pick, *, follow: bool = True) -> LogOutcome:
+        """Enqueue ``pick`` with the calibration active now (returns once enqueued, saying what
+        it did; ``follow``: ask the registry first and reload a calibration changed since the
+        last pick; ``False`` when the caller just did); InvalidPick / PickLogUnavailable
+        otherwise."""
+        if follow:
+            self.follow()
         return self._started().log(pick)
 
     def log_check(self, capture: CheckCapture) -> None:
@@ -265,6 +298,7 @@ class PickLogService:
         ``T_cam_obj`` is the fiducial as measured by the check (``pose_source: measured``), else
         the commissioned reference (``reference``: a failed check); without either, or for a
         camera not in the pick log, the frames are not logged."""
+        self.follow()
         with self._lock:
             logger, cal = self.logger, self._sets.get(capture.camera)
         if logger is None or cal is None:

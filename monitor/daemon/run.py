@@ -214,6 +214,7 @@ def run_daemon(
                 tf_frames=reg_settings.tf_names().robot_frames(),
                 tf_cam_frames=reg_settings.tf_cam_frames,
                 removal_sink=index.files_removed,
+                load_snapshots=lambda: [r.load() for r in runners],
             )
             stack.callback(pick_log.close)  # after the scheduler stopped (LIFO), before cameras
             state.pick_log = pick_log

@@ -21,7 +21,6 @@ from monitor.check.metrics import CalibrationInfo, MonitorMetrics
 from monitor.check.scheduler import MonitorScheduler
 from monitor.check.store import DB_ERRORS, last_check
 from monitor.daemon.pick_service import PickLogService
-from monitor.picklog.errors import PickLogError
 from registry.store import Registry
 from registry.version_flags import provisional_reason, stale_reason
 
@@ -76,9 +75,11 @@ class DaemonState:
         """Reload every camera's calibration snapshot (one load per camera), hand the same
         snapshots to the pick log, and re-export ``calwatch_calibration_info``. ``starting``:
         a pick log that cannot write raises (the daemon exits 1) instead of being reported."""
-        for r in self.runners:
-            r.refresh()
-        self._update_pick_log(starting)
+        # The pick log loads them through the runners (PickLogService.load_snapshots); without
+        # one, or when the database did not answer it, the runners reload (and say so) here.
+        if self.pick_log is None or not self.pick_log.follow(force=True, strict=starting):
+            for r in self.runners:
+                r.refresh()
         infos = []
         try:
             for r in self.runners:
@@ -101,18 +102,6 @@ class DaemonState:
         except LookupError:  # a camera without any stream yet
             pass
         self.metrics.set_calibrations(infos)
-
-    def _update_pick_log(self, starting: bool) -> None:
-        if self.pick_log is None:
-            return
-        snapshots = [r.snapshot for r in self.runners if r.snapshot is not None]
-        try:
-            self.pick_log.update(snapshots)
-        except PickLogError as exc:  # e.g. the directory became unwritable: keep serving
-            if starting:
-                raise
-            log.error("pick log not started: %s", exc)
-            self.pick_log.error = str(exc)
 
     def health(self) -> dict[str, Any]:
         db_ok = self.probe_db()

@@ -33,6 +33,7 @@ __all__ = [
     "find_stream_id",
     "key_from_row",
     "key_values",
+    "last_event_id",
     "last_event_ns",
     "latest_version",
     "rejected_versions",
@@ -65,6 +66,7 @@ _REJECTED = (
     .order_by(versions.c.version)
 )
 _LAST_EVENT = select(func.max(events.c.at_ns)).where(events.c.stream_id == bindparam("sid"))
+_LAST_EVENT_ID = select(func.max(events.c.id))  # the primary key's index: one lookup
 _VERSION = select(versions).where(
     versions.c.stream_id == bindparam("sid"), versions.c.version == bindparam("n")
 )
@@ -174,6 +176,12 @@ def rejected_versions(conn: Connection, sid: int) -> list[int]:
 
 def last_event_ns(conn: Connection, sid: int) -> int | None:
     value = conn.execute(_LAST_EVENT, {"sid": sid}).scalar_one()
+    return None if value is None else int(value)
+
+
+def last_event_id(conn: Connection) -> int | None:
+    """The id of the newest event of any stream (``None``: no event yet)."""
+    value = conn.execute(_LAST_EVENT_ID).scalar_one()
     return None if value is None else int(value)
 
 

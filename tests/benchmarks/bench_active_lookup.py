@@ -1,4 +1,5 @@
-"""``active_at`` with 10,000 versions in one stream, on SQLite and PostgreSQL.
+"""``active_at`` with 10,000 versions in one stream, on SQLite and PostgreSQL; and the pick
+log's per-pick change mark (``Registry.last_event_id``) over those events.
 
     python -m tests.benchmarks.bench_active_lookup [--versions 10000] [--lookups 2000]
 
@@ -110,14 +111,18 @@ def run(name: str, engine: Engine, n_versions: int, n_lookups: int) -> None:
         v = reg.active_at(key, rng.randrange(lo, hi))
         assert v is not None
 
+    def mark() -> None:
+        assert reg.last_event_id() is not None
+
     def lookup_small() -> None:
         assert reg.active_at(small, rng.randrange(small_lo + 60 * 10**9, small_hi)) is not None
 
-    for fn in (select1, lookup, lookup_small):  # warm the pool and the caches
+    for fn in (select1, lookup, lookup_small, mark):  # warm the pool and the caches
         timed(fn, 50)
     base = timed(select1, n_lookups)
     got = timed(lookup, n_lookups)
     few = timed(lookup_small, n_lookups)
+    marks = timed(mark, n_lookups)
     mb, ml = statistics.median(base), statistics.median(got)
     print(
         f"{name:10} {n_versions} versions (filled in {fill_s:.1f} s): "
@@ -125,6 +130,15 @@ def run(name: str, engine: Engine, n_versions: int, n_lookups: int) -> None:
         f"SELECT 1 median {mb:.0f} us, p99 {p99(base):.0f} us | "
         f"ratio median {ml / mb:.1f}x, p99 {p99(got) / p99(base):.1f}x | "
         f"10,000 vs 100 versions: median {ml / statistics.median(few):.2f}x"
+    )
+    mm = statistics.median(marks)
+    with engine.connect() as conn:
+        explain = "EXPLAIN QUERY PLAN" if engine.dialect.name == "sqlite" else "EXPLAIN"
+        plan = [str(r[-1]) for r in conn.execute(text(f"{explain} SELECT max(id) FROM events"))]
+    print(
+        f"{name:10} pick-log change mark (last_event_id, per pick): median {mm:.0f} us, "
+        f"p99 {p99(marks):.0f} us | ratio to SELECT 1 median {mm / mb:.1f}x | plan: "
+        + "; ".join(p.strip() for p in plan)
     )
 
 

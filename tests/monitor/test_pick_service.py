@@ -243,3 +243,78 @@ def test_eye_in_hand_pick_from_http_form(tmp_path: Path) -> None:
 def test_undecodable_frames_are_refused(data: bytes, expected: str) -> None:
     with pytest.raises(ValueError, match=expected):
         decode_frame(data)
+
+
+def test_a_pick_right_after_an_activation_is_logged_with_the_new_calibration(
+    tmp_path: Path,
+) -> None:
+    """No refresh in between (the daemon's runs every watchdog interval, ~10 s): the pick logged
+    right after a new hand-eye is registered and activated, and right after the rollback, is
+    logged with the calibration active then (versions and ``T_base_cam``), each in a new file."""
+    url = migrated_sqlite(tmp_path / "a.db")
+    cfg = camera_config()
+    cam = open_camera(cfg.source, time.time_ns, serial=cfg.serial, fiducial=cfg.fiducial)
+    assert cam.cell is not None
+    he_key = StreamKey(kind=ArtefactKind.HAND_EYE, camera=cfg.serial, lens=cfg.lens)
+    with Registry.open(url) as reg:
+        register_truth(reg, cam.cell, cfg.lens)
+        X1 = cam.cell.rig.X
+        X2 = X1 @ FramedTransform.from_R_t(X1.child, X1.child, np.eye(3), [0.005, 0.0, 0.0])
+        v1 = reg.get(he_key).artefact
+        payload = v1.payload.model_copy(update={"transform": X2})
+        svc = PickLogService(
+            PickLogSettings(max_frame_wait_s=None), tmp_path / "p", [cfg], reg, CollectorRegistry()
+        )
+        refresh(svc, reg, cfg)  # the daemon's start-up load
+        svc.log(pick(1))
+        reg.register(v1.model_copy(update={"payload": payload}), reason="recalibrated")
+        svc.log(pick(2))
+        reg.rollback(he_key, reason="the new X misses")
+        svc.log(pick(3))
+        svc.close()
+    files = sorted((tmp_path / "p").glob("*.mcap"))
+    got = {p.record.pick_id: p.record for f in files for p in read_picks(f)}
+    assert {i: r.calibration_versions["hand-eye"] for i, r in got.items()} == {
+        "p-1": 1,
+        "p-2": 2,
+        "p-3": 1,
+    }
+    assert len(files) == 3, files  # each change starts a new file that records its set
+    for pid, X in (("p-1", X1), ("p-2", X2), ("p-3", X1)):
+        assert np.allclose(got[pid].T_base_cam.matrix, X.matrix, atol=1e-12), pid
+
+
+def test_a_database_outage_neither_blocks_nor_loses_picks(tmp_path: Path) -> None:
+    """The registry unreachable (its SQLite file gone): picks are logged at once with the
+    calibration loaded before, counted as unchecked; once it answers again they follow it."""
+    url = migrated_sqlite(tmp_path / "o.db")
+    cfg = camera_config()
+    cam = open_camera(cfg.source, time.time_ns, serial=cfg.serial, fiducial=cfg.fiducial)
+    assert cam.cell is not None
+    metrics = CollectorRegistry()
+    with Registry.open(url) as reg:
+        register_truth(reg, cam.cell, cfg.lens)
+        svc = PickLogService(
+            PickLogSettings(max_frame_wait_s=None), tmp_path / "p", [cfg], reg, metrics
+        )
+        svc.log(pick(1))  # the first pick loads the calibration: no refresh needed
+        db, aside = tmp_path / "o.db", tmp_path / "aside.db"
+        reg.engine.dispose()
+        db.rename(aside)
+        db.mkdir()  # the path now cannot be opened as a database: unreachable
+        t = time.perf_counter()
+        for i in (2, 3, 4):
+            svc.log(pick(i))
+        assert time.perf_counter() - t < 0.5
+        unchecked = metrics.get_sample_value("calwatch_pick_calibration_unchecked_total")
+        assert unchecked == 3
+        db.rmdir()
+        aside.rename(db)
+        register_truth(reg, cam.cell, cfg.lens)  # v2 of both
+        svc.follow(force=True)  # the watchdog's refresh (or a pick after RETRY_S)
+        svc.log(pick(5))
+        svc.close()
+    files = sorted((tmp_path / "p").glob("*.mcap"))
+    got = [(p.record.pick_id, p.record.calibration_versions) for f in files for p in read_picks(f)]
+    v1, v2 = {"intrinsics": 1, "hand-eye": 1}, {"intrinsics": 2, "hand-eye": 2}
+    assert got == [("p-1", v1), ("p-2", v1), ("p-3", v1), ("p-4", v1), ("p-5", v2)]

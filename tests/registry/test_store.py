@@ -220,3 +220,20 @@ def test_open_refuses_an_unmigrated_database(db_url: str) -> None:
 
     with pytest.raises(SchemaMismatch, match="db upgrade"):
         Registry.open(db_url)
+
+
+def test_the_change_mark_moves_with_every_event_of_any_stream(reg: Registry) -> None:
+    """``last_event_id``: the pick log's per-pick question "did the active set change?"."""
+    assert reg.last_event_id() is None
+    reg.register(f.intrinsics(1200.0))
+    marks = [reg.last_event_id()]
+    reg.register(f.intrinsics(1201.0), activate=False)  # an event, the pointer unchanged
+    marks.append(reg.last_event_id())
+    reg.activate(f.key("intrinsics"), 2, reason="better")
+    marks.append(reg.last_event_id())
+    reg.register(f.grasp())  # another stream
+    marks.append(reg.last_event_id())
+    reg.rollback(f.key("intrinsics"), reason="worse")
+    marks.append(reg.last_event_id())
+    assert all(m is not None for m in marks) and marks == sorted(set(marks)), marks
+    assert reg.last_event_id() == marks[-1]  # reading does not move it
