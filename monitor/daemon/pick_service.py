@@ -177,7 +177,8 @@ class PickLogService:
         except PickLogError as exc:  # e.g. the directory became unwritable: keep serving
             if strict:
                 raise
-            log.error("pick log not started: %s", exc)
+            if self.error != str(exc):  # tried again at every pick: said once
+                log.error("pick log not started: %s", exc)
             self.error = str(exc)
             return True
 
