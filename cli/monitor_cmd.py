@@ -36,7 +36,13 @@ def _camera_config(ctx: CliContext, serial: str) -> CameraConfig:
 
 @contextmanager
 def _camera(cfg: CameraConfig) -> Iterator[CameraHandle]:
-    with open_camera(cfg.source, time.time_ns, serial=cfg.serial, fiducial=cfg.fiducial) as cam:
+    with open_camera(
+        cfg.source,
+        time.time_ns,
+        serial=cfg.serial,
+        fiducial=cfg.fiducial,
+        verify_fiducial=cfg.verify_fiducial,
+    ) as cam:
         yield cam
 
 

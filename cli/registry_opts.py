@@ -64,7 +64,11 @@ def key_options(fn: F) -> F:
             click.argument("kind", metavar="KIND"),
             click.option("--camera", required=True, help="Camera serial."),
             click.option("--lens", required=True, help="Lens and its fixed settings."),
-            click.option("--part", default=None, help="Part (grasp streams)."),
+            click.option(
+                "--part",
+                default=None,
+                help="Part (grasp streams; `verify`: the second fiducial's reference).",
+            ),
             click.option("--gripper", default=None, help="Gripper (grasp streams, optional)."),
         ]
     ):

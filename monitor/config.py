@@ -10,7 +10,9 @@ source URI (``opencv:<index|device|pipeline>``, a GStreamer pipeline only with a
 with GStreamer; ``files:<glob>``, ``files:<directory>/`` fed by a capture tool;
 ``sim:<scenario>``), its
 fiducial spec (a marker ``aruco:DICT:ID:SIDE_M``, a board ``charuco:...``/``arucogrid:...`` or a
-marker plate ``markerplate:...``, :mod:`registry.core.fiducial_kinds`), frames per check, drift
+marker plate ``markerplate:...``, :mod:`registry.core.fiducial_kinds`), optionally a second
+fiducial in the same view (``verify_fiducial``, same forms; never the re-anchoring fiducial: it
+is the evidence ``monitor verify`` holds a re-anchored X to), frames per check, drift
 thresholds (mm, deg) and, eye-in-hand, the robot check pose ``T_base_flange`` (``check_pose`` in
 ``check_pose_format`` and ``check_pose_units``). Shifts (``[[monitor.shifts]]``) are cron
 expressions read in the explicit IANA ``timezone``.
@@ -42,7 +44,7 @@ from monitor.picklog.frame_policy import FramePolicy, FramePreset, FrameRule
 from monitor.picklog.record import PickOutcome
 from monitor.picklog.retention import Retention
 from registry.core.drift import MAX_FRAMES_PER_CHECK, MIN_FRAMES_PER_CHECK, DriftThresholds
-from registry.core.fiducial_kinds import Fiducial, parse_fiducial_spec
+from registry.core.fiducial_kinds import Fiducial, fiducial_markers, parse_fiducial_spec
 from registry.core.frames import FramedTransform
 from registry.core.poses import PoseFormat, T_from_pose
 from registry.errors import CalwatchError, InvalidInput
@@ -87,6 +89,14 @@ class CameraConfig(BaseModel):
             "arucogrid:DICT:COLSxROWS:MARKER_M:SEP_M[:FIRST_ID] or "
             "markerplate:DICT:SIDE_M:ID@X,Y[,YAW_DEG];... (metres, degrees)"
         )
+    )
+    verify_fiducial: str | None = Field(
+        None,
+        description=(
+            "a second fiducial in the view (same forms as fiducial; another target, no marker "
+            "id of fiducial's dictionary in common): commissioned with it, never used to "
+            "re-anchor, the independent evidence of `monitor verify`"
+        ),
     )
     frames_per_check: StrictInt = Field(
         5, description="frames grabbed per check (2-100: one frame cannot estimate its own noise)"
@@ -136,9 +146,11 @@ class CameraConfig(BaseModel):
             )
         return v
 
-    @field_validator("fiducial")
+    @field_validator("fiducial", "verify_fiducial")
     @classmethod
-    def _fiducial(cls, v: str) -> str:
+    def _fiducial(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
         try:
             parse_fiducial(v)
         except CalwatchError as exc:
@@ -148,9 +160,38 @@ class CameraConfig(BaseModel):
     @model_validator(mode="after")
     def _consistent(self) -> CameraConfig:
         self.thresholds()  # warn < alarm
+        self._verify_is_another_target()
         if self.check_pose is not None:
             self.T_base_flange()
         return self
+
+    def _verify_is_another_target(self) -> None:
+        if self.verify_fiducial is None:
+            return
+        main, second = self.fiducial_kind(), parse_fiducial(self.verify_fiducial)
+        if main == second:
+            raise ValueError(
+                f"verify_fiducial {self.verify_fiducial!r} is the fiducial itself: expected a "
+                "second target (re-checking the re-anchoring fiducial is circular)"
+            )
+        (d_main, ids_main), (d_second, ids_second) = (
+            fiducial_markers(main),
+            fiducial_markers(second),
+        )
+        shared = ids_main & ids_second
+        if d_main == d_second and shared:
+            listed = ", ".join(str(i) for i in sorted(shared)[:8]) + (
+                "..." if len(shared) > 8 else ""
+            )
+            raise ValueError(
+                f"verify_fiducial {self.verify_fiducial!r} shares marker id(s) {listed} of "
+                f"{d_main} with fiducial {self.fiducial!r}: the detector would confuse them; "
+                "expected another dictionary or disjoint ids"
+            )
+
+    def verify_fiducial_kind(self) -> Fiducial | None:
+        """The parsed second fiducial, or ``None`` when none is configured."""
+        return None if self.verify_fiducial is None else parse_fiducial(self.verify_fiducial)
 
     def thresholds(self) -> DriftThresholds:
         """The verdict thresholds of this camera."""

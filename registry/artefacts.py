@@ -53,6 +53,7 @@ from registry.transform_field import PlausibleTransform
 
 __all__ = [
     "DISTORTION_COUNTS",
+    "VERIFY_FIDUCIAL_PART",
     "Artefact",
     "ArtefactKind",
     "ArtefactVersion",
@@ -89,8 +90,17 @@ class Status(StrEnum):
     REJECTED = "rejected"
 
 
+VERIFY_FIDUCIAL_PART = "verify"
+"""The ``part`` of the fiducial-reference stream of a camera's second fiducial (the monitor's
+``verify_fiducial``): its own stream beside the re-anchoring fiducial's (``part`` absent), so
+both have an active reference, through the same lineage, and old keys and hashes are unchanged."""
+
+
 class StreamKey(BaseModel):
-    """What a stream of versions is about: kind + camera serial + lens (+ part, gripper)."""
+    """What a stream of versions is about: kind + camera serial + lens (+ part, gripper).
+
+    ``part`` names the part of a grasp stream; of a fiducial-reference stream it is absent (the
+    re-anchoring fiducial) or :data:`VERIFY_FIDUCIAL_PART` (the second fiducial)."""
 
     model_config = _FROZEN
     kind: ArtefactKind
@@ -103,8 +113,17 @@ class StreamKey(BaseModel):
     def _part_only_for_grasp(self) -> StreamKey:
         if self.kind is ArtefactKind.GRASP and self.part is None:
             raise ValueError("a grasp stream needs a part (--part)")
+        if (
+            self.kind is ArtefactKind.FIDUCIAL_REFERENCE
+            and self.part in (None, VERIFY_FIDUCIAL_PART)
+            and self.gripper is None
+        ):
+            return self
         if self.kind is not ArtefactKind.GRASP and (self.part or self.gripper):
-            raise ValueError(f"part/gripper only key grasp streams, not {self.kind}")
+            raise ValueError(
+                f"part/gripper only key grasp streams (and part {VERIFY_FIDUCIAL_PART!r} the "
+                f"second fiducial's reference), not {self.kind}"
+            )
         return self
 
     def __str__(self) -> str:

@@ -113,14 +113,19 @@ class CameraHandle:
         self.close()
 
 
-def open_camera(uri: str, clock: Clock, *, serial: str, fiducial: str) -> CameraHandle:
-    """The source of ``uri`` for camera ``serial`` (``fiducial``: what a sim cell draws)."""
+def open_camera(
+    uri: str, clock: Clock, *, serial: str, fiducial: str, verify_fiducial: str | None = None
+) -> CameraHandle:
+    """The source of ``uri`` for camera ``serial`` (``fiducial``, ``verify_fiducial``: what a
+    sim cell draws)."""
     kind, _, rest = uri.partition(":")
     if kind == "opencv":
         return CameraHandle(OpenCvSource(rest, clock))
     if kind == "files" and rest.endswith("/"):
         return CameraHandle(SpoolDirectorySource(rest.rstrip("/") or "/"))
     if kind == "sim":
-        cell = make_scenario(rest, serial=serial, fiducial=fiducial, clock=clock)
+        cell = make_scenario(
+            rest, serial=serial, fiducial=fiducial, clock=clock, verify_fiducial=verify_fiducial
+        )
         return CameraHandle(VirtualCamera(cell), VirtualRobot(cell), cell)
     return CameraHandle(open_frame_source(uri, clock))

@@ -5,6 +5,11 @@ The reference stores its covariance, so checks test drift per axis; its residual
 worst-axis 1-sigma (mm, deg). The noise floor a check of ``frames_per_check`` frames will have
 is predicted from it, and thresholds below that floor are reported here, not discovered later
 as false alarms.
+
+A camera with a ``verify_fiducial`` has it measured from the same frames through the same set and
+registered as its own reference (stream part ``verify``,
+:data:`~registry.artefacts.VERIFY_FIDUCIAL_PART`), with its own floor; both are measured before
+either is registered, so a second fiducial that is not found registers nothing.
 """
 
 from __future__ import annotations
@@ -16,8 +21,9 @@ from dataclasses import dataclass
 from monitor.check.calibration import load_snapshot
 from monitor.check.capture import CameraHandle
 from monitor.check.frozen_frames import refuse_frozen
-from monitor.config import CameraConfig
+from monitor.config import CameraConfig, parse_fiducial
 from registry.artefacts import (
+    VERIFY_FIDUCIAL_PART,
     Artefact,
     ArtefactKind,
     FiducialReferencePayload,
@@ -34,6 +40,8 @@ from registry.core.drift import (
 )
 from registry.core.fiducial_check import base_from_camera, measure_with_focal_scale
 from registry.core.fiducial_measurement import FiducialMeasurement, to_base_frame
+from registry.core.focal_scale import FocalScale
+from registry.core.frames import FramedTransform
 from registry.errors import InvalidInput, RegistryRefused
 from registry.history import RegisterResult
 from registry.registration import register_solution
@@ -43,8 +51,10 @@ __all__ = [
     "Commissioned",
     "NotCalibrated",
     "ProvisionalHandEye",
+    "Reference",
     "commission",
     "predicted_floor",
+    "reference_key",
 ]
 
 log = logging.getLogger(__name__)
@@ -77,13 +87,31 @@ class ProvisionalHandEye(RegistryRefused):
 
 
 @dataclass(frozen=True)
-class Commissioned:
-    """The registered reference, its measurement, the predicted check floor and warnings."""
+class Reference:
+    """One registered reference, its measurement, the predicted check floor and warnings."""
 
     result: RegisterResult
     measurement: FiducialMeasurement
     floor: NoiseFloor
     warnings: list[ThresholdWarning]
+
+
+@dataclass(frozen=True)
+class Commissioned(Reference):
+    """The fiducial's reference (the fields of :class:`Reference`) and, with a
+    ``verify_fiducial``, the second fiducial's (``verify``)."""
+
+    verify: Reference | None = None
+
+
+def reference_key(cfg: CameraConfig, *, verify: bool = False) -> StreamKey:
+    """The fiducial-reference stream of ``cfg``'s fiducial, or (``verify``) of its second one."""
+    return StreamKey(
+        kind=ArtefactKind.FIDUCIAL_REFERENCE,
+        camera=cfg.serial,
+        lens=cfg.lens,
+        part=VERIFY_FIDUCIAL_PART if verify else None,
+    )
 
 
 def predicted_floor(cfg: CameraConfig, reference: FiducialMeasurement) -> NoiseFloor:
@@ -127,13 +155,44 @@ def commission(
     T_base_cam = base_from_camera(snap.hand_eye, T_base_flange)
     images = [camera.frames.grab().image for _ in range(frames)]
     refuse_frozen(images)  # repeats would make the reference's noise (and so every floor) small
-    m_cam, scale = measure_with_focal_scale(images, cfg.fiducial_kind(), snap.intrinsics)
-    m = to_base_frame(m_cam, T_base_cam)
-    artefact = Artefact(
-        key=StreamKey(kind=ArtefactKind.FIDUCIAL_REFERENCE, camera=cfg.serial, lens=cfg.lens),
+    lineage = Lineage(
+        intrinsics_version=snap.intrinsics_version, hand_eye_version=snap.hand_eye_version
+    )
+    measured = [(reference_key(cfg), cfg.fiducial)]
+    if cfg.verify_fiducial is not None:
+        measured.append((reference_key(cfg, verify=True), cfg.verify_fiducial))
+    artefacts = []
+    for key, spec in measured:  # every fiducial measured before anything is registered
+        m_cam, scale = measure_with_focal_scale(images, parse_fiducial(spec), snap.intrinsics)
+        m = to_base_frame(m_cam, T_base_cam)
+        artefacts.append((spec, m, _artefact(key, spec, m, scale, T_base_flange, lineage)))
+    refs = []
+    for spec, m, artefact in artefacts:
+        result = register_solution(registry, artefact, reason=reason).accepted()
+        floor = predicted_floor(cfg, m)
+        warnings = threshold_warnings(cfg.thresholds(), floor)
+        for w in warnings:
+            log.warning("camera %s fiducial %s: %s", cfg.serial, spec, w.message)
+        refs.append(Reference(result, m, floor, warnings))
+    main = refs[0]
+    return Commissioned(
+        main.result, main.measurement, main.floor, main.warnings, refs[1] if len(refs) > 1 else None
+    )
+
+
+def _artefact(
+    key: StreamKey,
+    spec: str,
+    m: FiducialMeasurement,
+    scale: FocalScale,
+    T_base_flange: FramedTransform | None,
+    lineage: Lineage,
+) -> Artefact:
+    return Artefact(
+        key=key,
         payload=FiducialReferencePayload(
             transform=m.T,
-            fiducial_spec=cfg.fiducial,
+            fiducial_spec=spec,
             check_pose=T_base_flange,
             covariance=tuple(tuple(float(x) for x in row) for row in m.cov),
         ),
@@ -145,13 +204,5 @@ def commission(
             focal_scale=scale.scale,
             focal_scale_sigma=scale.sigma,
         ),
-        lineage=Lineage(
-            intrinsics_version=snap.intrinsics_version, hand_eye_version=snap.hand_eye_version
-        ),
+        lineage=lineage,
     )
-    result = register_solution(registry, artefact, reason=reason).accepted()
-    floor = predicted_floor(cfg, m)
-    warnings = threshold_warnings(cfg.thresholds(), floor)
-    for w in warnings:
-        log.warning("camera %s: %s", cfg.serial, w.message)
-    return Commissioned(result, m, floor, warnings)

@@ -185,7 +185,13 @@ def run_daemon(
         runners = []
         for cfg in monitor.cameras:
             cam = stack.enter_context(
-                open_camera(cfg.source, time.time_ns, serial=cfg.serial, fiducial=cfg.fiducial)
+                open_camera(
+                    cfg.source,
+                    time.time_ns,
+                    serial=cfg.serial,
+                    fiducial=cfg.fiducial,
+                    verify_fiducial=cfg.verify_fiducial,
+                )
             )
             runners.append(CheckRunner(cfg, cam, registry, time.time_ns, metrics))
         scheduler = MonitorScheduler(monitor, runners, check_every_s=every)

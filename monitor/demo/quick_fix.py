@@ -46,7 +46,13 @@ def reanchor_step(
 ) -> Reanchor:
     """Re-anchor ``cfg``'s camera (the virtual cell with ``faults``, as the daemon's cell is
     now) and say how far X moved, its 1-sigma and its error against ``truth`` (the cell's X)."""
-    with open_camera(cfg.source, time.time_ns, serial=cfg.serial, fiducial=cfg.fiducial) as cam:
+    with open_camera(
+        cfg.source,
+        time.time_ns,
+        serial=cfg.serial,
+        fiducial=cfg.fiducial,
+        verify_fiducial=cfg.verify_fiducial,
+    ) as cam:
         assert cam.cell is not None
         cam.cell.faults.extend(faults)
         done = reanchor(cfg, cam, registry, time.time_ns(), frames=REANCHOR_FRAMES)
@@ -104,6 +110,7 @@ def verify_step(
     )
     done = verify_holdout(registry, cfg.serial, cfg.lens, inputs)
     h = done.holdout
+    assert h is not None
     rp = "-" if h.reprojection_px is None else f"{h.reprojection_px:.2f}"
     say(
         f"   {h.views} hold-out views: consistency {h.consistency_mm:.2f} mm (limit "

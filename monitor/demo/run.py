@@ -330,7 +330,13 @@ def _commission(
     reg: Registry, config: Path, faults: list[Fault], say: Callable[[str], None]
 ) -> None:
     cfg = load_section(MonitorSettings, config).cameras[0]
-    with open_camera(cfg.source, time.time_ns, serial=cfg.serial, fiducial=cfg.fiducial) as cam:
+    with open_camera(
+        cfg.source,
+        time.time_ns,
+        serial=cfg.serial,
+        fiducial=cfg.fiducial,
+        verify_fiducial=cfg.verify_fiducial,
+    ) as cam:
         assert cam.cell is not None
         cam.cell.faults.extend(faults)
         done = commission(cfg, cam, reg, time.time_ns(), frames=10, reason="demo: commissioning")
@@ -436,7 +442,7 @@ def run_demo(workdir: Path, say: Callable[[str], None], *, serve: bool = False) 
             )
             what = ""
             if old is not None and old.version == fix.result.version.version:
-                what = " (the verified re-anchor)" if verified.holdout.passed else " (re-anchored)"
+                what = " (the verified re-anchor)" if verified.passed else " (re-anchored)"
             say(
                 f"   hand-eye active before the recalibration: v{old.version if old else '-'}{what}"
             )

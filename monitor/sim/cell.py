@@ -119,7 +119,8 @@ class ManualClock:
 class VirtualCell:
     """A simulated cell. ``rig`` holds the true X (and the calibration target's mount);
     ``T_base_fid`` is the monitor fiducial fixed in the cell; ``check_pose`` is the robot pose
-    (``T_base_flange``) at which the fiducial is checked (eye-in-hand) or the robot's rest pose."""
+    (``T_base_flange``) at which the fiducial is checked (eye-in-hand) or the robot's rest pose;
+    ``verify_fiducial`` at ``T_base_vfid``: a second fiducial in the same view, or ``None``."""
 
     camera: CameraInfo
     rig: Rig
@@ -136,6 +137,8 @@ class VirtualCell:
         )
     )
     start_ns: int = 0
+    verify_fiducial: FiducialTarget | None = None
+    T_base_vfid: FramedTransform | None = None
     _pose: FramedTransform | None = None
     _rays: dict[float, RayMap] = field(default_factory=dict)
     _background: NDArray[np.float32] | None = None
@@ -202,6 +205,10 @@ class VirtualCell:
             )
         else:
             out.append(Placement(fid_tex, T_cam_base @ self.T_base_fid))
+        if self.verify_fiducial is not None and self.T_base_vfid is not None:
+            out.append(
+                Placement(fiducial_texture(self.verify_fiducial), T_cam_base @ self.T_base_vfid)
+            )
         for obj in self.objects:
             h = obj.half_size_m
             tex = make_plate_texture((-h, h, -h, h), obj.keypoints_obj[:, :2], 0.004)

@@ -53,6 +53,10 @@ def camera_preset(
     return CameraInfo(serial or f"SIM-{name}", lens, model, mount, cam)
 
 
+VERIFY_OFFSET_M = (0.0, -0.17, 0.12)
+"""The second fiducial's centre in the first's face frame (m): below it in the image."""
+
+
 def default_cell(
     clock: Clock,
     rng: np.random.Generator,
@@ -61,9 +65,12 @@ def default_cell(
     preset: str = "webcam-640",
     fiducial: str = "aruco:DICT_5X5_250:7:0.08",
     settings: RenderSettings | None = None,
+    verify_fiducial: str | None = None,
 ) -> VirtualCell:
     """A plausible cell: random known X, a fiducial (any kind) ~0.6 m from the camera with its
-    face tilted ~25°, two objects with four keypoints each near the fiducial."""
+    face tilted ~25°, two objects with four keypoints each near the fiducial; a
+    ``verify_fiducial`` (up to ~100 mm across) beside it, right of the image centre, turned
+    another way."""
     spec = fiducial_target(fiducial)
     info = camera_preset(preset, mount=setup)
     rig: Rig = make_rig(setup, rng)
@@ -96,6 +103,15 @@ def default_cell(
         )
         objects.append(PickObject(f"part{k}", FramedTransform("base", "obj", T), kp))
     cell = VirtualCell(info, rig, spec, T_base_fid, check, clock, rng, objects)
+    if verify_fiducial is not None:
+        vspec = fiducial_target(verify_fiducial)
+        T_face_vface = T_from_R_t(
+            R_from_rotvec(np.array([-0.35, 0.0, 0.1])), np.array(VERIFY_OFFSET_M)
+        )
+        cell.verify_fiducial = vspec
+        cell.T_base_vfid = FramedTransform(
+            "base", "fid", T_base_face.matrix @ T_face_vface @ fid_from_face(vspec).matrix
+        )
     if settings is not None:
         cell.settings = settings
     return cell

@@ -70,12 +70,25 @@ def parse_sim_uri(rest: str) -> tuple[str, int]:
         raise InvalidInput(f"sim seed {seed_text!r}: expected an integer") from None
 
 
-def make_scenario(uri_rest: str, *, serial: str, fiducial: str, clock: Clock) -> VirtualCell:
-    """The virtual cell of ``sim:<uri_rest>`` with camera ``serial`` drawing ``fiducial``."""
+def make_scenario(
+    uri_rest: str,
+    *,
+    serial: str,
+    fiducial: str,
+    clock: Clock,
+    verify_fiducial: str | None = None,
+) -> VirtualCell:
+    """The virtual cell of ``sim:<uri_rest>`` with camera ``serial`` drawing ``fiducial`` (and
+    ``verify_fiducial`` beside it)."""
     name, seed = parse_sim_uri(uri_rest)
     sc = SCENARIOS[name]
     cell = default_cell(
-        clock, np.random.default_rng(seed), setup=sc.setup, preset=sc.preset, fiducial=fiducial
+        clock,
+        np.random.default_rng(seed),
+        setup=sc.setup,
+        preset=sc.preset,
+        fiducial=fiducial,
+        verify_fiducial=verify_fiducial,
     )
     cell.camera = replace(cell.camera, serial=serial)
     return cell

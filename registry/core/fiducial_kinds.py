@@ -61,6 +61,7 @@ __all__ = [
     "PlateFiducial",
     "TooFewPoints",
     "check_min_points",
+    "fiducial_markers",
     "fiducial_object_points",
     "make_fiducial_detector",
     "parse_fiducial_spec",
@@ -158,6 +159,19 @@ def parse_fiducial_spec(spec: str) -> Fiducial:
         return MarkerFiducial(target.dictionary, target.marker_id, target.side_m)
     assert isinstance(target, CharucoSpec | ArucoGridSpec)
     return BoardFiducial(target)
+
+
+def fiducial_markers(fiducial: Fiducial) -> tuple[str, frozenset[int]]:
+    """The dictionary and the marker ids the fiducial's detector looks for (a ChArUco board:
+    OpenCV's ids ``0..n-1``). Two fiducials sharing a dictionary and an id would be confused."""
+    if isinstance(fiducial, MarkerFiducial):
+        return fiducial.dictionary, frozenset({fiducial.marker_id})
+    if isinstance(fiducial, PlateFiducial):
+        return fiducial.dictionary, frozenset(fiducial.spec.marker_ids)
+    spec = fiducial.spec
+    if isinstance(spec, CharucoSpec):
+        return spec.dictionary, frozenset(range(spec.squares_x * spec.squares_y // 2))
+    return spec.dictionary, frozenset(spec.marker_ids)
 
 
 def fiducial_object_points(fiducial: Fiducial) -> tuple[NDArray[np.int64], Array]:

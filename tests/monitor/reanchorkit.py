@@ -69,21 +69,33 @@ class Cell:
 
 
 def make_cell(
-    tmp: Path, scenario: str, seed: int, *, fiducial: str = BOARD, commission_frames: int = 6
+    tmp: Path,
+    scenario: str,
+    seed: int,
+    *,
+    fiducial: str = BOARD,
+    commission_frames: int = 6,
+    verify_fiducial: str | None = None,
+    thresholds: dict[str, float] | None = None,
 ) -> Cell:
-    """A migrated registry with the cell's true calibration, commissioned."""
+    """A migrated registry with the cell's true calibration, commissioned (with
+    ``verify_fiducial`` beside the fiducial: both)."""
     url = migrated_sqlite(tmp / "calwatch.db")
     clock = ManualClock(T0_NS)
     registry = Registry.open(url, clock=clock)
     cfg = camera_config(
         source=f"sim:{scenario}:{seed}",
         fiducial=fiducial,
-        warn_mm=0.5,
-        alarm_mm=1.0,
-        warn_deg=0.1,
-        alarm_deg=0.2,
+        verify_fiducial=verify_fiducial,
+        **(thresholds or {"warn_mm": 0.5, "alarm_mm": 1.0, "warn_deg": 0.1, "alarm_deg": 0.2}),
     )
-    cam = open_camera(cfg.source, clock, serial=cfg.serial, fiducial=cfg.fiducial)
+    cam = open_camera(
+        cfg.source,
+        clock,
+        serial=cfg.serial,
+        fiducial=cfg.fiducial,
+        verify_fiducial=cfg.verify_fiducial,
+    )
     assert cam.cell is not None
     register_truth(registry, cam.cell, cfg.lens)
     commission(cfg, cam, registry, clock(), frames=commission_frames)
