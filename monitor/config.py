@@ -44,7 +44,12 @@ from monitor.picklog.frame_policy import FramePolicy, FramePreset, FrameRule
 from monitor.picklog.record import PickOutcome
 from monitor.picklog.retention import Retention
 from registry.core.drift import MAX_FRAMES_PER_CHECK, MIN_FRAMES_PER_CHECK, DriftThresholds
-from registry.core.fiducial_kinds import Fiducial, fiducial_markers, parse_fiducial_spec
+from registry.core.fiducial_kinds import (
+    Fiducial,
+    dictionary_family,
+    fiducial_markers,
+    parse_fiducial_spec,
+)
 from registry.core.frames import FramedTransform
 from registry.core.poses import PoseFormat, T_from_pose
 from registry.errors import CalwatchError, InvalidInput
@@ -179,14 +184,14 @@ class CameraConfig(BaseModel):
             fiducial_markers(second),
         )
         shared = ids_main & ids_second
-        if d_main == d_second and shared:
+        if dictionary_family(d_main) == dictionary_family(d_second) and shared:
             listed = ", ".join(str(i) for i in sorted(shared)[:8]) + (
                 "..." if len(shared) > 8 else ""
             )
             raise ValueError(
                 f"verify_fiducial {self.verify_fiducial!r} shares marker id(s) {listed} of "
-                f"{d_main} with fiducial {self.fiducial!r}: the detector would confuse them; "
-                "expected another dictionary or disjoint ids"
+                f"{d_second} with fiducial {self.fiducial!r} ({d_main}): the detector would "
+                "confuse them; expected another dictionary family (marker size) or disjoint ids"
             )
 
     def verify_fiducial_kind(self) -> Fiducial | None:

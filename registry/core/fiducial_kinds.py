@@ -61,6 +61,7 @@ __all__ = [
     "PlateFiducial",
     "TooFewPoints",
     "check_min_points",
+    "dictionary_family",
     "fiducial_markers",
     "fiducial_object_points",
     "make_fiducial_detector",
@@ -161,9 +162,20 @@ def parse_fiducial_spec(spec: str) -> Fiducial:
     return BoardFiducial(target)
 
 
+def dictionary_family(dictionary: str) -> str:
+    """The codes a dictionary draws from: OpenCV's ``DICT_NxN_50/100/250/1000`` of one size are
+    prefixes of one another (id 7 of ``DICT_4X4_50`` is id 7 of ``DICT_4X4_1000``), so they are
+    one family ``DICT_NxN``; any other dictionary is its own."""
+    head, _, count = dictionary.rpartition("_")
+    if head.startswith("DICT_") and "X" in head and count in ("50", "100", "250", "1000"):
+        return head
+    return dictionary
+
+
 def fiducial_markers(fiducial: Fiducial) -> tuple[str, frozenset[int]]:
     """The dictionary and the marker ids the fiducial's detector looks for (a ChArUco board:
-    OpenCV's ids ``0..n-1``). Two fiducials sharing a dictionary and an id would be confused."""
+    OpenCV's ids ``0..n-1``). Two fiducials sharing an id of one :func:`dictionary_family` would
+    be confused."""
     if isinstance(fiducial, MarkerFiducial):
         return fiducial.dictionary, frozenset({fiducial.marker_id})
     if isinstance(fiducial, PlateFiducial):

@@ -101,3 +101,43 @@ def test_absent_section_is_defaults(tmp_path: Path) -> None:
     path = write(tmp_path, '[monitor]\ntimezone = "UTC"\n')
     d = load_section(DaemonSettings, path)
     assert (d.host, d.port, d.token) == ("127.0.0.1", 9468, None)
+
+
+VERIFY = 'check_pose_units = "m"\nverify_fiducial = "{spec}"'
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        "aruco:DICT_5X5_250:8:0.1",  # another id of the same dictionary
+        "aruco:DICT_4X4_50:7:0.1",  # the same id of another family
+        "charuco:6x4:0.025:0.018:DICT_6X6_250",
+        "arucogrid:DICT_5X5_1000:2x2:0.04:0.01:20",  # same family, ids 20..23
+    ],
+)
+def test_a_second_fiducial_that_is_another_target(tmp_path: Path, spec: str) -> None:
+    path = write(tmp_path, GOOD.replace('check_pose_units = "m"', VERIFY.format(spec=spec)))
+    cam = load_section(MonitorSettings, path).camera("CAM1")
+    assert cam.verify_fiducial == spec and cam.verify_fiducial_kind() is not None
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ("aruco:DICT_5X5_250:7:0.1", "is the fiducial itself"),
+        ("aruco:DICT_5X5_250:7:0.10", "is the fiducial itself"),  # the same target, spelt apart
+        ("aruco:DICT_5X5_250:7:0.05", "shares marker id(s) 7 of DICT_5X5_250"),
+        ("aruco:DICT_5X5_50:7:0.05", "shares marker id(s) 7 of DICT_5X5_50"),  # one family
+        ("arucogrid:DICT_5X5_100:2x2:0.04:0.01:6", "shares marker id(s) 7 of DICT_5X5_100"),
+        ("charuco:6x4:0.025:0.018:DICT_5X5_250", "shares marker id(s) 7 of DICT_5X5_250"),
+        ("aruco:DICT_5X5_250:7000:0.1", "verify_fiducial: "),
+    ],
+)
+def test_a_second_fiducial_the_detector_would_confuse_is_refused(
+    tmp_path: Path, spec: str, message: str
+) -> None:
+    path = write(tmp_path, GOOD.replace('check_pose_units = "m"', VERIFY.format(spec=spec)))
+    with pytest.raises(InvalidInput) as info:
+        load_section(MonitorSettings, path)
+    assert message in str(info.value)
+    assert "\n" not in str(info.value)
