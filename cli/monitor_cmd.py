@@ -19,8 +19,8 @@ from cli.render import emit, format_ns, json_option, table
 from monitor.check.calibration import load_snapshot
 from monitor.check.capture import CameraHandle, open_camera
 from monitor.check.checks import CheckRunner, check_frame_count
+from monitor.check.commission import Reference, predicted_floor
 from monitor.check.commission import commission as run_commission
-from monitor.check.commission import predicted_floor
 from monitor.check.store import CheckRecord, Trigger, list_checks
 from monitor.config import CameraConfig, MonitorSettings, load_section
 from registry.core.drift import threshold_warnings
@@ -86,6 +86,7 @@ def commission(ctx: CliContext, serial: str, frames: int, reason: str, as_json: 
         "check_floor_rotation_deg": math.degrees(fl.rotation_worst_rad),
         "warnings": [w.message for w in done.warnings],
         "lineage": v.artefact.lineage.model_dump(),
+        "verify_fiducial": None if done.verify is None else _second_data(done.verify),
     }
 
     def human() -> str:
@@ -103,9 +104,32 @@ def commission(ctx: CliContext, serial: str, frames: int, reason: str, as_json: 
             f"hand-eye v{v.artefact.lineage.hand_eye_version}",
         ]
         lines += [f"warning: {w.message}" for w in done.warnings]
+        if done.verify is not None:
+            sv = done.verify
+            lines += [
+                f"second fiducial {cfg.verify_fiducial}: fiducial-reference "
+                f"v{sv.result.version.version} (part verify, evidence for `monitor verify`)",
+                f"  verify noise floor ({cfg.frames_per_check} frames, worst axis): "
+                f"{1000.0 * sv.floor.translation_worst_m:.3f} mm, "
+                f"{math.degrees(sv.floor.rotation_worst_rad):.4f} deg",
+            ]
+            lines += [f"warning: second fiducial: {w.message}" for w in sv.warnings]
         return "\n".join(lines)
 
     emit(data, as_json, human)
+
+
+def _second_data(ref: Reference) -> dict[str, object]:
+    m, fl = ref.measurement, ref.floor
+    return {
+        "version": ref.result.version.version,
+        "T_base_fid": m.T.to_dict(),
+        "noise_translation_mm": 1000.0 * float(m.translation_sigma_m[-1]),
+        "noise_rotation_deg": math.degrees(float(m.rotation_sigma_rad[-1])),
+        "verify_floor_translation_mm": 1000.0 * fl.translation_worst_m,
+        "verify_floor_rotation_deg": math.degrees(fl.rotation_worst_rad),
+        "warnings": [w.message for w in ref.warnings],
+    }
 
 
 def _record_human(r: CheckRecord) -> str:
