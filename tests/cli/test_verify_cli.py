@@ -112,3 +112,24 @@ def test_verify_fails_when_the_second_fiducial_disagrees(tmp_path: Path) -> None
     assert code == 2 and "verify needs evidence the re-anchor did not use" in err
     assert "circular" in err and "verify_fiducial" in err
     reg.close()
+
+
+def test_commission_reports_the_second_fiducials_floor(tmp_path: Path) -> None:
+    url = migrated_sqlite(tmp_path / "calwatch.db")
+    with Registry.open(url) as reg:
+        cam = open_camera(SOURCE, ManualClock(T0_NS), serial="SIM-DEMO", fiducial=BOARD)
+        assert cam.cell is not None
+        register_truth(reg, cam.cell, "c270-fixed-focus")
+    config = _config(tmp_path, url)
+    r = calwatch(
+        "--config", config, "monitor", "commission", "--camera", "SIM-DEMO", "--frames", "3"
+    )
+    assert r.code == 0, r.err
+    assert f"second fiducial {SECOND}: fiducial-reference v1 (part verify" in r.out
+    assert "verify noise floor (5 frames, worst axis): " in r.out
+    r = calwatch(
+        "--config", config, "show", "fiducial-reference", "--camera", "SIM-DEMO", "--lens",
+        "c270-fixed-focus", "--part", "verify", "--json",
+    )  # fmt: skip
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["version"]["artefact"]["payload"]["fiducial_spec"] == SECOND
