@@ -7,6 +7,7 @@ import pytest
 from pydantic import ValidationError
 
 from registry.artefacts import (
+    VERIFY_FIDUCIAL_PART,
     Artefact,
     HandEyePayload,
     IntrinsicsPayload,
@@ -59,6 +60,18 @@ def test_kind_payload_residuals_and_lineage_must_agree() -> None:
         StreamKey(kind="grasp", camera="c", lens="l")
     with pytest.raises(ValidationError, match="only key grasp streams"):
         StreamKey(kind="intrinsics", camera="c", lens="l", part="p")
+
+
+def test_a_second_fiducials_reference_is_its_own_stream() -> None:
+    main = StreamKey(kind="fiducial-reference", camera="c", lens="l")
+    second = StreamKey(kind="fiducial-reference", camera="c", lens="l", part=VERIFY_FIDUCIAL_PART)
+    assert main != second and "part=verify" in str(second)
+    assert main.model_dump(mode="json")["part"] is None  # the old key's canonical form
+    for bad in ({"part": "bracket"}, {"part": VERIFY_FIDUCIAL_PART, "gripper": "g"}):
+        with pytest.raises(ValidationError, match="part 'verify' the second fiducial"):
+            StreamKey(kind="fiducial-reference", camera="c", lens="l", **bad)
+    with pytest.raises(ValidationError, match="only key grasp streams"):
+        StreamKey(kind="hand-eye", camera="c", lens="l", part=VERIFY_FIDUCIAL_PART)
 
 
 def test_content_hash_is_of_the_canonical_form() -> None:
