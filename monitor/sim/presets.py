@@ -28,6 +28,18 @@ CAMERA_PRESETS: dict[str, tuple[str, str, CameraModel]] = {
             (2448, 2048),
         ),
     ),
+    # 1280x960 industrial camera (3.75 um pixels) behind a 6 mm lens: f ~ 1600 px. The smallest
+    # preset whose view of the demo's 240 mm board at 0.6 m resolves a 1 % focal change (focal
+    # scale 1-sigma ~0.1 %, docs/accuracy.md).
+    "industrial-1280": (
+        "acA1300-30gm",
+        "kowa-lm6hc-f4-focus600",
+        CameraModel(
+            np.array([[1600.0, 0.0, 642.6], [0.0, 1600.5, 477.2], [0.0, 0.0, 1.0]]),
+            np.array([-0.12, 0.10, 0.0002, -0.0001, -0.03]),
+            (1280, 960),
+        ),
+    ),
     # A 640x480 USB webcam with a wide, strongly distorting lens.
     "webcam-640": (
         "c270",

@@ -51,6 +51,12 @@ SCENARIOS: dict[str, Scenario] = {
     "demo-5mp": Scenario(
         "industrial-5mp", Setup.EYE_TO_HAND, 7, "eye-to-hand 5 MP camera, fiducial at ~0.6 m"
     ),
+    "demo-1280": Scenario(
+        "industrial-1280",
+        Setup.EYE_TO_HAND,
+        7,
+        "eye-to-hand 1280x960 camera, fiducial at ~0.6 m (resolves a 1 % focal change)",
+    ),
     "demo-eye-in-hand": Scenario(
         "webcam-640", Setup.EYE_IN_HAND, 7, "eye-in-hand 640x480 camera over a table fiducial"
     ),
