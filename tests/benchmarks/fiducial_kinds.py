@@ -36,19 +36,25 @@ from registry.core.drift import (
     required_noncentrality,
 )
 from registry.core.fiducial import reproject, roi_around
-from registry.core.fiducial_kinds import parse_fiducial_spec
+from registry.core.fiducial_kinds import BoardFiducial, MarkerFiducial, parse_fiducial_spec
 from registry.core.fiducial_measurement import FiducialMeasurement, measure_fiducial, to_base_frame
 from registry.core.frames import FramedTransform, T_from_R_t
 from registry.core.rotations import R_from_rotvec
+from registry.core.targets import CharucoSpec
+from tests.benchmarks.fiducial_bound import bound_floor, bound_points, pose_crb
 from tests.synthetic_marker import add_noise
 
 MARKER = "aruco:DICT_5X5_250:7:0.08"
+MARKER_NAME = "one marker 80 mm (plate 128 mm)"
+PLATE_CHARUCO_NAME = "ChArUco 4x4, 128 mm (the marker plate's size)"
 KINDS = {
-    "one marker 80 mm (plate 128 mm)": MARKER,
-    "ChArUco 4x4, 128 mm (the marker plate's size)": "charuco:4x4:0.032:0.024:DICT_4X4_50",
+    MARKER_NAME: MARKER,
+    PLATE_CHARUCO_NAME: "charuco:4x4:0.032:0.024:DICT_4X4_50",
     "ArUco grid 3x3, 110 mm": "arucogrid:DICT_4X4_50:3x3:0.03:0.01",
     "ChArUco 8x8, 240 mm (the demo's board)": "charuco:8x8:0.03:0.022:DICT_4X4_50",
 }
+COMMON_SIGMA_PX = 0.1
+"""The corner noise of the bound that compares geometries alone."""
 TH = DriftThresholds(warn_mm=0.2, alarm_mm=0.5, warn_deg=0.02, alarm_deg=0.05)
 T_CAM_FACE = FramedTransform(
     "cam", "face", T_from_R_t(R_from_rotvec([np.pi + 0.35, 0.25, 0.2]), [0.03, -0.02, 0.6])
@@ -72,7 +78,7 @@ class Crop:
         self.T_cam_fid = T_CAM_FACE @ fid_from_face(self.target)
         x0, x1, y0, y1 = fiducial_extent(self.target)
         P = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
-        uv = reproject(self.T_cam_fid, P, cam.K, cam.dist)
+        uv = reproject(self.T_cam_fid, P, cam)
         self.box = roi_around(uv, cam.image_size, 60)
         x0, y0, x1, y1 = self.box
         self.K = np.array(cam.K, dtype=np.float64)
@@ -115,6 +121,7 @@ def compare_kinds(checks: int, seed: int = 3) -> dict[tuple[str, str], tuple[flo
         cam = CAMERA_PRESETS[preset][2]
         print(f"\n{preset}: {cam.image_size[0]}x{cam.image_size[1]} px, f {cam.fx:.0f} px, 0.6 m")
         base_r = base_t = math.nan
+        bounds: dict[str, dict[str, tuple[float, float]]] = {}
         for name, spec in KINDS.items():
             crop = Crop(cam, spec)
             rng = np.random.default_rng(seed)
@@ -137,6 +144,7 @@ def compare_kinds(checks: int, seed: int = 3) -> dict[tuple[str, str], tuple[flo
                 f"x {r_ax[0]:.4f} y {r_ax[1]:.4f} z {r_ax[2]:.4f} deg (worst axis {r_w:.4f} "
                 f"deg, {base_r / r_w:.1f}x below the marker)"
             )
+            bounds[name] = _bounds(crop, ref, (t_w, r_w))
             for nudge_name, N in NUDGES.items():
                 T_new = FramedTransform("cam", "cam", N).inverse() @ crop.T_cam_fid
                 clean1 = crop.clean(T_new)
@@ -152,4 +160,46 @@ def compare_kinds(checks: int, seed: int = 3) -> dict[tuple[str, str], tuple[flo
                     f"    nudge {nudge_name}: significant in {100 * hits / checks:.0f} %, "
                     f"not ok in {100 * alarms / checks:.0f} % of {checks} checks"
                 )
+        _bound_ratios(bounds)
     return out
+
+
+def _bounds(
+    crop: Crop, ref: FiducialMeasurement, measured: tuple[float, float]
+) -> dict[str, tuple[float, float]]:
+    """Print and return the Cramér-Rao floors (worst-axis mm, deg) of the fiducial's geometry
+    (``tests/benchmarks/fiducial_bound.py``): its detector's points at the measured corner
+    sigma and at a common 0.1 px, and for ChArUco its markers' corners added."""
+    out: dict[str, tuple[float, float]] = {}
+    variants = [("points", False)]
+    if isinstance(crop.fid, BoardFiducial) and isinstance(crop.fid.spec, CharucoSpec):
+        variants.append(("+markers", True))
+    parts = []
+    for label, with_markers in variants:
+        P = bound_points(crop.fid, with_marker_corners=with_markers)
+        square = isinstance(crop.fid, MarkerFiducial)
+        for sigma_name, sigma in (("measured", ref.corner_sigma_px), ("0.1px", COMMON_SIGMA_PX)):
+            rt = ref.corner_sigma_rt_px if square and sigma_name == "measured" else None
+            crb = pose_crb(crop.T_cam_fid, P, crop.cam, sigma, rt)
+            f = bound_floor(ref, crb, 5, TH)
+            t, r = 1e3 * f.translation_worst_m, math.degrees(f.rotation_worst_rad)
+            out[f"{label} {sigma_name}"] = (t, r)
+            what = "the detector's" if not with_markers else "chessboard + marker corners,"
+            extra = ""
+            if sigma_name == "measured" and not with_markers:
+                extra = f" (measured/bound {measured[0] / t:.2f} / {measured[1] / r:.2f})"
+            noise = f"{sigma:.3f} px" if rt is None else f"{rt[0]:.3f}/{rt[1]:.3f} px (r/t)"
+            parts.append(f"{what} {len(P)} points at {noise}: {t:.3f} mm / {r:.4f} deg{extra}")
+    print("    Cramér-Rao floor (worst axis): " + "; ".join(parts))
+    return out
+
+
+def _bound_ratios(bounds: dict[str, dict[str, tuple[float, float]]]) -> None:
+    """The rotation floor of the one marker over the plate-sized ChArUco's, at the bound."""
+    marker = bounds[MARKER_NAME]
+    board = bounds[PLATE_CHARUCO_NAME]
+    ratios = ", ".join(
+        f"{key}: {marker['points ' + key.split()[-1]][1] / board[key][1]:.2f}x"
+        for key in ("points measured", "points 0.1px", "+markers measured", "+markers 0.1px")
+    )
+    print(f"  rotation floor marker / ChArUco 4x4 at the bound ({ratios})")
