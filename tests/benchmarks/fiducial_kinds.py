@@ -11,6 +11,16 @@ detectable drift at 1e-3 false alarms, 99 % detection) along the camera axes x, 
 translation (mm) and rotation (deg), its ratio to the single marker's worst axis, and the share
 of checks in which each nudge of the camera is significant and not ``ok`` (thresholds
 ``TH``).
+
+Next to each floor, the Cramér-Rao floor of the fiducial's geometry
+(``tests/benchmarks/fiducial_bound.py``, independent of the detector): the points its detector
+uses at the corner noise measured for that kind (a marker's radial/tangential), at a common
+0.1 px (geometry alone), and for a ChArUco board with its markers' corners added; per camera,
+the marker's rotation floor over the plate-sized ChArUco's at the bound. The monitor's floor is
+itself predicted from the measured corner noise through the same projection Jacobian, so
+measured/bound at the measured noise is ~1 by construction (it checks that prediction's
+plumbing; ``bench_fiducial``'s empirical scatter checks the prediction); the comparison at
+0.1 px and with the marker corners is what says which geometry can do how well.
 """
 
 from __future__ import annotations
