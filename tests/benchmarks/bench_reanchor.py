@@ -3,7 +3,12 @@ re-anchor from the demo's board, and the corrected X against the truth: Mahalano
 (chi-square(6) when the propagated covariance is right), the share within 3 sigma, errors and
 sigmas, and the focal-scale resolution the lens-change test has on this camera.
 
-Run: ``nice -n 10 .venv/bin/python -m tests.benchmarks.bench_reanchor [--seeds 20]``.
+Every seed is an independent draw: its own X, render noise, nudge and view of the board (the
+check pose eye-in-hand, the board's place eye-to-hand: ``reanchorkit.vary_view``), so a view's
+detector bias is not shared by all seeds (``--shared-view``: the scenario's one view, as before).
+
+Run: ``nice -n 10 .venv/bin/python -m tests.benchmarks.bench_reanchor [--seeds 20]
+[--shared-view]``.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from tests.monitor.reanchorkit import make_cell, nudge_fault, random_nudge
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--shared-view", action="store_true", help="every seed sees the same view")
     args = ap.parse_args()
     crit = chi2.ppf(0.9973, 6)
     for scenario in ("demo", "demo-eye-in-hand"):
@@ -29,7 +35,7 @@ def main() -> None:
         for seed in range(args.seeds):
             t0 = time.perf_counter()
             with tempfile.TemporaryDirectory() as tmp:
-                cell = make_cell(Path(tmp), scenario, seed)
+                cell = make_cell(Path(tmp), scenario, seed, own_view=not args.shared_view)
                 cell.add(nudge_fault(cell, random_nudge(np.random.default_rng(1000 + seed))))
                 cell.check()
                 done = cell.reanchor()
@@ -46,7 +52,7 @@ def main() -> None:
         d = np.array(d2)
         print(
             f"{scenario}: {args.seeds} seeds; Mahalanobis^2 mean {d.mean():.2f} (chi2(6): 6), "
-            f"max {d.max():.1f}; within 3 sigma (< {crit:.1f}) {np.mean(d < crit):.0%}; "
+            f"max {d.max():.1f}; within 3 sigma (< {crit:.1f}) {np.sum(d < crit)}/{d.size}; "
             f"error median {np.median(err_mm):.3f} mm / {np.median(err_deg):.4f} deg, max "
             f"{max(err_mm):.3f} mm; sigma (worst axis) median {np.median(sig_mm):.3f} mm; "
             f"focal-scale resolution (3 sigma) median {np.median(res_focal):.2f} %; "

@@ -20,6 +20,7 @@ from monitor.sim.robot import Rig
 from monitor.sim.scenarios import register_truth
 from registry.calibrate.hand_eye import HandEyeInputs, inputs_from_files
 from registry.core.frames import FramedTransform, T_from_R_t
+from registry.core.mount import Setup
 from registry.core.poses import PoseFormat, Units
 from registry.core.rotations import R_from_rotvec
 from registry.core.targets import parse_target_spec
@@ -68,10 +69,42 @@ class Cell:
         self.sim.faults.append(fault)
 
 
+VIEW_MM = 20.0
+VIEW_DEG = 2.0
+
+
+def vary_view(sim: VirtualCell, rng: np.random.Generator) -> None:
+    """Give the cell its own view of the fiducial: ``T_cam_fid`` becomes ``D @ T_cam_fid`` with
+    ``D`` a random rotation about the camera centre (sd :data:`VIEW_DEG` per axis) and shift (sd
+    :data:`VIEW_MM` per axis). Eye-in-hand through the check pose (the robot looks from
+    elsewhere), eye-to-hand through the fiducial's place. Call before commissioning."""
+    D = T_from_R_t(
+        R_from_rotvec(np.radians(VIEW_DEG) * rng.normal(size=3)),
+        VIEW_MM / 1000.0 * rng.normal(size=3),
+    )
+    T_base_cam = sim.T_base_cam_at(sim.clock())
+    if sim.rig.setup is Setup.EYE_IN_HAND:
+        moved = T_base_cam @ FramedTransform("cam", "cam", np.linalg.inv(D))
+        sim.check_pose = moved @ sim.rig.X.inverse()
+        sim.move_robot(sim.check_pose)
+    else:
+        sim.T_base_fid = (
+            T_base_cam @ FramedTransform("cam", "cam", D) @ sim.T_cam_fid_at(sim.clock())
+        )
+
+
 def make_cell(
-    tmp: Path, scenario: str, seed: int, *, fiducial: str = BOARD, commission_frames: int = 6
+    tmp: Path,
+    scenario: str,
+    seed: int,
+    *,
+    fiducial: str = BOARD,
+    commission_frames: int = 6,
+    own_view: bool = False,
 ) -> Cell:
-    """A migrated registry with the cell's true calibration, commissioned."""
+    """A migrated registry with the cell's true calibration, commissioned. ``own_view``: the
+    seed also draws the camera's view of the fiducial (:func:`vary_view`), not only the
+    cell's X and its render noise."""
     url = migrated_sqlite(tmp / "calwatch.db")
     clock = ManualClock(T0_NS)
     registry = Registry.open(url, clock=clock)
@@ -85,6 +118,8 @@ def make_cell(
     )
     cam = open_camera(cfg.source, clock, serial=cfg.serial, fiducial=cfg.fiducial)
     assert cam.cell is not None
+    if own_view:
+        vary_view(cam.cell, np.random.default_rng([seed, 2]))
     register_truth(registry, cam.cell, cfg.lens)
     commission(cfg, cam, registry, clock(), frames=commission_frames)
     return Cell(registry, clock, cfg, cam)
