@@ -27,6 +27,8 @@ from tests.cli.helpers import calwatch
 from tests.monitor.cellkit import camera_config, migrated_sqlite
 from tests.monitor.reanchorkit import BOARD, random_nudge
 
+pytestmark = pytest.mark.slow  # ~10 s per test and ~9 s to commission, on the shared machine
+
 SERIAL = "SIM-1280"
 LENS = "kowa-lm6hc-f4-focus600"
 HOUR_NS = 3_600_000_000_000
