@@ -2,7 +2,8 @@
 
 Beyond ``promtool test rules`` passing, each alert is mutated twice to prove its tests can fail:
 made never to fire (its firing case must fail) and loosened to fire whenever its series exist
-(its quiet case must fail).
+(its quiet case must fail). Each mutation has its own directory and test file, all run by one
+promtool invocation whose per-file results are read back.
 """
 
 from __future__ import annotations
@@ -77,9 +78,11 @@ def promtool() -> str:
     return path
 
 
-def run(promtool: str, *args: str, cwd: Path = DEPLOY) -> subprocess.CompletedProcess[str]:
+def run(
+    promtool: str, *args: str, cwd: Path = DEPLOY, timeout: float = 120
+) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [promtool, *args], cwd=cwd, capture_output=True, text=True, timeout=60, check=False
+        [promtool, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, check=False
     )
 
 
@@ -106,30 +109,56 @@ def test_promtool_test_rules(promtool: str) -> None:
     assert res.returncode == 0, res.stdout + res.stderr
 
 
-def mutated(tmp_path: Path, alert: str, expr: str) -> Path:
+def asserted_alerts(group: dict) -> set[str]:
+    return {t["alertname"] for t in group.get("alert_rule_test", [])}
+
+
+def mutated(directory: Path, alert: str, expr: str) -> Path:
+    """``directory`` with ``alert``'s rule, its expression replaced by ``expr``, and the rule
+    tests that assert ``alert``. The other rules and test groups are left out: no rule reads
+    ``ALERTS`` or a recording rule (checked in :func:`mutation_results`), so a change of
+    ``alert``'s expression changes only ``alert``'s results, and promtool evaluates every rule
+    at every minute of every group (one group spans 3 days: most of its time). Returns the test
+    file."""
+    directory.mkdir(parents=True)
     data = yaml.safe_load(ALERTS.read_text())
     for g in data["groups"]:
+        g["rules"] = [r for r in g["rules"] if r.get("alert") == alert]
         for r in g["rules"]:
-            if r.get("alert") == alert:
-                r["expr"] = expr
-    (tmp_path / "alerts.yml").write_text(yaml.safe_dump(data, sort_keys=False))
-    shutil.copy(DEPLOY / "alerts_test.yml", tmp_path / "alerts_test.yml")
-    return tmp_path
+            r["expr"] = expr
+    data["groups"] = [g for g in data["groups"] if g["rules"]]
+    (directory / "alerts.yml").write_text(yaml.safe_dump(data, sort_keys=False))
+    tests = yaml.safe_load((DEPLOY / "alerts_test.yml").read_text())
+    tests["tests"] = [g for g in tests["tests"] if alert in asserted_alerts(g)]
+    for g in tests["tests"]:
+        g["alert_rule_test"] = [t for t in g["alert_rule_test"] if t["alertname"] == alert]
+    assert tests["tests"], f"{alert}: no rule test asserts it"
+    (directory / "alerts_test.yml").write_text(yaml.safe_dump(tests, sort_keys=False))
+    return directory / "alerts_test.yml"
 
 
-@pytest.mark.parametrize("alert", sorted(REQUIRED))
-def test_each_alert_has_a_firing_and_a_quiet_case(
-    promtool: str, tmp_path: Path, alert: str
-) -> None:
-    (tmp_path / "never").mkdir()
-    never = mutated(tmp_path / "never", alert, "vector(0) > 1")
-    res = run(promtool, "test", "rules", "alerts_test.yml", cwd=never)
-    assert res.returncode != 0, f"{alert}: no test notices when it never fires"
-    (tmp_path / "loose").mkdir()
-    loose = mutated(tmp_path / "loose", alert, LOOSENED[alert])
-    res = run(promtool, "test", "rules", "alerts_test.yml", cwd=loose)
-    assert res.returncode != 0, f"{alert}: no test notices when it fires too eagerly"
+def promtool_test_each(promtool: str, files: list[Path], cwd: Path) -> dict[Path, bool]:
+    """Whether each rule-test file passes, from one ``promtool test rules`` run over all of
+    them: promtool prints ``Unit Testing:  <file>`` for each, followed by ``SUCCESS`` on
+    stdout when it passes (its failures go to stderr)."""
+    args = [str(f.relative_to(cwd)) for f in files]
+    res = run(promtool, "test", "rules", *args, cwd=cwd, timeout=60 + 10 * len(files))
+    blocks = res.stdout.split("Unit Testing:  ")[1:]
+    passed = {}
+    for block in blocks:
+        name, _, rest = block.partition("\n")
+        passed[cwd / name.strip()] = "SUCCESS" in rest
+    assert set(passed) == set(files), res.stdout + res.stderr
+    assert (res.returncode == 0) == all(passed.values()), res.stdout + res.stderr
+    return passed
 
+
+MUTATIONS = {
+    **{(a, "never"): "vector(0) > 1" for a in REQUIRED},
+    **{(a, "loose"): LOOSENED[a] for a in REQUIRED},
+}
+"""Each alert made never to fire (its firing case must fail) and loosened to fire whenever its
+series exist (its quiet case must fail)."""
 
 COUNTER_ALERTS_BEFORE_ISSUE_12 = {
     "CalwatchPickLogDroppingFrames": (
@@ -142,15 +171,52 @@ COUNTER_ALERTS_BEFORE_ISSUE_12 = {
 }
 
 
+@pytest.fixture(scope="module")
+def mutation_results(
+    promtool: str, tmp_path_factory: pytest.TempPathFactory
+) -> dict[tuple[str, str], bool]:
+    """Whether the rule tests still pass with each mutation (of :data:`MUTATIONS` and
+    :data:`COUNTER_ALERTS_BEFORE_ISSUE_12`, kind ``before_issue_12``), each in its own
+    directory, all in one promtool run; with each alert's reduced rule tests unmutated (kind
+    ``unmutated``) as the control that must pass."""
+    data = yaml.safe_load(ALERTS.read_text())
+    assert not any("record" in r for g in data["groups"] for r in g["rules"])
+    assert not any("ALERTS" in r["expr"] for r in rules())
+    root = tmp_path_factory.mktemp("mutations")
+    cases = {
+        **{(a, "unmutated"): e for a, e in rules_by_name().items()},
+        **MUTATIONS,
+        **{(a, "before_issue_12"): e for a, e in COUNTER_ALERTS_BEFORE_ISSUE_12.items()},
+    }
+    files = {k: mutated(root / k[1] / k[0], k[0], expr) for k, expr in cases.items()}
+    passed = promtool_test_each(promtool, list(files.values()), root)
+    return {k: passed[f] for k, f in files.items()}
+
+
+@pytest.mark.parametrize("alert", sorted(REQUIRED))
+def test_each_alert_has_a_firing_and_a_quiet_case(
+    mutation_results: dict[tuple[str, str], bool], alert: str
+) -> None:
+    assert mutation_results[alert, "unmutated"], f"{alert}: its own rule tests fail unmutated"
+    assert not mutation_results[alert, "never"], f"{alert}: no test notices when it never fires"
+    assert not mutation_results[alert, "loose"], (
+        f"{alert}: no test notices when it fires too eagerly"
+    )
+
+
 @pytest.mark.parametrize("alert", sorted(COUNTER_ALERTS_BEFORE_ISSUE_12))
 def test_counter_alerts_are_tested_from_an_absent_series(
-    promtool: str, tmp_path: Path, alert: str
+    mutation_results: dict[tuple[str, str], bool], alert: str
 ) -> None:
     """The rule as shipped before issue 12 (``increase()`` alone) must fail the rule tests: they
     include series that appear with their first increment, as the real exporter's do."""
-    old = mutated(tmp_path, alert, COUNTER_ALERTS_BEFORE_ISSUE_12[alert])
-    res = run(promtool, "test", "rules", "alerts_test.yml", cwd=old)
-    assert res.returncode != 0, f"{alert}: no test starts from an absent counter series"
+    assert not mutation_results[alert, "before_issue_12"], (
+        f"{alert}: no test starts from an absent counter series"
+    )
+
+
+def rules_by_name() -> dict[str, str]:
+    return {r["alert"]: r["expr"] for r in rules()}
 
 
 def test_every_counter_alert_counts_a_series_first_increment() -> None:
