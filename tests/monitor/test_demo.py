@@ -1,4 +1,8 @@
-"""The README's main job: `calwatch demo` runs the whole story and leaves what it says."""
+"""The README's main job: `calwatch demo` runs the whole story and leaves what it says.
+
+The story is read from the session's ``demo --serve`` run (:mod:`tests.monitor.demokit`), which
+differs from a plain run only in waiting at its end; ``--serve`` must not change the story.
+"""
 
 from __future__ import annotations
 
@@ -15,21 +19,15 @@ from registry.artefacts import ArtefactKind, StreamKey
 from registry.history import Action
 from registry.store import Registry
 from tests.conftest import REPO
+from tests.monitor.demokit import StoppedDemo
 
 
 @pytest.mark.slow
-def test_demo_tells_the_whole_story(tmp_path: Path) -> None:
-    work = tmp_path / "demo"
-    proc = subprocess.run(
-        [sys.executable, "-m", "cli", "demo", "--workdir", str(work)],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=False,
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    out = proc.stdout
+def test_demo_tells_the_whole_story(served_demo: StoppedDemo, tmp_path: Path) -> None:
+    """Read from the session's demo run (``--serve``, stopped by SIGTERM once it serves)."""
+    work = served_demo.workdir
+    assert served_demo.returncode == 0, served_demo.out
+    out = served_demo.out
     # nudge -> alarm -> re-anchor -> a check through it ok -> verify confirms, before the
     # (optional) full recalibration -> uncommissioned -> re-commissioned ok
     assert "verdicts seen      ok -> alarm -> ok -> uncommissioned -> ok" in out
