@@ -71,6 +71,9 @@ class CalibrationInfo:
     stale: bool
     provisional: bool = False
     """A re-anchored hand-eye not yet confirmed (verify, activate --reason, recalibration)."""
+    part: str = ""
+    """The stream's part: a grasp's part, ``verify`` for the second fiducial's reference, empty
+    otherwise (without it two streams of one kind at the same version share one series)."""
 
 
 @dataclass(frozen=True)
@@ -106,8 +109,9 @@ class MonitorMetrics:
         self.calibration_info = Gauge(
             "calwatch_calibration_info",
             "Active calibration artefacts; stale=true when solved under other intrinsics, "
-            "provisional=true for a re-anchored hand-eye not yet confirmed (value 1)",
-            ["kind", "camera", "lens", "version", "stale", "provisional"],
+            "provisional=true for a re-anchored hand-eye not yet confirmed; part: a grasp's part "
+            "or verify (the second fiducial's reference), empty otherwise (value 1)",
+            ["kind", "camera", "lens", "part", "version", "stale", "provisional"],
             registry=r,
         )
         self.verdict = Gauge(
@@ -287,6 +291,7 @@ class MonitorMetrics:
                 info.kind,
                 info.camera,
                 info.lens,
+                info.part,
                 info.version,
                 "true" if info.stale else "false",
                 "true" if info.provisional else "false",

@@ -94,6 +94,7 @@ class DaemonState:
                             str(v.version),
                             stale_reason(self.registry, v) is not None,
                             provisional_reason(self.registry, v) is not None,
+                            v.key.part or "",
                         )
                     )
         except DB_ERRORS as exc:

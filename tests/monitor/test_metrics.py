@@ -99,6 +99,27 @@ def test_restore_reexports_the_database_state() -> None:
     assert v(reg2, "calwatch_last_successful_check_timestamp_seconds", camera="other") == 0.0
 
 
+def test_calibration_info_keeps_streams_of_one_kind_apart_by_part() -> None:
+    # The fiducial's reference and the second fiducial's (part "verify"), or two grasps, can
+    # both be at version 1: each is its own series, with its own stale flag.
+    reg, m = make()
+    m.set_calibrations(
+        [
+            CalibrationInfo("fiducial-reference", CAM, "lm8hc", "1", False),
+            CalibrationInfo("fiducial-reference", CAM, "lm8hc", "1", True, part="verify"),
+        ]
+    )
+    labels = {
+        "kind": "fiducial-reference",
+        "camera": CAM,
+        "lens": "lm8hc",
+        "version": "1",
+        "provisional": "false",
+    }
+    assert v(reg, "calwatch_calibration_info", **labels, part="", stale="false") == 1.0
+    assert v(reg, "calwatch_calibration_info", **labels, part="verify", stale="true") == 1.0
+
+
 def test_calibration_info_replaces_old_versions_and_build_info() -> None:
     reg, m = make()
     m.set_calibrations([CalibrationInfo("intrinsics", CAM, "lm8hc", "3", False)])
@@ -112,6 +133,7 @@ def test_calibration_info_replaces_old_versions_and_build_info() -> None:
         "kind": "intrinsics",
         "camera": CAM,
         "lens": "lm8hc",
+        "part": "",
         "stale": "false",
         "provisional": "false",
     }
@@ -124,6 +146,7 @@ def test_calibration_info_replaces_old_versions_and_build_info() -> None:
             kind="hand-eye",
             camera=CAM,
             lens="lm8hc",
+            part="",
             version="2",
             stale="true",
             provisional="true",
