@@ -19,6 +19,7 @@ from monitor.sim.cell import Fault, FaultKind, ManualClock
 from monitor.sim.scenarios import register_truth
 from registry.core.drift import Verdict
 from registry.store import Registry
+from registry.version_flags import provisional_reason
 from tests.cli.helpers import calwatch
 from tests.monitor.cellkit import T0_NS, camera_config, migrated_sqlite
 from tests.monitor.reanchorkit import BOARD, random_nudge
@@ -91,7 +92,7 @@ def test_verify_with_the_second_fiducial_confirms(tmp_path: Path) -> None:
     second = data["second_fiducial"]
     assert second["passed"] and second["fiducial"] == SECOND and second["verdict"] == "ok"
     assert len(second["drift_mm"]) == 3 and len(second["drift_deg"]) == 3
-    assert reg.provisional_reason(reg.active(hand_eye_key(camera_config()))) is None  # type: ignore[arg-type]
+    assert provisional_reason(reg, reg.active(hand_eye_key(camera_config()))) is None  # type: ignore[arg-type]
     reg.close()
 
 
@@ -106,7 +107,7 @@ def test_verify_fails_when_the_second_fiducial_disagrees(tmp_path: Path) -> None
     assert f"second fiducial {SECOND} through hand-eye v2 is off its reference v1" in out
     assert " mm (base x " in out and " deg (base x " in out
     assert len(reg.history(key)) == events  # nothing registered
-    assert reg.provisional_reason(reg.active(key)) is not None  # type: ignore[arg-type]
+    assert provisional_reason(reg, reg.active(key)) is not None  # type: ignore[arg-type]
     # Without a second fiducial and without hold-out views there is nothing to verify with.
     code, out, err = _verify(_config(tmp_path, url, second=False))
     assert code == 2 and "verify needs evidence the re-anchor did not use" in err

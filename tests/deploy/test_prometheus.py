@@ -258,7 +258,7 @@ def test_alerts_reference_only_metrics_that_exist() -> None:
     m = MonitorMetrics(reg, version="0", opencv="0", python="0")
     m.configure_camera("c", interval_s=3600, thresholds=DriftThresholds())
     m.restore("c", RestoredCheck(Verdict.OK, 0), 0)
-    m.calibration_info.labels("intrinsics", "c", "l", "1", "false", "false").set(1)
+    m.calibration_info.labels("intrinsics", "c", "l", "", "1", "false", "false").set(1)
     for name in ("translation", "rotation"):
         getattr(m, name).labels("c").set(0)
     exported = {s.name for fam in reg.collect() for s in fam.samples}

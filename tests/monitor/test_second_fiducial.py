@@ -22,6 +22,7 @@ from monitor.check.verify import confirm_verified, measured_hand_eye
 from registry.artefacts import ArtefactVersion
 from registry.core.drift import Verdict
 from registry.history import Action
+from registry.version_flags import provisional_reason
 from tests.monitor.reanchorkit import Cell, make_cell, nudge_fault, random_nudge
 
 SECOND = "charuco:6x4:0.025:0.018:DICT_5X5_50"
@@ -85,7 +86,7 @@ def test_nudged_camera_reanchored_passes_and_confirms(tmp_path: Path) -> None:
     verified = confirm_verified(reg, provisional, second=good)
     assert verified.event is not None and verified.event.action is Action.CONFIRM
     assert verified.event.reason.startswith("verified: second fiducial " + SECOND)
-    assert reg.provisional_reason(reg.active(hand_eye_key(cell.cfg))) is None  # type: ignore[arg-type]
+    assert provisional_reason(reg, reg.active(hand_eye_key(cell.cfg))) is None  # type: ignore[arg-type]
     reg.close()
 
 
@@ -104,7 +105,7 @@ def test_reanchor_after_the_fiducial_moved_fails_verify(tmp_path: Path) -> None:
     assert "off its reference v1" in second.problems[0] and " mm (base x " in second.problems[0]
     done = confirm_verified(reg, provisional, second=second)
     assert done.event is None and not done.passed
-    assert reg.provisional_reason(reg.active(hand_eye_key(cell.cfg))) is not None  # type: ignore[arg-type]
+    assert provisional_reason(reg, reg.active(hand_eye_key(cell.cfg))) is not None  # type: ignore[arg-type]
     reg.close()
 
 
