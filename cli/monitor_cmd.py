@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from typing import Any, TypeVar
 
 import click
@@ -17,7 +16,7 @@ from cli.reanchor_cmd import reanchor_command, verify_command
 from cli.registry_opts import open_registry
 from cli.render import emit, format_ns, json_option, table
 from monitor.check.calibration import load_snapshot
-from monitor.check.capture import CameraHandle, open_camera
+from monitor.check.capture import open_configured_camera
 from monitor.check.checks import CheckRunner, check_frame_count
 from monitor.check.commission import Reference, predicted_floor
 from monitor.check.commission import commission as run_commission
@@ -32,18 +31,6 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def _camera_config(ctx: CliContext, serial: str) -> CameraConfig:
     return load_section(MonitorSettings, ctx.config_path).camera(serial)
-
-
-@contextmanager
-def _camera(cfg: CameraConfig) -> Iterator[CameraHandle]:
-    with open_camera(
-        cfg.source,
-        time.time_ns,
-        serial=cfg.serial,
-        fiducial=cfg.fiducial,
-        verify_fiducial=cfg.verify_fiducial,
-    ) as cam:
-        yield cam
 
 
 def _frames_option(default: int | None, note: str) -> Callable[[F], F]:
@@ -69,7 +56,7 @@ monitor.add_command(verify_command)
 def commission(ctx: CliContext, serial: str, frames: int, reason: str, as_json: bool) -> None:
     """Measure the fiducial through the active calibration set and register the reference."""
     cfg = _camera_config(ctx, serial)
-    with open_registry(ctx) as registry, _camera(cfg) as cam:
+    with open_registry(ctx) as registry, open_configured_camera(cfg) as cam:
         done = run_commission(cfg, cam, registry, time.time_ns(), frames=frames, reason=reason)
     m, fl = done.measurement, done.floor
     v = done.result.version
@@ -170,7 +157,7 @@ def check(ctx: CliContext, serial: str, frames: int | None, as_json: bool) -> No
     cfg = _camera_config(ctx, serial)
     if frames is not None:
         check_frame_count(frames, "--frames")
-    with open_registry(ctx) as registry, _camera(cfg) as cam:
+    with open_registry(ctx) as registry, open_configured_camera(cfg) as cam:
         snap = load_snapshot(registry, cfg.serial, cfg.lens, time.time_ns())
         if snap.reference is not None:
             for w in threshold_warnings(cfg.thresholds(), predicted_floor(cfg, snap.reference)):

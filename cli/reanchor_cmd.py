@@ -14,7 +14,7 @@ from cli.context import CliContext
 from cli.exit_codes import EXIT_CODES_HELP, ExitCode, VerdictError
 from cli.registry_opts import open_registry
 from cli.render import emit, json_option
-from monitor.check.capture import open_camera
+from monitor.check.capture import open_configured_camera
 from monitor.check.reanchor import LensChanged, reanchor
 from monitor.check.second_fiducial import (
     SecondFiducial,
@@ -54,13 +54,7 @@ def reanchor_command(
     cfg = load_section(MonitorSettings, ctx.config_path).camera(serial)
     with (
         open_registry(ctx) as registry,
-        open_camera(
-            cfg.source,
-            time.time_ns,
-            serial=cfg.serial,
-            fiducial=cfg.fiducial,
-            verify_fiducial=cfg.verify_fiducial,
-        ) as cam,
+        open_configured_camera(cfg) as cam,
     ):
         try:
             done = reanchor(cfg, cam, registry, time.time_ns(), frames=frames, reason=reason)
@@ -179,13 +173,7 @@ def verify_command(
             raise click.UsageError(_nothing_to_verify(cfg))
         second = None
         if ref is not None:
-            with open_camera(
-                cfg.source,
-                time.time_ns,
-                serial=cfg.serial,
-                fiducial=cfg.fiducial,
-                verify_fiducial=cfg.verify_fiducial,
-            ) as cam:
+            with open_configured_camera(cfg) as cam:
                 second = check_second_fiducial(
                     cfg,
                     cam,

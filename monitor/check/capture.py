@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from dataclasses import dataclass
 from types import TracebackType
 
@@ -26,11 +27,21 @@ from monitor.check.sources import (
     open_frame_source,
 )
 from monitor.check.spool import SpoolDirectorySource
+from monitor.config import CameraConfig
 from monitor.opencv_build import gstreamer_refusal
 from monitor.sim.cell import VirtualCamera, VirtualCell, VirtualRobot
 from monitor.sim.scenarios import make_scenario
+from registry.core.frames import FramedTransform
+from registry.errors import InvalidInput
 
-__all__ = ["CameraHandle", "OpenCvSource", "open_camera"]
+__all__ = [
+    "CameraHandle",
+    "OpenCvSource",
+    "check_pose",
+    "open_camera",
+    "open_configured_camera",
+    "required_check_pose",
+]
 
 log = logging.getLogger(__name__)
 
@@ -129,3 +140,37 @@ def open_camera(
         )
         return CameraHandle(VirtualCamera(cell), VirtualRobot(cell), cell)
     return CameraHandle(open_frame_source(uri, clock))
+
+
+def open_configured_camera(cfg: CameraConfig, clock: Clock = time.time_ns) -> CameraHandle:
+    """:func:`open_camera` for a ``[[monitor.cameras]]`` entry (its source, serial and
+    fiducials)."""
+    return open_camera(
+        cfg.source,
+        clock,
+        serial=cfg.serial,
+        fiducial=cfg.fiducial,
+        verify_fiducial=cfg.verify_fiducial,
+    )
+
+
+def check_pose(cfg: CameraConfig, camera: CameraHandle) -> FramedTransform | None:
+    """``T_base_flange`` a check of ``cfg``'s camera is taken from: the robot's current pose,
+    else the configured ``check_pose`` (``None``: neither)."""
+    if camera.robot is not None:
+        return camera.robot.current_pose().T_base_flange
+    return cfg.T_base_flange()
+
+
+def required_check_pose(
+    cfg: CameraConfig, camera: CameraHandle, needed_for: str
+) -> FramedTransform:
+    """:func:`check_pose`, or InvalidInput naming what ``needed_for`` it (an eye-in-hand camera
+    with neither a robot source nor ``check_pose``)."""
+    pose = check_pose(cfg, camera)
+    if pose is None:
+        raise InvalidInput(
+            f"camera {cfg.serial} is eye-in-hand: {needed_for} needs the robot's check pose "
+            "(a robot source or check_pose in the config)"
+        )
+    return pose

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from monitor.check.calibration import CalibrationSnapshot, load_snapshot
-from monitor.check.capture import CameraHandle
+from monitor.check.capture import CameraHandle, check_pose
 from monitor.check.frozen_frames import FrozenFrames, refuse_frozen
 from monitor.check.metrics import MonitorMetrics
 from monitor.check.sources import CameraUnavailable
@@ -203,9 +203,7 @@ class CheckRunner:
     def _robot_pose(self, T_request: FramedTransform | None) -> FramedTransform | None:
         if T_request is not None:
             return T_request
-        if self.camera.robot is not None:
-            return self.camera.robot.current_pose().T_base_flange
-        return self.cfg.T_base_flange()
+        return check_pose(self.cfg, self.camera)
 
     def run(
         self,

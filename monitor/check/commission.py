@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass
 
 from monitor.check.calibration import load_snapshot
-from monitor.check.capture import CameraHandle
+from monitor.check.capture import CameraHandle, check_pose
 from monitor.check.frozen_frames import refuse_frozen
 from monitor.config import CameraConfig, parse_fiducial
 from registry.artefacts import (
@@ -139,12 +139,7 @@ def commission(
         raise NotCalibrated(cfg.serial, cfg.lens, "intrinsics")
     if snap.hand_eye is None or snap.hand_eye_version is None:
         raise NotCalibrated(cfg.serial, cfg.lens, "hand-eye")
-    T_base_flange = None
-    if snap.hand_eye.parent == "flange":
-        if camera.robot is not None:
-            T_base_flange = camera.robot.current_pose().T_base_flange
-        else:
-            T_base_flange = cfg.T_base_flange()
+    T_base_flange = check_pose(cfg, camera) if snap.hand_eye.parent == "flange" else None
     provisional = provisional_reason(
         registry,
         registry.get(

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from monitor.check.calibration import CalibrationSnapshot, load_snapshot
-from monitor.check.capture import CameraHandle
+from monitor.check.capture import CameraHandle, required_check_pose
 from monitor.check.frozen_frames import refuse_frozen
 from monitor.check.store import CheckRecord, list_checks
 from monitor.config import CameraConfig
@@ -140,18 +140,6 @@ def _drift_check(registry: Registry, cfg: CameraConfig, snap: CalibrationSnapsho
     )
 
 
-def _check_pose(cfg: CameraConfig, camera: CameraHandle) -> FramedTransform:
-    if camera.robot is not None:
-        return camera.robot.current_pose().T_base_flange
-    pose = cfg.T_base_flange()
-    if pose is None:
-        raise InvalidInput(
-            f"camera {cfg.serial} is eye-in-hand: re-anchoring needs the robot's check pose "
-            "(a robot source or check_pose in the config)"
-        )
-    return pose
-
-
 def reanchor(
     cfg: CameraConfig,
     camera: CameraHandle,
@@ -180,7 +168,11 @@ def reanchor(
         snap.reference_version,
     )
     through = registry.get(key, ref_version.artefact.lineage.hand_eye_version)
-    pose = _check_pose(cfg, camera) if snap.hand_eye.parent == "flange" else None
+    pose = (
+        required_check_pose(cfg, camera, "re-anchoring")
+        if snap.hand_eye.parent == "flange"
+        else None
+    )
     T_base_cam = base_from_camera(snap.hand_eye, pose)
     images = [camera.frames.grab().image for _ in range(frames)]
     refuse_frozen(images)

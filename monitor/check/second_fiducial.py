@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from monitor.check.calibration import load_snapshot, reference_measurement
-from monitor.check.capture import CameraHandle
+from monitor.check.capture import CameraHandle, required_check_pose
 from monitor.check.checks import TornFrames, check_frame_count, torn_rows
 from monitor.check.commission import reference_key
 from monitor.check.frozen_frames import refuse_frozen
@@ -28,8 +28,7 @@ from registry.artefacts import ArtefactVersion, FiducialReferencePayload, HandEy
 from registry.core.drift import CalibrationVersions, CheckOutcome, Verdict
 from registry.core.fiducial_check import check_fiducial
 from registry.core.fiducial_measurement import FiducialMeasurement
-from registry.core.frames import FramedTransform
-from registry.errors import InvalidInput, RegistryRefused
+from registry.errors import RegistryRefused
 from registry.store import Registry
 
 __all__ = [
@@ -130,7 +129,11 @@ def check_second_fiducial(
     payload = provisional.artefact.payload
     assert isinstance(payload, HandEyePayload)
     X = payload.transform
-    pose = _check_pose(cfg, camera) if X.parent == "flange" else None
+    pose = (
+        required_check_pose(cfg, camera, "verifying with the second fiducial")
+        if X.parent == "flange"
+        else None
+    )
     grabbed = [camera.frames.grab().image for _ in range(frames)]
     images = [im for im in grabbed if torn_rows(im) == 0]
     if 2 * len(images) <= len(grabbed):
@@ -158,18 +161,6 @@ def check_second_fiducial(
         measured,
         _problems(cfg.verify_fiducial, reference.version, provisional.version, outcome),
     )
-
-
-def _check_pose(cfg: CameraConfig, camera: CameraHandle) -> FramedTransform:
-    if camera.robot is not None:
-        return camera.robot.current_pose().T_base_flange
-    pose = cfg.T_base_flange()
-    if pose is None:
-        raise InvalidInput(
-            f"camera {cfg.serial} is eye-in-hand: verifying with the second fiducial needs the "
-            "robot's check pose (a robot source or check_pose in the config)"
-        )
-    return pose
 
 
 def _problems(spec: str, reference: int, version: int, outcome: CheckOutcome) -> list[str]:

@@ -35,7 +35,7 @@ from types import FrameType
 import uvicorn
 from prometheus_client import CollectorRegistry
 
-from monitor.check.capture import open_camera
+from monitor.check.capture import open_configured_camera
 from monitor.check.checks import CheckRunner
 from monitor.check.commission import predicted_floor
 from monitor.check.metrics import SUCCESSFUL, MonitorMetrics, RestoredCheck
@@ -184,15 +184,7 @@ def run_daemon(
         )
         runners = []
         for cfg in monitor.cameras:
-            cam = stack.enter_context(
-                open_camera(
-                    cfg.source,
-                    time.time_ns,
-                    serial=cfg.serial,
-                    fiducial=cfg.fiducial,
-                    verify_fiducial=cfg.verify_fiducial,
-                )
-            )
+            cam = stack.enter_context(open_configured_camera(cfg))
             runners.append(CheckRunner(cfg, cam, registry, time.time_ns, metrics))
         scheduler = MonitorScheduler(monitor, runners, check_every_s=every)
         gap = longest_gap_s(list(scheduler.triggers.values()), time.time_ns())

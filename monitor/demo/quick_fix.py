@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from monitor.check.capture import open_camera
+from monitor.check.capture import open_configured_camera
 from monitor.check.reanchor import Reanchor, reanchor
 from monitor.check.verify import Verified, verify_holdout
 from monitor.config import CameraConfig
@@ -46,13 +46,7 @@ def reanchor_step(
 ) -> Reanchor:
     """Re-anchor ``cfg``'s camera (the virtual cell with ``faults``, as the daemon's cell is
     now) and say how far X moved, its 1-sigma and its error against ``truth`` (the cell's X)."""
-    with open_camera(
-        cfg.source,
-        time.time_ns,
-        serial=cfg.serial,
-        fiducial=cfg.fiducial,
-        verify_fiducial=cfg.verify_fiducial,
-    ) as cam:
+    with open_configured_camera(cfg) as cam:
         assert cam.cell is not None
         cam.cell.faults.extend(faults)
         done = reanchor(cfg, cam, registry, time.time_ns(), frames=REANCHOR_FRAMES)

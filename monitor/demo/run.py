@@ -43,7 +43,7 @@ import numpy as np
 from prometheus_client import CollectorRegistry
 
 from monitor.check.calibration import load_snapshot
-from monitor.check.capture import open_camera
+from monitor.check.capture import open_camera, open_configured_camera
 from monitor.check.commission import commission
 from monitor.check.store import list_checks
 from monitor.config import MonitorSettings, load_section
@@ -330,13 +330,7 @@ def _commission(
     reg: Registry, config: Path, faults: list[Fault], say: Callable[[str], None]
 ) -> None:
     cfg = load_section(MonitorSettings, config).cameras[0]
-    with open_camera(
-        cfg.source,
-        time.time_ns,
-        serial=cfg.serial,
-        fiducial=cfg.fiducial,
-        verify_fiducial=cfg.verify_fiducial,
-    ) as cam:
+    with open_configured_camera(cfg) as cam:
         assert cam.cell is not None
         cam.cell.faults.extend(faults)
         done = commission(cfg, cam, reg, time.time_ns(), frames=10, reason="demo: commissioning")

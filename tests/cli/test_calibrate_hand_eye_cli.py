@@ -197,29 +197,7 @@ def test_virtual_cell_end_to_end_recovers_x_and_records_lineage(
         str(exported),
     )
     assert e.code == 0, e.err
-    f = calwatch(
-        "calibrate",
-        "hand-eye",
-        "--setup",
-        "eye-in-hand",
-        "--target",
-        CHARUCO,
-        "--images",
-        str(he),
-        "--poses",
-        str(he / "poses.csv"),
-        "--pose-format",
-        "kuka",
-        "--units",
-        "mm",
-        "--robot-noise-mm",
-        "0.05",
-        "--robot-noise-deg",
-        "0.01",
-        "--intrinsics",
-        str(exported),
-        "--json",
-    )
+    f = _solve_cli(he, he / "poses.csv", "kuka", "mm", intrinsics=exported)
     assert f.code == 0, f.err
     from_file = json.loads(f.out)["refinement"]
     assert from_file["intrinsics_source"] == "stored"
@@ -386,8 +364,11 @@ def test_hand_eye_force_needs_a_reason_and_error_diagnostics_block(
         assert v.provenance.reason == why and v.artefact.lineage.intrinsics_version == 1
 
 
-def _solve_cli(he: Path, poses: Path, fmt: str, units: str, *extra: str) -> Any:
-    """calibrate hand-eye on the generated set ``he`` with its true intrinsics.json."""
+def _solve_cli(
+    he: Path, poses: Path, fmt: str, units: str, *extra: str, intrinsics: Path | None = None
+) -> Any:
+    """calibrate hand-eye on the generated set ``he`` with its true intrinsics.json (or the
+    ``intrinsics`` file)."""
     return calwatch(
         "calibrate",
         "hand-eye",
@@ -404,7 +385,7 @@ def _solve_cli(he: Path, poses: Path, fmt: str, units: str, *extra: str) -> Any:
         "--units",
         units,
         "--intrinsics",
-        str(he / "intrinsics.json"),
+        str(intrinsics or he / "intrinsics.json"),
         "--robot-noise-mm",
         "0.05",
         "--robot-noise-deg",
